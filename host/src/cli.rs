@@ -1,0 +1,343 @@
+//! The `multicon` command: `run`, `check`, `plugins`.
+//!
+//! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
+//! command line or config (nothing was started); 3 the run finished but a task faulted (its
+//! loop went to manual).
+
+use crate::diag::Source;
+use crate::duration::parse_duration;
+use crate::engine::{Engine, RunOptions, RunReport};
+use crate::ffi::plugin::{PluginLibrary, PluginRegistry, default_search_path, env_search_path};
+use crate::wiring::{self, BuildOptions, ClockKind, System};
+use clap::{Args, Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "multicon",
+    version,
+    about = "Multicon: a real-time control executive for ACT plugins"
+)]
+pub struct Cli {
+    /// More log output (-v debug, -vv trace); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Only errors in the log.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a config (the built-in default job when CONFIG is not given).
+    Run(RunArgs),
+    /// Check a config: load its plugins, create its instances, validate the wiring; run nothing.
+    Check {
+        config: PathBuf,
+        #[command(flatten)]
+        path: PluginPathArgs,
+    },
+    /// List the plugins on the plugin path, or show one plugin's ports.
+    Plugins {
+        name: Option<String>,
+        #[command(flatten)]
+        path: PluginPathArgs,
+    },
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// The config file (default: the built-in default job, a simulated closed loop).
+    config: Option<PathBuf>,
+    /// Simulated time: as fast as possible, deterministic.
+    #[arg(long, conflicts_with = "realtime")]
+    sim: bool,
+    /// Real time: absolute deadlines on the monotonic clock.
+    #[arg(long)]
+    realtime: bool,
+    /// How long to run, e.g. 600s, 10m, 100ms (default: the config's run.duration).
+    #[arg(long, value_parser = parse_duration)]
+    until: Option<Duration>,
+    /// Write the historian's CSV here (replaces the first historian's file, or records every
+    /// variable of the first loop when the config has no historian).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    #[command(flatten)]
+    path: PluginPathArgs,
+}
+
+#[derive(Args, Debug)]
+struct PluginPathArgs {
+    /// Also look for plugins here (before MULTICON_PLUGIN_PATH and the default).
+    #[arg(long = "plugin-path", value_name = "DIR")]
+    dirs: Vec<PathBuf>,
+}
+
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    init_logging(cli.verbose, cli.quiet);
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Check { config, path } => check(&config, &path),
+        Command::Plugins { name, path } => plugins(name.as_deref(), &path),
+    }
+}
+
+fn init_logging(verbose: u8, quiet: bool) {
+    let level = match (quiet, verbose) {
+        (true, _) => "error",
+        (false, 0) => "info",
+        (false, 1) => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_target(false)
+        .try_init();
+}
+
+/// Read, build and check a config: the file at `config`, or the built-in default job.
+pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, String> {
+    let (source, dir) = match config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            (Source::new(path.display().to_string(), text), dir)
+        }
+        None => (
+            Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG),
+            PathBuf::from("."),
+        ),
+    };
+    let options = BuildOptions {
+        plugin_path: plugin_path.to_vec(),
+    };
+    wiring::build(source, &dir, &options).map_err(|d| d.to_string())
+}
+
+fn run(args: RunArgs) -> ExitCode {
+    let system = match load(args.config.as_deref(), &args.path.dirs) {
+        Ok(s) => s,
+        Err(e) => return fail(2, &e),
+    };
+    let clock = if args.sim {
+        ClockKind::Simulated
+    } else if args.realtime {
+        ClockKind::RealTime
+    } else {
+        system.clock.unwrap_or(ClockKind::RealTime)
+    };
+    let until = args.until.or(system.duration);
+    if clock == ClockKind::Simulated && until.is_none() {
+        return fail(
+            2,
+            "a simulated run needs an end: give --until (e.g. --until 600s) or run.duration in the config",
+        );
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // A second signal while stopping ends the process at once.
+        let _ = signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone());
+        let _ = signal_hook::flag::register(signal, stop.clone());
+    }
+    let name = system.name.clone();
+    let summary = format!(
+        "{} instance(s), {} loop(s), {} variable(s)",
+        system.instance_count(),
+        system.loops.len(),
+        system.pool.len()
+    );
+    let mut engine = match Engine::new(system, args.csv.as_deref()) {
+        Ok(e) => e,
+        Err(e) => return fail(1, &format!("{e:#}")),
+    };
+    let clock_name = if clock == ClockKind::Simulated {
+        "simulated"
+    } else {
+        "real"
+    };
+    tracing::info!("running '{name}' ({summary}) on {clock_name} time");
+    let started = Instant::now();
+    let options = RunOptions {
+        clock,
+        until,
+        stop,
+        progress: true,
+    };
+    let report = engine.run(&options);
+    print_report(&name, &report, clock, started.elapsed());
+    if report.loops.iter().any(|l| !l.faults.is_empty()) {
+        ExitCode::from(3)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration) {
+    let how = if report.stopped {
+        "stopped by signal at"
+    } else {
+        "ran to"
+    };
+    let speed = if clock == ClockKind::Simulated && wall.as_secs_f64() > 0.0 {
+        format!(" ({:.0}x real time)", report.time / wall.as_secs_f64())
+    } else {
+        String::new()
+    };
+    println!(
+        "run '{name}': {how} t = {} s in {:.3} s of wall time{speed}",
+        report.time,
+        wall.as_secs_f64()
+    );
+    println!(
+        "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
+        "loop", "period", "ticks", "overruns", "mode", "exec mean", "exec max", "late max"
+    );
+    for l in &report.loops {
+        let late = if clock == ClockKind::RealTime {
+            micros(l.lateness.max as f64)
+        } else {
+            "-".into()
+        };
+        println!(
+            "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
+            l.name,
+            format!("{:?}", l.period),
+            l.ticks,
+            l.overruns,
+            l.mode.name(),
+            micros(l.exec.mean()),
+            micros(l.exec.max as f64),
+            late
+        );
+        for f in &l.faults {
+            println!("  fault: {f}");
+        }
+    }
+    for (path, rows) in &report.historians {
+        println!("historian: {} ({rows} rows)", path.display());
+    }
+}
+
+fn micros(ns: f64) -> String {
+    format!("{:.1} µs", ns / 1e3)
+}
+
+fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
+    match load(Some(config), &path.dirs) {
+        Ok(system) => {
+            println!(
+                "{}: ok ({} instance(s), {} loop(s), {} variable(s))",
+                config.display(),
+                system.instance_count(),
+                system.loops.len(),
+                system.pool.len()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(2, &e),
+    }
+}
+
+fn plugins(name: Option<&str>, path: &PluginPathArgs) -> ExitCode {
+    let mut search = path.dirs.clone();
+    search.extend(env_search_path());
+    search.extend(default_search_path());
+    let mut registry = PluginRegistry::new(search.clone());
+    match name {
+        Some(name) => match registry.get(name, Path::new(".")) {
+            Ok(lib) => {
+                print_plugin(&lib);
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(2, &e),
+        },
+        None => {
+            let found = registry.available();
+            if found.is_empty() {
+                let dirs: Vec<_> = search.iter().map(|d| d.display().to_string()).collect();
+                println!("no plugins found in [{}]", dirs.join(", "));
+            }
+            let mut failed = false;
+            for (name, file) in found {
+                match PluginLibrary::load(&file) {
+                    Ok(lib) => println!(
+                        "{:<14} {:<8} {}  ({})",
+                        lib.name,
+                        lib.version,
+                        lib.description,
+                        file.display()
+                    ),
+                    Err(e) => {
+                        failed = true;
+                        println!("{name:<14} {:<8} refused: {e}", "-");
+                    }
+                }
+            }
+            if failed {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+    }
+}
+
+fn print_plugin(lib: &PluginLibrary) {
+    println!(
+        "{} {} (ABI 1.{}) — {}",
+        lib.name, lib.version, lib.abi_minor, lib.description
+    );
+    println!("file: {}", lib.path.display());
+    println!(
+        "{:<16} {:<10} {:<26} {:<10} {:<14} description",
+        "port", "role", "type", "unit", "default"
+    );
+    for p in &lib.ports {
+        let role = if p.fixed { "param*" } else { p.role.name() };
+        let default = if p.default.is_empty() {
+            String::new()
+        } else {
+            format!("{:?}", p.default).replace("inf", "∞")
+        };
+        println!(
+            "{:<16} {:<10} {:<26} {:<10} {:<14} {}",
+            p.name,
+            role,
+            p.shape.to_string(),
+            p.unit,
+            default,
+            p.description
+        );
+    }
+    if lib.ports.iter().any(|p| p.fixed) {
+        println!("(param*: fixed at create time)");
+    }
+}
+
+fn fail(code: u8, message: &str) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(code)
+}

@@ -1,0 +1,140 @@
+//! The TOML config as written, with the place of every value kept for error messages.
+//!
+//! ```toml
+//! [system]
+//! name = "demo"                 # names the run (and, later, its Zenoh key space)
+//! plugin_path = ["../plugins"]  # searched first, relative to this file
+//!
+//! [run]
+//! clock = "sim"                 # or "realtime"
+//! duration = "600s"
+//!
+//! [[instance]]
+//! name = "plant"
+//! plugin = "tf"
+//! params = { num = [0.0, 0.5], den = [1.0, -0.8], delay = 2 }
+//! alias = { u = { var = "u", delay = 1 }, y = "y" }
+//!
+//! [[loop]]
+//! name = "main"
+//! period = "1s"
+//! tasks = ["plant", "pid"]
+//!
+//! [variables]                   # variables nothing writes: their initial values
+//! sp = 1.0
+//!
+//! [[historian]]
+//! file = "run.csv"
+//! loop = "main"
+//! variables = ["sp", "y", "u"]
+//! ```
+//!
+//! Structure (unknown keys, wrong TOML types) is checked here by serde; meaning (does the plugin
+//! exist, do the shapes agree) is checked when the system is built (`wiring`).
+
+use crate::diag::{Diagnostics, Source};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use toml::Spanned;
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub system: SystemSection,
+    #[serde(default)]
+    pub run: RunSection,
+    #[serde(default, rename = "instance")]
+    pub instances: Vec<InstanceSection>,
+    #[serde(default, rename = "loop")]
+    pub loops: Vec<LoopSection>,
+    #[serde(default)]
+    pub variables: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+    #[serde(default, rename = "historian")]
+    pub historians: Vec<HistorianSection>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSection {
+    pub name: Option<Spanned<String>>,
+    #[serde(default)]
+    pub plugin_path: Vec<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// "sim" or "realtime".
+    pub clock: Option<Spanned<String>>,
+    /// How long to run: a duration string or seconds.
+    pub duration: Option<Spanned<toml::Value>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceSection {
+    pub name: Spanned<String>,
+    pub plugin: Spanned<String>,
+    #[serde(default)]
+    pub params: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+    /// Port name → variable name, or `{ var = "name", delay = 1 }`.
+    #[serde(default)]
+    pub alias: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopSection {
+    pub name: Spanned<String>,
+    /// A duration string or seconds.
+    pub period: Spanned<toml::Value>,
+    pub tasks: Spanned<Vec<Spanned<String>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HistorianSection {
+    pub file: Spanned<String>,
+    #[serde(rename = "loop")]
+    pub loop_name: Spanned<String>,
+    /// Empty: every variable in the pool.
+    #[serde(default)]
+    pub variables: Vec<Spanned<String>>,
+}
+
+/// Parse a config's text; a syntax or structure error points at its place.
+pub fn parse(source: &Source) -> Result<Config, Diagnostics> {
+    toml::from_str(&source.text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        Diagnostics(vec![source.at(span, e.message().trim_end().to_string())])
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_keys_are_refused_at_their_line() {
+        let src = Source::new(
+            "c.toml",
+            "[system]\nname = \"x\"\n\n[[loop]]\nname = \"a\"\nperiod = 1\ntasks = []\nspeed = 3\n",
+        );
+        let err = parse(&src).unwrap_err();
+        assert_eq!(err.0[0].line, 8, "{err}");
+        assert!(err.0[0].message.contains("unknown field `speed`"), "{err}");
+    }
+
+    #[test]
+    fn spans_survive_for_map_keys_and_values() {
+        let src = Source::new(
+            "c.toml",
+            "[[instance]]\nname = \"p\"\nplugin = \"tf\"\nparams = { num = [1.0] }\n",
+        );
+        let cfg = parse(&src).unwrap();
+        let (key, value) = cfg.instances[0].params.iter().next().unwrap();
+        assert_eq!(src.line_column(key.span().start), (4, 12));
+        assert_eq!(src.line_column(value.span().start).0, 4);
+    }
+}

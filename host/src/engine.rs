@@ -1,0 +1,482 @@
+//! Running loops: each tick runs a loop's tasks in config order, synchronously, and moves their
+//! outputs into the pool; a scheduler decides which loop ticks next.
+//!
+//! Determinism: with the simulated clock, ticks happen in order of their nominal times
+//! (`tick × period`, exact integer nanoseconds), loops due at the same instant run in config
+//! order, and nothing depends on wall time, so one config gives bit-identical output.
+//!
+//! Faults: when a task's step fails (an error, a panic caught in the plugin, or an output that
+//! is NaN or infinite), its outputs keep their last good values, the task is not stepped again,
+//! and its loop goes to manual. Other loops go on.
+
+use crate::ffi::clock;
+use crate::ffi::plugin::Tick;
+use crate::historian::Historian;
+use crate::pool::{Pool, VarId};
+use crate::wiring::{ClockKind, LoopPlan, System, Task};
+use multicon_sdk::Mode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// How to run.
+#[derive(Clone)]
+pub struct RunOptions {
+    pub clock: ClockKind,
+    /// Run ticks whose nominal time is before this; `None` runs until stopped.
+    pub until: Option<Duration>,
+    /// Set from outside (a signal handler) to end the run after the current tick.
+    pub stop: Arc<AtomicBool>,
+    /// Show a progress bar (the caller decides whether stderr is a terminal).
+    pub progress: bool,
+}
+
+/// Min, max and mean of a series of durations, in nanoseconds.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stats {
+    pub count: u64,
+    pub min: u64,
+    pub max: u64,
+    pub total: u128,
+}
+
+impl Stats {
+    pub fn add(&mut self, ns: u64) {
+        if self.count == 0 || ns < self.min {
+            self.min = ns;
+        }
+        self.max = self.max.max(ns);
+        self.total += ns as u128;
+        self.count += 1;
+    }
+    pub fn mean(&self) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            self.total as f64 / self.count as f64
+        }
+    }
+}
+
+/// What happened to one loop.
+#[derive(Debug, Clone)]
+pub struct LoopReport {
+    pub name: String,
+    pub period: Duration,
+    pub ticks: u64,
+    pub overruns: u64,
+    pub mode: Mode,
+    /// Execution time of whole ticks.
+    pub exec: Stats,
+    /// How late ticks started after their deadlines (real time only).
+    pub lateness: Stats,
+    /// `instance: message` of every task that faulted.
+    pub faults: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    pub loops: Vec<LoopReport>,
+    /// Nominal time reached, in seconds.
+    pub time: f64,
+    pub stopped: bool,
+    pub historians: Vec<(std::path::PathBuf, u64)>,
+}
+
+/// Where an input's data comes from in a tick.
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    Pool(VarId),
+    /// Index into the loop's start-of-tick snapshots (`delay = 1`).
+    Snapshot(usize),
+}
+
+struct LoopRuntime {
+    plan: LoopPlan,
+    period_ns: u64,
+    mode: Mode,
+    next_tick: u64,
+    /// Per task, per input.
+    sources: Vec<Vec<Source>>,
+    /// Values of delayed inputs' variables at the start of the tick.
+    snapshots: Vec<(VarId, Vec<f64>)>,
+    /// Per task, per output: buffers the plugin writes before they are committed to the pool.
+    scratch: Vec<Vec<Vec<f64>>>,
+    faulted: Vec<Option<String>>,
+    report: LoopReport,
+}
+
+pub struct Engine {
+    pub pool: Pool,
+    loops: Vec<LoopRuntime>,
+    historians: Vec<Historian>,
+}
+
+impl Engine {
+    /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
+    /// historian's file, or records every variable of the first loop if there is none).
+    pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
+        let System {
+            pool,
+            loops: plans,
+            historians: mut historian_plans,
+            ..
+        } = system;
+        if let Some(path) = csv_override {
+            match historian_plans.first_mut() {
+                Some(h) => h.file = path.to_path_buf(),
+                None if !plans.is_empty() => historian_plans.push(crate::wiring::HistorianPlan {
+                    file: path.to_path_buf(),
+                    loop_index: 0,
+                    variables: (0..pool.len()).collect(),
+                }),
+                None => {}
+            }
+        }
+        let mut historians = Vec::new();
+        for h in historian_plans {
+            let historian = Historian::create(&h.file, h.loop_index, h.variables, &pool)
+                .map_err(|e| anyhow::anyhow!("historian {}: {e}", h.file.display()))?;
+            historians.push(historian);
+        }
+        let loops = plans
+            .into_iter()
+            .map(|plan| LoopRuntime::new(plan, &pool))
+            .collect();
+        Ok(Engine {
+            pool,
+            loops,
+            historians,
+        })
+    }
+
+    /// Run until `until`, a stop request, or forever.
+    pub fn run(&mut self, options: &RunOptions) -> RunReport {
+        let progress = crate::progress::Progress::new(
+            options.progress && options.clock == ClockKind::Simulated,
+            options.until,
+        );
+        let until_ns = options.until.map(|d| d.as_nanos());
+        let start_ns = clock::now_ns();
+        let mut time = 0.0;
+        let mut stopped = false;
+        while let Some((li, due_ns)) = self.next_due() {
+            if until_ns.is_some_and(|u| due_ns >= u) {
+                break;
+            }
+            if options.stop.load(Ordering::Relaxed) {
+                stopped = true;
+                break;
+            }
+            if options.clock == ClockKind::RealTime
+                && !self.wait_for(li, start_ns, due_ns, &options.stop)
+            {
+                stopped = true;
+                break;
+            }
+            time = due_ns as f64 / 1e9;
+            self.run_tick(li);
+            progress.update(time);
+        }
+        progress.finish();
+        RunReport {
+            loops: self.loops.iter().map(|l| l.report.clone()).collect(),
+            time,
+            stopped,
+            historians: self
+                .historians
+                .iter()
+                .map(|h| (h.path.clone(), h.rows))
+                .collect(),
+        }
+    }
+
+    /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
+    fn next_due(&self) -> Option<(usize, u128)> {
+        self.loops
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (i, l.next_tick as u128 * l.period_ns as u128))
+            .min_by_key(|&(i, due)| (due, i))
+    }
+
+    /// Real time: sleep to the tick's absolute deadline; count it late if it starts a period or
+    /// more after it, and skip (counted as overruns) the ticks that were missed. Returns false
+    /// when a stop was requested while waiting.
+    fn wait_for(&mut self, li: usize, start_ns: u64, due_ns: u128, stop: &AtomicBool) -> bool {
+        let deadline = start_ns as u128 + due_ns;
+        // Sleep in slices so a stop request is seen promptly even with long periods.
+        const SLICE_NS: u128 = 50_000_000;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            let now = clock::now_ns() as u128;
+            if now >= deadline {
+                break;
+            }
+            clock::sleep_until_ns(deadline.min(now + SLICE_NS) as u64);
+        }
+        let lateness = (clock::now_ns() as u128).saturating_sub(deadline) as u64;
+        let l = &mut self.loops[li];
+        l.report.lateness.add(lateness);
+        if lateness >= l.period_ns {
+            let missed = lateness / l.period_ns;
+            tracing::warn!(
+                "loop '{}' started tick {} {:.3} ms late: skipping {missed} missed tick(s)",
+                l.plan.name,
+                l.next_tick,
+                lateness as f64 / 1e6
+            );
+            l.next_tick += missed;
+            l.report.overruns += missed;
+            self.pool
+                .set_scalar(l.plan.overruns_var, l.report.overruns as f64);
+        }
+        true
+    }
+
+    /// One tick of loop `li`: snapshot delayed inputs, step every task in order, commit outputs,
+    /// then record the loop's historians.
+    fn run_tick(&mut self, li: usize) {
+        let started = clock::now_ns();
+        let LoopRuntime {
+            plan,
+            period_ns,
+            mode,
+            next_tick,
+            sources,
+            snapshots,
+            scratch,
+            faulted,
+            report,
+        } = &mut self.loops[li];
+        let pool = &mut self.pool;
+        for (var, buf) in snapshots.iter_mut() {
+            buf.copy_from_slice(pool.data(*var));
+        }
+        let tick_no = *next_tick;
+        let period = plan.period.as_secs_f64();
+        let time = (tick_no as u128 * *period_ns as u128) as f64 / 1e9;
+        for k in 0..plan.tasks.len() {
+            if faulted[k].is_some() {
+                continue;
+            }
+            let task = &mut plan.tasks[k];
+            let outs = &mut scratch[k];
+            for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+                buf.copy_from_slice(pool.data(var));
+            }
+            let tick = Tick {
+                time,
+                period,
+                tick: tick_no,
+                mode: *mode,
+            };
+            let src = &sources[k];
+            let snaps = &*snapshots;
+            let view = &*pool;
+            let result = task
+                .instance
+                .step(tick, |i| input_data(view, snaps, src[i]), outs)
+                .and_then(|()| check_finite(task, outs));
+            match result {
+                Ok(()) => {
+                    for (buf, &var) in outs.iter().zip(&task.outputs) {
+                        pool.set(var, buf);
+                    }
+                }
+                Err(message) => {
+                    tracing::error!(
+                        "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
+                         loop '{}' goes to manual with outputs held",
+                        task.instance.name,
+                        plan.name,
+                        plan.name
+                    );
+                    report
+                        .faults
+                        .push(format!("{}: {message}", task.instance.name));
+                    faulted[k] = Some(message);
+                    if *mode == Mode::Auto {
+                        *mode = Mode::Manual;
+                        pool.set_scalar(plan.mode_var, 0.0);
+                        let tick = Tick {
+                            time,
+                            period,
+                            tick: tick_no,
+                            mode: Mode::Manual,
+                        };
+                        tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
+                    }
+                }
+            }
+        }
+        *next_tick += 1;
+        report.ticks += 1;
+        report.mode = *mode;
+        let elapsed = clock::now_ns().saturating_sub(started);
+        report.exec.add(elapsed);
+        if elapsed >= *period_ns {
+            report.overruns += 1;
+            pool.set_scalar(plan.overruns_var, report.overruns as f64);
+        }
+        for h in self.historians.iter_mut().filter(|h| h.loop_index == li) {
+            h.record(time, pool);
+        }
+    }
+
+    /// Switch a loop between auto and manual (operator command). Going to auto clears faults:
+    /// every task, the faulted ones included, is told and may initialise bumplessly.
+    pub fn set_loop_mode(&mut self, li: usize, mode: Mode) {
+        let l = &mut self.loops[li];
+        if mode == Mode::Auto {
+            l.faulted.iter_mut().for_each(|f| *f = None);
+        }
+        l.mode = mode;
+        l.report.mode = mode;
+        self.pool
+            .set_scalar(l.plan.mode_var, if mode == Mode::Auto { 1.0 } else { 0.0 });
+        let time = (l.next_tick as u128 * l.period_ns as u128) as f64 / 1e9;
+        let tick = Tick {
+            time,
+            period: l.plan.period.as_secs_f64(),
+            tick: l.next_tick,
+            mode,
+        };
+        let LoopRuntime {
+            plan,
+            sources,
+            snapshots,
+            scratch,
+            faulted,
+            ..
+        } = l;
+        tell_mode(
+            plan,
+            sources,
+            snapshots,
+            scratch,
+            faulted,
+            &mut self.pool,
+            tick,
+        );
+    }
+
+    pub fn loop_index(&self, name: &str) -> Option<usize> {
+        self.loops.iter().position(|l| l.plan.name == name)
+    }
+}
+
+impl LoopRuntime {
+    fn new(plan: LoopPlan, pool: &Pool) -> LoopRuntime {
+        let mut snapshots: Vec<(VarId, Vec<f64>)> = Vec::new();
+        let sources = plan
+            .tasks
+            .iter()
+            .map(|t| {
+                t.inputs
+                    .iter()
+                    .map(|b| {
+                        if !b.delayed {
+                            return Source::Pool(b.var);
+                        }
+                        let slot = snapshots
+                            .iter()
+                            .position(|(v, _)| *v == b.var)
+                            .unwrap_or_else(|| {
+                                snapshots.push((b.var, pool.data(b.var).to_vec()));
+                                snapshots.len() - 1
+                            });
+                        Source::Snapshot(slot)
+                    })
+                    .collect()
+            })
+            .collect();
+        let scratch = plan
+            .tasks
+            .iter()
+            .map(|t| t.outputs.iter().map(|&v| pool.data(v).to_vec()).collect())
+            .collect();
+        let period_ns = plan.period.as_nanos().max(1) as u64;
+        let report = LoopReport {
+            name: plan.name.clone(),
+            period: plan.period,
+            ticks: 0,
+            overruns: 0,
+            mode: Mode::Auto,
+            exec: Stats::default(),
+            lateness: Stats::default(),
+            faults: Vec::new(),
+        };
+        LoopRuntime {
+            faulted: vec![None; plan.tasks.len()],
+            plan,
+            period_ns,
+            mode: Mode::Auto,
+            next_tick: 0,
+            sources,
+            snapshots,
+            scratch,
+            report,
+        }
+    }
+}
+
+fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: Source) -> &'a [f64] {
+    match source {
+        Source::Pool(v) => pool.data(v),
+        Source::Snapshot(s) => &snapshots[s].1,
+    }
+}
+
+/// An output that is NaN or infinite is a fault of the task that wrote it.
+fn check_finite(task: &Task, outs: &[Vec<f64>]) -> Result<(), String> {
+    let output_names = task
+        .instance
+        .library
+        .ports
+        .iter()
+        .filter(|p| p.role == multicon_sdk::Role::Output);
+    for (buf, port) in outs.iter().zip(output_names) {
+        if let Some(bad) = buf.iter().find(|v| !v.is_finite()) {
+            return Err(format!("output '{}' is {bad}", port.name));
+        }
+    }
+    Ok(())
+}
+
+/// Call `set_mode` on every task of a loop that is not faulted, with its current values; a task
+/// that fails it is faulted too.
+fn tell_mode(
+    plan: &mut LoopPlan,
+    sources: &[Vec<Source>],
+    snapshots: &[(VarId, Vec<f64>)],
+    scratch: &mut [Vec<Vec<f64>>],
+    faulted: &mut [Option<String>],
+    pool: &mut Pool,
+    tick: Tick,
+) {
+    for (k, task) in plan.tasks.iter_mut().enumerate() {
+        if faulted[k].is_some() {
+            continue;
+        }
+        let outs = &mut scratch[k];
+        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+            buf.copy_from_slice(pool.data(var));
+        }
+        let src = &sources[k];
+        let view = &*pool;
+        let result = task
+            .instance
+            .set_mode(tick, |i| input_data(view, snapshots, src[i]), outs);
+        if let Err(message) = result {
+            tracing::error!(
+                "instance '{}' refused mode {}: {message}; it is stopped",
+                task.instance.name,
+                tick.mode.name()
+            );
+            faulted[k] = Some(message);
+        }
+    }
+}

@@ -1,0 +1,96 @@
+//! The historian (thesis section 6.2, recommendation 4): one CSV row per tick of its loop.
+//!
+//! Header `t` then one column per recorded variable (vectors as `name[i]`, see
+//! [`column_names`]). Every row is flushed as it is written, so a run stopped by Ctrl-C or
+//! SIGTERM, or one that dies, leaves a complete file up to its last tick. Numbers are written
+//! in Rust's shortest round-trip form: reading them back gives the same bits.
+
+use crate::pool::{Pool, VarId, column_names};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+pub struct Historian {
+    pub path: PathBuf,
+    pub loop_index: usize,
+    variables: Vec<VarId>,
+    out: Option<BufWriter<File>>,
+    line: String,
+    pub rows: u64,
+}
+
+impl Historian {
+    /// Create the file (and its directory) and write the header.
+    pub fn create(
+        path: &Path,
+        loop_index: usize,
+        variables: Vec<VarId>,
+        pool: &Pool,
+    ) -> std::io::Result<Historian> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let mut out = BufWriter::new(File::create(path)?);
+        let mut header = vec!["t".to_string()];
+        for &id in &variables {
+            let var = pool.get(id);
+            header.extend(column_names(&var.name, var.shape));
+        }
+        writeln!(
+            out,
+            "{}",
+            header
+                .iter()
+                .map(|h| csv_field(h))
+                .collect::<Vec<_>>()
+                .join(",")
+        )?;
+        out.flush()?;
+        Ok(Historian {
+            path: path.to_path_buf(),
+            loop_index,
+            variables,
+            out: Some(out),
+            line: String::new(),
+            rows: 0,
+        })
+    }
+
+    /// Append the row for time `t`. A write error is logged once and the historian stops; the
+    /// rows written so far stay on disk.
+    pub fn record(&mut self, t: f64, pool: &Pool) {
+        let Some(out) = &mut self.out else { return };
+        use std::fmt::Write as _;
+        self.line.clear();
+        let _ = write!(self.line, "{t:?}");
+        for &id in &self.variables {
+            for v in pool.data(id) {
+                let _ = write!(self.line, ",{v:?}");
+            }
+        }
+        self.line.push('\n');
+        let result = out
+            .write_all(self.line.as_bytes())
+            .and_then(|_| out.flush());
+        match result {
+            Ok(()) => self.rows += 1,
+            Err(e) => {
+                tracing::error!(
+                    "historian {}: write failed after {} rows, recording stops: {e}",
+                    self.path.display(),
+                    self.rows
+                );
+                self.out = None;
+            }
+        }
+    }
+}
+
+/// Quote a header field if it holds a comma or a quote.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}

@@ -1,0 +1,29 @@
+//! The Multicon host: loads ACT plugins through the SDK's C ABI, wires their ports to pool
+//! variables as a TOML config says, and runs them in loops.
+//!
+//! Layers, bottom up:
+//! - [`ffi`]: the only unsafe code: plugin libraries ([`ffi::plugin`]) and the OS clock.
+//! - [`config`], [`diag`], [`duration`]: the config as written, with places for errors.
+//! - [`pool`]: named variables of any shape.
+//! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
+//! - [`engine`]: runs loops, handles faults, feeds the [`historian`].
+//! - [`cli`]: the `multicon` command.
+
+#![deny(unsafe_code)]
+
+pub mod cli;
+pub mod config;
+pub mod diag;
+pub mod duration;
+pub mod engine;
+#[allow(unsafe_code)]
+pub mod ffi;
+pub mod historian;
+pub mod pool;
+mod progress;
+pub mod wiring;
+
+/// The default job's config, built into the binary so `multicon run` works anywhere.
+pub const DEFAULT_CONFIG: &str = include_str!("../../configs/default.toml");
+/// The name errors in the built-in config are reported against.
+pub const DEFAULT_CONFIG_NAME: &str = "configs/default.toml (built in)";

@@ -1,0 +1,142 @@
+//! The pool: every named variable of a run, with its shape, data and who writes it.
+//!
+//! Thesis section 6.2, recommendation 1: values of any size (scalars, vectors, matrices,
+//! transfer functions), not 100 floats. Storage is fixed once the system is built, so a control
+//! step never allocates.
+
+use multicon_sdk::{Kind, Shape};
+use std::collections::HashMap;
+
+pub type VarId = usize;
+
+/// Who may write a variable. Exactly one writer per variable.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Writer {
+    /// Output port `port` of instance `instance`.
+    Output { instance: String, port: String },
+    /// Parameter `port` of instance `instance`: changed by the operator, applied by the plugin.
+    Parameter { instance: String, port: String },
+    /// Declared in `[variables]`: set by the operator (or from outside, later).
+    Declared,
+    /// Kept by the host (a loop's mode, its overrun count).
+    Host,
+    /// An input nothing writes: it keeps the port's default.
+    Default { instance: String, port: String },
+}
+
+impl Writer {
+    pub fn describe(&self) -> String {
+        match self {
+            Writer::Output { instance, port } => format!("output {instance}.{port}"),
+            Writer::Parameter { instance, port } => format!("parameter {instance}.{port}"),
+            Writer::Declared => "[variables]".into(),
+            Writer::Host => "the host".into(),
+            Writer::Default { instance, port } => format!("the default of {instance}.{port}"),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Variable {
+    pub name: String,
+    pub shape: Shape,
+    pub data: Vec<f64>,
+    pub unit: String,
+    pub description: String,
+    pub writer: Writer,
+}
+
+#[derive(Debug, Default)]
+pub struct Pool {
+    vars: Vec<Variable>,
+    by_name: HashMap<String, VarId>,
+}
+
+impl Pool {
+    /// Add a variable; `Err` with the existing one's id when the name is taken.
+    pub fn add(&mut self, var: Variable) -> Result<VarId, VarId> {
+        if let Some(&id) = self.by_name.get(&var.name) {
+            return Err(id);
+        }
+        let id = self.vars.len();
+        self.by_name.insert(var.name.clone(), id);
+        self.vars.push(var);
+        Ok(id)
+    }
+
+    pub fn id(&self, name: &str) -> Option<VarId> {
+        self.by_name.get(name).copied()
+    }
+
+    pub fn get(&self, id: VarId) -> &Variable {
+        &self.vars[id]
+    }
+
+    pub fn data(&self, id: VarId) -> &[f64] {
+        &self.vars[id].data
+    }
+
+    /// Overwrite a variable's value (same length: shapes are fixed).
+    pub fn set(&mut self, id: VarId, data: &[f64]) {
+        self.vars[id].data.copy_from_slice(data);
+    }
+
+    pub fn set_scalar(&mut self, id: VarId, value: f64) {
+        self.vars[id].data[0] = value;
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = (VarId, &Variable)> {
+        self.vars.iter().enumerate()
+    }
+
+    pub fn len(&self) -> usize {
+        self.vars.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.vars.is_empty()
+    }
+}
+
+/// The historian's column names for a variable: `name`, or `name[i]` for vectors, `name[r][c]`
+/// for matrices, `name.num[i]`, `name.den[j]`, `name.ts` for transfer functions.
+pub fn column_names(name: &str, shape: Shape) -> Vec<String> {
+    match shape.kind {
+        Kind::Scalar | Kind::Flag => vec![name.to_string()],
+        Kind::Vector => (0..shape.dim0).map(|i| format!("{name}[{i}]")).collect(),
+        Kind::Matrix => (0..shape.dim0)
+            .flat_map(|r| (0..shape.dim1).map(move |c| format!("{name}[{r}][{c}]")))
+            .collect(),
+        Kind::TransferFunction => (0..shape.dim0)
+            .map(|i| format!("{name}.num[{i}]"))
+            .chain((0..shape.dim1).map(|j| format!("{name}.den[{j}]")))
+            .chain(std::iter::once(format!("{name}.ts")))
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_follow_the_layout_of_the_data() {
+        assert_eq!(column_names("y", Shape::scalar()), ["y"]);
+        assert_eq!(column_names("th", Shape::vector(2)), ["th[0]", "th[1]"]);
+        assert_eq!(
+            column_names("P", Shape::matrix(2, 2)),
+            ["P[0][0]", "P[0][1]", "P[1][0]", "P[1][1]"]
+        );
+        assert_eq!(
+            column_names("g", Shape::transfer_function(1, 2)),
+            ["g.num[0]", "g.den[0]", "g.den[1]", "g.ts"]
+        );
+        for shape in [
+            Shape::vector(3),
+            Shape::matrix(2, 3),
+            Shape::transfer_function(2, 3),
+        ] {
+            assert_eq!(column_names("v", shape).len(), shape.len());
+        }
+    }
+}

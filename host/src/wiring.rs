@@ -1,0 +1,1009 @@
+//! Build a runnable system from a config: load plugins, create instances, resolve aliases into
+//! pool variables, and check everything before anything runs.
+//!
+//! Checks (each reported at its place in the file, all of them in one pass):
+//! unknown plugin, port, parameter or instance; duplicate instance or loop names; a parameter or
+//! initial value of the wrong type or size; two writers of one variable; a reader whose shape
+//! differs from the writer's; a task reading a variable that a later task of the same loop (or
+//! the task itself) writes, without an explicit `delay = 1`; a period that is not positive.
+
+use crate::config::{Config, HistorianSection, InstanceSection};
+use crate::diag::{Diagnostics, Reporter, Source};
+use crate::duration;
+use crate::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, PortMeta};
+use crate::pool::{Pool, VarId, Variable, Writer};
+use multicon_sdk::{Kind, Role, Shape, transfer_function_data};
+use std::collections::{HashMap, HashSet};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+use toml::Spanned;
+
+/// Which clock drives the loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockKind {
+    /// As fast as possible, deterministic.
+    Simulated,
+    /// Absolute deadlines on the monotonic clock.
+    RealTime,
+}
+
+/// Where an input reads from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Binding {
+    pub var: VarId,
+    /// Read the value the variable had at the start of the loop's tick (`delay = 1`).
+    pub delayed: bool,
+}
+
+/// An instance placed in a loop, with its ports resolved to pool variables.
+pub struct Task {
+    pub instance: Instance,
+    /// One per input port, in port-table order.
+    pub inputs: Vec<Binding>,
+    /// One per output port, in port-table order.
+    pub outputs: Vec<VarId>,
+    /// Parameter port index → its variable.
+    pub params: Vec<(usize, VarId)>,
+}
+
+pub struct LoopPlan {
+    pub name: String,
+    pub period: Duration,
+    pub tasks: Vec<Task>,
+    /// `<loop>.mode`: 1 in auto, 0 in manual.
+    pub mode_var: VarId,
+    /// `<loop>.overruns`: ticks that started a period or more late, or ran longer than one.
+    pub overruns_var: VarId,
+}
+
+pub struct HistorianPlan {
+    pub file: PathBuf,
+    pub loop_index: usize,
+    pub variables: Vec<VarId>,
+}
+
+/// Everything a run needs, checked.
+pub struct System {
+    pub name: String,
+    pub source: Source,
+    pub pool: Pool,
+    pub loops: Vec<LoopPlan>,
+    pub historians: Vec<HistorianPlan>,
+    pub clock: Option<ClockKind>,
+    pub duration: Option<Duration>,
+    /// Instances in no loop (created and checked, never stepped).
+    pub idle: Vec<Instance>,
+}
+
+impl System {
+    pub fn instance_count(&self) -> usize {
+        self.loops.iter().map(|l| l.tasks.len()).sum::<usize>() + self.idle.len()
+    }
+}
+
+/// Options from outside the config.
+#[derive(Debug, Clone, Default)]
+pub struct BuildOptions {
+    /// Searched after the config's own `plugin_path`.
+    pub plugin_path: Vec<PathBuf>,
+}
+
+/// A port resolved for one instance, before it is placed in a loop.
+struct Prepared<'c> {
+    section: &'c InstanceSection,
+    library: Arc<PluginLibrary>,
+    instance: Instance,
+    /// One value per parameter port, as the instance was created with.
+    params: Vec<(Shape, Vec<f64>)>,
+    /// Per port: the variable name and, for inputs, delay and where the alias was written.
+    names: Vec<PortName>,
+}
+
+struct PortName {
+    var: String,
+    /// False when the port keeps its default name `<instance>.<port>`.
+    aliased: bool,
+    delayed: bool,
+    /// Where the alias is written, or the instance's name when the port is not aliased.
+    span: Range<usize>,
+}
+
+/// Parse, load, create and check. `config_dir` anchors relative plugin paths.
+pub fn build(
+    source: Source,
+    config_dir: &Path,
+    options: &BuildOptions,
+) -> Result<System, Diagnostics> {
+    let config = crate::config::parse(&source)?;
+    let mut r = Reporter::new(&source);
+
+    let mut search = Vec::new();
+    for p in &config.system.plugin_path {
+        search.push(config_dir.join(p.get_ref()));
+    }
+    search.extend(options.plugin_path.iter().cloned());
+    search.extend(crate::ffi::plugin::env_search_path());
+    search.extend(crate::ffi::plugin::default_search_path());
+    let mut registry = PluginRegistry::new(search);
+
+    let name = config
+        .system
+        .name
+        .as_ref()
+        .map(|n| n.get_ref().clone())
+        .unwrap_or_else(|| "multicon".into());
+    let clock = run_clock(&config, &mut r);
+    let run_duration = config
+        .run
+        .duration
+        .as_ref()
+        .and_then(|d| duration_value(d, "run.duration", &mut r));
+
+    check_unique_names(&config, &mut r);
+    let mut prepared: Vec<Prepared> = Vec::new();
+    // Variables an instance that failed to build may have written: not reported as unwritten,
+    // so one mistake gives one error.
+    let mut maybe_written: HashSet<String> = HashSet::new();
+    for section in &config.instances {
+        match prepare_instance(section, config_dir, &mut registry, &mut r) {
+            Some(p) => prepared.push(p),
+            None => maybe_written.extend(
+                section
+                    .alias
+                    .values()
+                    .filter_map(|v| alias_target(v, Role::Output).ok())
+                    .map(|(var, _)| var),
+            ),
+        }
+    }
+
+    let mut pool = Pool::default();
+    register_writers(&prepared, &mut pool, &mut r);
+    register_declared(&config, &mut pool, &mut r);
+    let bindings = bind_inputs(&prepared, &mut pool, &maybe_written, &mut r);
+
+    let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
+    let historians = plan_historians(
+        &config.historians,
+        &loops_and_idle.0,
+        &pool,
+        &maybe_written,
+        &mut r,
+    );
+    let (loops, idle) = loops_and_idle;
+    for i in &idle {
+        tracing::warn!(
+            "instance '{}' is in no loop: it is created but never stepped",
+            i.name
+        );
+    }
+    r.finish(())?;
+    Ok(System {
+        name,
+        source,
+        pool,
+        loops,
+        historians,
+        clock,
+        duration: run_duration,
+        idle,
+    })
+}
+
+fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
+    let clock = config.run.clock.as_ref()?;
+    match clock.get_ref().as_str() {
+        "sim" | "simulated" => Some(ClockKind::Simulated),
+        "realtime" | "real-time" | "real" => Some(ClockKind::RealTime),
+        other => {
+            r.error(
+                clock.span(),
+                format!("run.clock must be \"sim\" or \"realtime\", not \"{other}\""),
+            );
+            None
+        }
+    }
+}
+
+/// A duration given as seconds or as a string like "100ms".
+fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
+    let parsed = match value.get_ref() {
+        toml::Value::Integer(i) => {
+            duration::seconds_to_duration(*i as f64).map_err(|e| format!("{what} {e}"))
+        }
+        toml::Value::Float(f) => {
+            duration::seconds_to_duration(*f).map_err(|e| format!("{what} {e}"))
+        }
+        toml::Value::String(s) => duration::parse_duration(s).map_err(|e| format!("{what}: {e}")),
+        other => Err(format!(
+            "{what} must be a number of seconds or a string like \"100ms\", not a {}",
+            other.type_str()
+        )),
+    };
+    parsed.map_err(|e| r.error(value.span(), e)).ok()
+}
+
+/// Instance and loop names share one namespace (both prefix pool variables).
+fn check_unique_names(config: &Config, r: &mut Reporter) {
+    let mut seen: HashMap<&str, (&str, usize)> = HashMap::new();
+    let names = config
+        .instances
+        .iter()
+        .map(|i| (&i.name, "instance"))
+        .chain(config.loops.iter().map(|l| (&l.name, "loop")));
+    for (name, what) in names {
+        let text = name.get_ref().as_str();
+        let valid = !text.is_empty()
+            && text
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !valid {
+            r.error(
+                name.span(),
+                format!("{what} name '{text}' must be letters, digits, '_' or '-'"),
+            );
+        }
+        let (line, _) = r.source.line_column(name.span().start);
+        if let Some((other, other_line)) = seen.get(text) {
+            r.error(
+                name.span(),
+                format!(
+                    "duplicate name '{text}': already used by the {other} at line {other_line}"
+                ),
+            );
+        } else {
+            seen.insert(text, (what, line));
+        }
+    }
+}
+
+fn prepare_instance<'c>(
+    section: &'c InstanceSection,
+    config_dir: &Path,
+    registry: &mut PluginRegistry,
+    r: &mut Reporter,
+) -> Option<Prepared<'c>> {
+    let name = section.name.get_ref();
+    let library = registry
+        .get(section.plugin.get_ref(), config_dir)
+        .map_err(|e| r.error(section.plugin.span(), e))
+        .ok()?;
+
+    // Parameters: given, or the port's default.
+    let mut ok = true;
+    for key in section.params.keys() {
+        match library.port_index(key.get_ref()) {
+            Some(i) if library.ports[i].role == Role::Parameter => {}
+            Some(i) => {
+                r.error(
+                    key.span(),
+                    format!(
+                        "'{}' is an {} of plugin '{}', not a parameter",
+                        key.get_ref(),
+                        library.ports[i].role.name(),
+                        library.name
+                    ),
+                );
+                ok = false;
+            }
+            None => {
+                r.error(
+                    key.span(),
+                    unknown_port(&library, key.get_ref(), Some(Role::Parameter)),
+                );
+                ok = false;
+            }
+        }
+    }
+    let mut params = Vec::new();
+    for port in library.ports.iter().filter(|p| p.role == Role::Parameter) {
+        let given = section
+            .params
+            .iter()
+            .find(|(k, _)| k.get_ref() == &port.name);
+        let value = match given {
+            Some((_, v)) => value_for_port(v.get_ref(), port.shape)
+                .map_err(|e| {
+                    r.error(
+                        v.span(),
+                        format!("parameter '{}' of '{name}': {e}", port.name),
+                    )
+                })
+                .ok(),
+            None => Some(default_value(port)),
+        };
+        match value {
+            Some(v) => params.push(v),
+            None => ok = false,
+        }
+    }
+
+    // Aliases: port → variable name, with an optional one-tick delay on inputs.
+    let mut aliases: HashMap<&str, PortName> = HashMap::new();
+    for (key, value) in &section.alias {
+        let Some(index) = library.port_index(key.get_ref()) else {
+            r.error(key.span(), unknown_port(&library, key.get_ref(), None));
+            ok = false;
+            continue;
+        };
+        match alias_target(value, library.ports[index].role) {
+            Ok((var, delayed)) => {
+                aliases.insert(
+                    key.get_ref().as_str(),
+                    PortName {
+                        var,
+                        aliased: true,
+                        delayed,
+                        span: value.span(),
+                    },
+                );
+            }
+            Err(e) => {
+                r.error(
+                    value.span(),
+                    format!("alias of '{name}.{}': {e}", key.get_ref()),
+                );
+                ok = false;
+            }
+        }
+    }
+    if !ok {
+        return None;
+    }
+
+    let instance = Instance::create(library.clone(), name, &params)
+        .map_err(|e| {
+            r.error(
+                section.name.span(),
+                format!("plugin '{}' refused instance '{name}': {e}", library.name),
+            )
+        })
+        .ok()?;
+    let names = library
+        .ports
+        .iter()
+        .map(|p| {
+            aliases.remove(p.name.as_str()).unwrap_or_else(|| PortName {
+                var: format!("{name}.{}", p.name),
+                aliased: false,
+                delayed: false,
+                span: section.name.span(),
+            })
+        })
+        .collect();
+    Some(Prepared {
+        section,
+        library,
+        instance,
+        params,
+        names,
+    })
+}
+
+fn unknown_port(library: &PluginLibrary, port: &str, role: Option<Role>) -> String {
+    let candidates: Vec<&str> = library
+        .ports
+        .iter()
+        .filter(|p| role.is_none_or(|r| p.role == r))
+        .map(|p| p.name.as_str())
+        .collect();
+    let what = role.map(|r| r.name()).unwrap_or("port");
+    format!(
+        "plugin '{}' has no {what} '{port}' (it has: {})",
+        library.name,
+        candidates.join(", ")
+    )
+}
+
+/// An alias is `"name"` or `{ var = "name", delay = 1 }` (delay only on inputs).
+fn alias_target(value: &Spanned<toml::Value>, role: Role) -> Result<(String, bool), String> {
+    let (var, delay) = match value.get_ref() {
+        toml::Value::String(s) => (s.clone(), 0),
+        toml::Value::Table(t) => {
+            if let Some(k) = t.keys().find(|k| *k != "var" && *k != "delay") {
+                return Err(format!("unknown key '{k}' (expected var and delay)"));
+            }
+            let var = t
+                .get("var")
+                .and_then(|v| v.as_str())
+                .ok_or("expected var = \"variable name\"")?;
+            let delay = match t.get("delay") {
+                None => 0,
+                Some(toml::Value::Integer(d)) => *d,
+                Some(_) => return Err("delay must be 0 or 1".into()),
+            };
+            (var.to_string(), delay)
+        }
+        other => {
+            return Err(format!(
+                "expected a variable name or {{ var = \"name\", delay = 1 }}, not a {}",
+                other.type_str()
+            ));
+        }
+    };
+    if !valid_variable_name(&var) {
+        return Err(format!(
+            "'{var}' is not a valid variable name (letters, digits, '_', '-', '.', '/')"
+        ));
+    }
+    match (delay, role) {
+        (0, _) => Ok((var, false)),
+        (1, Role::Input) => Ok((var, true)),
+        (1, _) => Err("only inputs can read with a delay".into()),
+        (d, _) => Err(format!(
+            "delay must be 0 or 1 (a one-tick delay), got {d}; use a tf instance for longer delays"
+        )),
+    }
+}
+
+fn valid_variable_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('/')
+        && !name.ends_with('/')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
+}
+
+/// The default value of a port, shaped.
+fn default_value(port: &PortMeta) -> (Shape, Vec<f64>) {
+    let mut shape = port.shape;
+    match shape.kind {
+        Kind::Vector if shape.dim0 == 0 => shape.dim0 = port.default.len() as u32,
+        Kind::Matrix if !shape.is_concrete() => {
+            shape.dim0 = if port.default.is_empty() { 0 } else { 1 };
+            shape.dim1 = port.default.len() as u32;
+        }
+        Kind::TransferFunction if !shape.is_concrete() => {
+            // An open transfer function defaults to the identity, 1/1, with an unset sample time.
+            return (Shape::transfer_function(1, 1), vec![1.0, 1.0, 0.0]);
+        }
+        _ => {}
+    }
+    let data = if port.default.len() == shape.len() {
+        port.default.clone()
+    } else {
+        vec![0.0; shape.len()]
+    };
+    (shape, data)
+}
+
+/// Convert a TOML value to a value of `shape` (a zero dimension takes the value's size).
+pub fn value_for_port(value: &toml::Value, shape: Shape) -> Result<(Shape, Vec<f64>), String> {
+    let (got_shape, data) = match shape.kind {
+        Kind::Scalar => (Shape::scalar(), vec![number(value)?]),
+        Kind::Flag => (Shape::flag(), vec![flag(value)?]),
+        Kind::Vector => {
+            let v = numbers(value)?;
+            (Shape::vector(v.len() as u32), v)
+        }
+        Kind::Matrix => matrix(value)?,
+        Kind::TransferFunction => transfer_function(value)?,
+    };
+    let fits = |want: u32, got: u32| want == 0 || want == got;
+    if !fits(shape.dim0, got_shape.dim0) || !fits(shape.dim1, got_shape.dim1) {
+        return Err(format!("expected a {shape}, got a {got_shape}"));
+    }
+    Ok((got_shape, data))
+}
+
+/// The shape a TOML value has on its own: for `[variables]`.
+pub fn value_of_own_shape(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+    match value {
+        toml::Value::Integer(_) | toml::Value::Float(_) => {
+            Ok((Shape::scalar(), vec![number(value)?]))
+        }
+        toml::Value::Boolean(b) => Ok((Shape::flag(), vec![f64::from(u8::from(*b))])),
+        toml::Value::Array(a) if a.first().is_some_and(|x| x.is_array()) => matrix(value),
+        toml::Value::Array(_) => numbers(value).map(|v| (Shape::vector(v.len() as u32), v)),
+        toml::Value::Table(_) => transfer_function(value),
+        other => Err(format!(
+            "a {} is not a value (expected a number, boolean, array or {{ num, den, ts }})",
+            other.type_str()
+        )),
+    }
+}
+
+fn number(value: &toml::Value) -> Result<f64, String> {
+    match value {
+        toml::Value::Integer(i) => Ok(*i as f64),
+        toml::Value::Float(f) if f.is_finite() => Ok(*f),
+        toml::Value::Float(f) => Err(format!("expected a finite number, got {f}")),
+        other => Err(format!("expected a number, got a {}", other.type_str())),
+    }
+}
+
+fn flag(value: &toml::Value) -> Result<f64, String> {
+    match value {
+        toml::Value::Boolean(b) => Ok(f64::from(u8::from(*b))),
+        toml::Value::Integer(0) => Ok(0.0),
+        toml::Value::Integer(1) => Ok(1.0),
+        other => Err(format!("expected true or false, got {other}")),
+    }
+}
+
+fn numbers(value: &toml::Value) -> Result<Vec<f64>, String> {
+    match value {
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .map(|(i, x)| number(x).map_err(|e| format!("element {i}: {e}")))
+            .collect(),
+        other => Err(format!(
+            "expected an array of numbers, got a {}",
+            other.type_str()
+        )),
+    }
+}
+
+fn matrix(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+    let toml::Value::Array(rows) = value else {
+        return Err(format!(
+            "expected an array of rows, got a {}",
+            value.type_str()
+        ));
+    };
+    let mut data = Vec::new();
+    let mut cols = None;
+    for (i, row) in rows.iter().enumerate() {
+        let row = numbers(row).map_err(|e| format!("row {i}: {e}"))?;
+        if *cols.get_or_insert(row.len()) != row.len() {
+            return Err(format!(
+                "row {i} has {} columns, row 0 has {}",
+                row.len(),
+                cols.unwrap_or(0)
+            ));
+        }
+        data.extend(row);
+    }
+    Ok((
+        Shape::matrix(rows.len() as u32, cols.unwrap_or(0) as u32),
+        data,
+    ))
+}
+
+fn transfer_function(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+    let toml::Value::Table(t) = value else {
+        return Err(format!(
+            "expected {{ num = [...], den = [...], ts = seconds }}, got a {}",
+            value.type_str()
+        ));
+    };
+    if let Some(k) = t
+        .keys()
+        .find(|k| !matches!(k.as_str(), "num" | "den" | "ts"))
+    {
+        return Err(format!(
+            "unknown key '{k}' in a transfer function (expected num, den, ts)"
+        ));
+    }
+    let num = numbers(t.get("num").ok_or("a transfer function needs num")?)
+        .map_err(|e| format!("num: {e}"))?;
+    let den = numbers(t.get("den").ok_or("a transfer function needs den")?)
+        .map_err(|e| format!("den: {e}"))?;
+    if num.is_empty() || den.is_empty() || den[0] == 0.0 {
+        return Err("num and den must not be empty and den[0] must not be 0".into());
+    }
+    let ts = t.get("ts").map(number).transpose()?.unwrap_or(0.0);
+    Ok((
+        Shape::transfer_function(num.len() as u32, den.len() as u32),
+        transfer_function_data(&num, &den, ts),
+    ))
+}
+
+/// Outputs and parameters become variables; a name taken twice is two writers.
+fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
+    for p in prepared {
+        let inst = p.section.name.get_ref();
+        let mut outputs = p.instance.output_shapes().iter();
+        let mut params = p.params.iter();
+        for (port, name) in p.library.ports.iter().zip(&p.names) {
+            let (writer, shape, data) = match port.role {
+                Role::Output => {
+                    let shape = *outputs.next().expect("one shape per output");
+                    (
+                        Writer::Output {
+                            instance: inst.clone(),
+                            port: port.name.clone(),
+                        },
+                        shape,
+                        vec![0.0; shape.len()],
+                    )
+                }
+                Role::Parameter => {
+                    let (shape, data) = params.next().expect("one value per parameter");
+                    (
+                        Writer::Parameter {
+                            instance: inst.clone(),
+                            port: port.name.clone(),
+                        },
+                        *shape,
+                        data.clone(),
+                    )
+                }
+                Role::Input => continue,
+            };
+            let var = Variable {
+                name: name.var.clone(),
+                shape,
+                data,
+                unit: port.unit.clone(),
+                description: port.description.clone(),
+                writer: writer.clone(),
+            };
+            if let Err(existing) = pool.add(var) {
+                r.error(
+                    name.span.clone(),
+                    format!(
+                        "variable '{}' has two writers: {} and {}",
+                        name.var,
+                        pool.get(existing).writer.describe(),
+                        writer.describe()
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// `[variables]`: initial values of variables that nothing else writes.
+fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
+    for (name, value) in &config.variables {
+        if !valid_variable_name(name.get_ref()) {
+            r.error(
+                name.span(),
+                format!("'{}' is not a valid variable name", name.get_ref()),
+            );
+            continue;
+        }
+        let (shape, data) = match value_of_own_shape(value.get_ref()) {
+            Ok(v) => v,
+            Err(e) => {
+                r.error(value.span(), format!("variable '{}': {e}", name.get_ref()));
+                continue;
+            }
+        };
+        let var = Variable {
+            name: name.get_ref().clone(),
+            shape,
+            data,
+            unit: String::new(),
+            description: "declared in [variables]".into(),
+            writer: Writer::Declared,
+        };
+        if let Err(existing) = pool.add(var) {
+            r.error(
+                name.span(),
+                format!(
+                    "variable '{}' is declared in [variables] but {} writes it already",
+                    name.get_ref(),
+                    pool.get(existing).writer.describe()
+                ),
+            );
+        }
+    }
+}
+
+/// Resolve every input to a variable; check shapes. Unaliased inputs nothing writes get a
+/// variable of their own holding the port's default.
+fn bind_inputs(
+    prepared: &[Prepared],
+    pool: &mut Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Vec<Vec<Binding>> {
+    let mut all = Vec::new();
+    for p in prepared {
+        let inst = p.section.name.get_ref();
+        let mut bindings = Vec::new();
+        let mut shapes = p.instance.input_shapes().iter();
+        for (port, name) in p.library.ports.iter().zip(&p.names) {
+            if port.role != Role::Input {
+                continue;
+            }
+            let shape = *shapes.next().expect("one shape per input");
+            let id = match pool.id(&name.var) {
+                Some(id) => id,
+                None if name.aliased => {
+                    if !maybe_written.contains(&name.var) {
+                        r.error(
+                        name.span.clone(),
+                        format!(
+                            "input '{inst}.{}' reads '{}', but nothing writes it (no output is aliased to it and \
+                             it is not declared in [variables])",
+                            port.name, name.var
+                        ),
+                    );
+                    }
+                    bindings.push(Binding {
+                        var: usize::MAX,
+                        delayed: name.delayed,
+                    });
+                    continue;
+                }
+                None => {
+                    let data = if port.default.len() == shape.len() {
+                        port.default.clone()
+                    } else {
+                        vec![0.0; shape.len()]
+                    };
+                    let var = Variable {
+                        name: name.var.clone(),
+                        shape,
+                        data,
+                        unit: port.unit.clone(),
+                        description: port.description.clone(),
+                        writer: Writer::Default {
+                            instance: inst.clone(),
+                            port: port.name.clone(),
+                        },
+                    };
+                    pool.add(var).expect("name checked free")
+                }
+            };
+            let var = pool.get(id);
+            if var.shape != shape {
+                r.error(
+                    name.span.clone(),
+                    format!(
+                        "input '{inst}.{}' is a {shape} but '{}' is a {} (written by {})",
+                        port.name,
+                        name.var,
+                        var.shape,
+                        var.writer.describe()
+                    ),
+                );
+            }
+            bindings.push(Binding {
+                var: id,
+                delayed: name.delayed,
+            });
+        }
+        all.push(bindings);
+    }
+    all
+}
+
+/// Put instances into their loops in task order; check read-before-write within a loop.
+fn place_in_loops(
+    config: &Config,
+    prepared: Vec<Prepared>,
+    bindings: Vec<Vec<Binding>>,
+    pool: &mut Pool,
+    r: &mut Reporter,
+) -> (Vec<LoopPlan>, Vec<Instance>) {
+    let index_of: HashMap<&str, usize> = prepared
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (p.section.name.get_ref().as_str(), i))
+        .collect();
+    let declared: HashMap<&str, &InstanceSection> = config
+        .instances
+        .iter()
+        .map(|i| (i.name.get_ref().as_str(), i))
+        .collect();
+    // loop index and task position of each prepared instance
+    let mut placement: Vec<Option<(usize, usize)>> = vec![None; prepared.len()];
+    let mut periods = Vec::new();
+    for (li, l) in config.loops.iter().enumerate() {
+        periods.push(duration_value(&l.period, "period", r));
+        for (ti, task) in l.tasks.get_ref().iter().enumerate() {
+            let name = task.get_ref().as_str();
+            match index_of.get(name) {
+                Some(&pi) => match placement[pi] {
+                    Some((other, _)) => {
+                        let where_ = if other == li {
+                            "earlier in this loop".to_string()
+                        } else {
+                            format!("in loop '{}'", config.loops[other].name.get_ref())
+                        };
+                        r.error(task.span(), format!("instance '{name}' is already a task {where_}: an instance runs in one place"));
+                    }
+                    None => placement[pi] = Some((li, ti)),
+                },
+                // Declared but failed to build: its own error is reported already.
+                None if declared.contains_key(name) => {}
+                None => {
+                    let known: Vec<&str> = config
+                        .instances
+                        .iter()
+                        .map(|i| i.name.get_ref().as_str())
+                        .collect();
+                    r.error(
+                        task.span(),
+                        format!(
+                            "unknown instance '{name}' (instances: {})",
+                            known.join(", ")
+                        ),
+                    );
+                }
+            }
+        }
+        if l.tasks.get_ref().is_empty() {
+            r.error(
+                l.tasks.span(),
+                format!("loop '{}' has no tasks", l.name.get_ref()),
+            );
+        }
+    }
+
+    // Read-before-write: a task reading what a later task (or itself) of its loop writes.
+    let writer_at: HashMap<VarId, (usize, usize)> = prepared
+        .iter()
+        .enumerate()
+        .filter_map(|(pi, p)| placement[pi].map(|place| (p, place)))
+        .flat_map(|(p, place)| {
+            p.library
+                .ports
+                .iter()
+                .zip(&p.names)
+                .filter(|(port, _)| port.role == Role::Output)
+                .filter_map(move |(_, n)| Some((n.var.clone(), place)))
+                .collect::<Vec<_>>()
+        })
+        .filter_map(|(var, place)| pool.id(&var).map(|id| (id, place)))
+        .collect();
+    for (pi, p) in prepared.iter().enumerate() {
+        let Some((li, ti)) = placement[pi] else {
+            continue;
+        };
+        let inputs = p
+            .library
+            .ports
+            .iter()
+            .zip(&p.names)
+            .filter(|(port, _)| port.role == Role::Input);
+        for ((port, name), binding) in inputs.zip(&bindings[pi]) {
+            if binding.var == usize::MAX || binding.delayed {
+                continue;
+            }
+            if let Some(&(wl, wt)) = writer_at.get(&binding.var)
+                && wl == li
+                && wt >= ti
+            {
+                let inst = p.section.name.get_ref();
+                let by = if wt == ti {
+                    "the same task".to_string()
+                } else {
+                    format!(
+                        "'{}', a later task",
+                        config.loops[li].tasks.get_ref()[wt].get_ref()
+                    )
+                };
+                r.error(
+                    name.span.clone(),
+                    format!(
+                        "input '{inst}.{}' reads '{}' before {by} of loop '{}' writes it in the same tick; \
+                         put the writer first, or read last tick's value explicitly: {} = {{ var = \"{}\", delay = 1 }}",
+                        port.name,
+                        name.var,
+                        config.loops[li].name.get_ref(),
+                        port.name,
+                        name.var
+                    ),
+                );
+            }
+        }
+    }
+
+    // Assemble. Tasks keep config order inside each loop.
+    let mut slots: Vec<Vec<(usize, Task)>> = (0..config.loops.len()).map(|_| Vec::new()).collect();
+    let mut idle = Vec::new();
+    for (pi, (p, inputs)) in prepared.into_iter().zip(bindings).enumerate() {
+        let outputs = p
+            .library
+            .ports
+            .iter()
+            .zip(&p.names)
+            .filter(|(port, _)| port.role == Role::Output)
+            .map(|(_, n)| pool.id(&n.var).unwrap_or(usize::MAX))
+            .collect();
+        let params = p
+            .library
+            .ports
+            .iter()
+            .enumerate()
+            .zip(&p.names)
+            .filter(|((_, port), _)| port.role == Role::Parameter)
+            .map(|((i, _), n)| (i, pool.id(&n.var).unwrap_or(usize::MAX)))
+            .collect();
+        let task = Task {
+            instance: p.instance,
+            inputs,
+            outputs,
+            params,
+        };
+        match placement[pi] {
+            Some((li, ti)) => slots[li].push((ti, task)),
+            None => idle.push(task.instance),
+        }
+    }
+    let mut loops = Vec::new();
+    for ((l, mut tasks), period) in config.loops.iter().zip(slots).zip(periods) {
+        tasks.sort_by_key(|(ti, _)| *ti);
+        let name = l.name.get_ref().clone();
+        let mut host_var = |suffix: &str, value: f64, shape: Shape, description: &str| {
+            let var = Variable {
+                name: format!("{name}.{suffix}"),
+                shape,
+                data: vec![value],
+                unit: String::new(),
+                description: description.into(),
+                writer: Writer::Host,
+            };
+            pool.add(var).unwrap_or_else(|existing| {
+                r.error(
+                    l.name.span(),
+                    format!(
+                        "'{name}.{suffix}' is already written by {}",
+                        pool.get(existing).writer.describe()
+                    ),
+                );
+                usize::MAX
+            })
+        };
+        let mode_var = host_var("mode", 1.0, Shape::flag(), "loop mode: 1 auto, 0 manual");
+        let overruns_var = host_var(
+            "overruns",
+            0.0,
+            Shape::scalar(),
+            "ticks started a period late or longer than a period",
+        );
+        loops.push(LoopPlan {
+            name,
+            period: period.unwrap_or(Duration::from_secs(1)),
+            tasks: tasks.into_iter().map(|(_, t)| t).collect(),
+            mode_var,
+            overruns_var,
+        });
+    }
+    (loops, idle)
+}
+
+fn plan_historians(
+    sections: &[HistorianSection],
+    loops: &[LoopPlan],
+    pool: &Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Vec<HistorianPlan> {
+    let mut plans = Vec::new();
+    for h in sections {
+        let loop_index = loops.iter().position(|l| &l.name == h.loop_name.get_ref());
+        if loop_index.is_none() {
+            let names: Vec<&str> = loops.iter().map(|l| l.name.as_str()).collect();
+            r.error(
+                h.loop_name.span(),
+                format!(
+                    "unknown loop '{}' (loops: {})",
+                    h.loop_name.get_ref(),
+                    names.join(", ")
+                ),
+            );
+        }
+        let mut variables = Vec::new();
+        for v in &h.variables {
+            match pool.id(v.get_ref()) {
+                Some(id) => variables.push(id),
+                None if maybe_written.contains(v.get_ref()) => {}
+                None => r.error(
+                    v.span(),
+                    format!("historian: unknown variable '{}'", v.get_ref()),
+                ),
+            }
+        }
+        if h.variables.is_empty() {
+            variables = (0..pool.len()).collect();
+        }
+        if let Some(loop_index) = loop_index {
+            plans.push(HistorianPlan {
+                file: PathBuf::from(h.file.get_ref()),
+                loop_index,
+                variables,
+            });
+        }
+    }
+    plans
+}

@@ -1,0 +1,286 @@
+//! `tf`: a discrete transfer function with an integer delay, as a plant or a filter.
+//!
+//! y(t) = z^-d · N(z^-1)/D(z^-1) · u(t) + e(t), with e(t) white Gaussian noise of standard
+//! deviation `noise_std` from a ChaCha8 generator seeded with `seed` (portable and stable across
+//! platforms, so a seeded run is reproducible bit for bit).
+
+use multicon_control::Filter;
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+const IN_U: usize = 0;
+const OUT_Y: usize = 0;
+const OUT_MODEL: usize = 1;
+
+const PORT_NUM: usize = 3;
+const PORT_DEN: usize = 4;
+const PORT_NOISE: usize = 6;
+const PORT_MODEL: usize = 2;
+
+pub struct Tf {
+    filter: Filter,
+    /// The coefficients as given (the filter keeps them divided by den[0]).
+    num: Vec<f64>,
+    den: Vec<f64>,
+    noise_std: f64,
+    seed: u64,
+    rng: ChaCha8Rng,
+    /// The model as a transfer-function value: delay folded into the numerator, sample time.
+    model: Vec<f64>,
+    /// Sample time the model value was built for; NaN forces a rebuild.
+    model_period: f64,
+}
+
+impl Tf {
+    fn model_value(filter: &Filter, sample_time: f64) -> Vec<f64> {
+        let mut num = vec![0.0; filter.delay()];
+        num.extend_from_slice(filter.num());
+        multicon_sdk::transfer_function_data(&num, filter.den(), sample_time)
+    }
+}
+
+impl Act for Tf {
+    const INFO: PluginInfo = PluginInfo {
+        name: "tf",
+        version: env!("CARGO_PKG_VERSION"),
+        description: "Discrete transfer function z^-d N(z^-1)/D(z^-1) with optional output noise",
+        ports: &[
+            PortSpec::input("u", Shape::scalar()).describe("input"),
+            PortSpec::output("y", Shape::scalar()).describe("output, noise included"),
+            PortSpec::output("model", Shape::transfer_function(0, 0))
+                .describe("the model z^-d N/D (delay folded into the numerator)"),
+            PortSpec::parameter("num", Shape::vector(0))
+                .default(&[1.0])
+                .describe("numerator N(z^-1), ascending powers of z^-1"),
+            PortSpec::parameter("den", Shape::vector(0))
+                .default(&[1.0])
+                .describe("denominator D(z^-1), ascending powers of z^-1; den[0] != 0"),
+            PortSpec::parameter("delay", Shape::scalar())
+                .unit("samples")
+                .default(&[0.0])
+                .fixed()
+                .describe("pure delay d in samples"),
+            PortSpec::parameter("noise_std", Shape::scalar())
+                .default(&[0.0])
+                .describe("standard deviation of white output noise"),
+            PortSpec::parameter("seed", Shape::scalar())
+                .default(&[0.0])
+                .fixed()
+                .describe("noise generator seed"),
+        ],
+    };
+
+    fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
+        let (num, den) = (
+            params.vector("num")?.to_vec(),
+            params.vector("den")?.to_vec(),
+        );
+        let filter = Filter::new(&num, &den, params.count("delay")?).map_err(|e| e.to_string())?;
+        let noise_std = params.scalar("noise_std")?;
+        if noise_std < 0.0 {
+            return Err(format!("noise_std must be >= 0, got {noise_std}"));
+        }
+        let seed = params.count("seed")? as u64;
+        Ok(Tf {
+            model: Vec::new(),
+            model_period: f64::NAN,
+            filter,
+            num,
+            den,
+            noise_std,
+            seed,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    fn port_shape(&self, port: usize) -> Option<Shape> {
+        (port == PORT_MODEL).then(|| {
+            Shape::transfer_function(
+                (self.filter.delay() + self.filter.num().len()) as u32,
+                self.filter.den().len() as u32,
+            )
+        })
+    }
+
+    fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
+        let mut y = self.filter.step(ctx.scalar(IN_U));
+        if self.noise_std > 0.0 {
+            let e: f64 = StandardNormal.sample(&mut self.rng);
+            y += self.noise_std * e;
+        }
+        ctx.set(OUT_Y, y);
+        if self.model_period != ctx.period {
+            self.model = Tf::model_value(&self.filter, ctx.period);
+            self.model_period = ctx.period;
+        }
+        ctx.output(OUT_MODEL).copy_from_slice(&self.model);
+        Ok(())
+    }
+
+    fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
+        match port {
+            PORT_NUM | PORT_DEN => {
+                let (num, den) = if port == PORT_NUM {
+                    (value.as_slice(), &self.den[..])
+                } else {
+                    (&self.num[..], value.as_slice())
+                };
+                if num.len() != self.num.len() || den.len() != self.den.len() {
+                    return Err("the order of num and den is fixed once created".into());
+                }
+                let mut filter =
+                    Filter::new(num, den, self.filter.delay()).map_err(|e| e.to_string())?;
+                filter
+                    .set_state(&self.filter.state())
+                    .map_err(|e| e.to_string())?;
+                (self.num, self.den) = (num.to_vec(), den.to_vec());
+                self.filter = filter;
+                self.model_period = f64::NAN;
+                Ok(())
+            }
+            PORT_NOISE => {
+                let v = value.scalar();
+                if !(v >= 0.0 && v.is_finite()) {
+                    return Err(format!("noise_std must be finite and >= 0, got {v}"));
+                }
+                self.noise_std = v;
+                Ok(())
+            }
+            _ => Err(format!(
+                "parameter '{}' cannot be changed on line",
+                Self::INFO.ports[port].name
+            )),
+        }
+    }
+
+    /// State: the generator's position (in 32-bit words) then the filter's histories.
+    fn save_state(&self) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        bytes.extend_from_slice(&self.rng.get_word_pos().to_le_bytes());
+        for v in self.filter.state() {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        bytes
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let expected = 16 + 8 * self.filter.state_len();
+        if bytes.len() != expected {
+            return Err(format!(
+                "state of this tf instance is {expected} bytes, got {}",
+                bytes.len()
+            ));
+        }
+        let word_pos = u128::from_le_bytes(bytes[..16].try_into().expect("16 bytes"));
+        let state: Vec<f64> = bytes[16..]
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        self.filter.set_state(&state).map_err(|e| e.to_string())?;
+        self.rng = ChaCha8Rng::seed_from_u64(self.seed);
+        self.rng.set_word_pos(word_pos);
+        Ok(())
+    }
+}
+
+multicon_sdk::export_act!(Tf);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use multicon_sdk::harness::Harness;
+
+    fn plant(num: &'static [f64], den: &'static [f64], delay: &'static [f64]) -> Harness<Tf> {
+        let params = Params::defaults(&Tf::INFO)
+            .with("num", Shape::vector(num.len() as u32), num)
+            .with("den", Shape::vector(den.len() as u32), den)
+            .with("delay", Shape::scalar(), delay);
+        Harness::new(&params, 1.0).unwrap()
+    }
+
+    #[test]
+    fn first_order_with_delay_matches_its_difference_equation() {
+        // y(t) = 0.8 y(t-1) + 0.5 u(t-1-2), computed by hand for a unit step at t = 0.
+        let mut h = plant(&[0.0, 0.5], &[1.0, -0.8], &[2.0]);
+        let mut expected = Vec::new();
+        let mut y = 0.0;
+        for t in 0..10 {
+            if t >= 3 {
+                y = 0.8 * y + 0.5;
+            }
+            expected.push(y);
+        }
+        for e in expected {
+            h.set_input(IN_U, &[1.0]);
+            h.step().unwrap();
+            assert!(
+                (h.output(OUT_Y)[0] - e).abs() < 1e-15,
+                "{} vs {e}",
+                h.output(OUT_Y)[0]
+            );
+        }
+        // The model output folds the delay into the numerator: [0, 0, 0, 0.5] / [1, -0.8], ts.
+        assert_eq!(h.output(OUT_MODEL), &[0.0, 0.0, 0.0, 0.5, 1.0, -0.8, 1.0]);
+    }
+
+    #[test]
+    fn state_round_trip_reproduces_the_noise_and_the_dynamics() {
+        let params = Params::defaults(&Tf::INFO)
+            .with("num", Shape::vector(2), &[0.0, 0.3])
+            .with("den", Shape::vector(2), &[1.0, -0.9])
+            .with("noise_std", Shape::scalar(), &[0.1])
+            .with("seed", Shape::scalar(), &[7.0]);
+        let mut a: Harness<Tf> = Harness::new(&params, 1.0).unwrap();
+        for _ in 0..5 {
+            a.set_input(0, &[1.0]);
+            a.step().unwrap();
+        }
+        let saved = a.act.save_state();
+        let mut b: Harness<Tf> = Harness::new(&params, 1.0).unwrap();
+        b.act.load_state(&saved).unwrap();
+        b.tick = a.tick;
+        for _ in 0..5 {
+            a.set_input(0, &[1.0]);
+            b.set_input(0, &[1.0]);
+            a.step().unwrap();
+            b.step().unwrap();
+            assert_eq!(a.output(0)[0].to_bits(), b.output(0)[0].to_bits());
+        }
+        assert!(b.act.load_state(&saved[1..]).is_err());
+    }
+
+    #[test]
+    fn coefficients_change_on_line_but_not_the_order() {
+        let mut h = plant(&[0.0, 0.5], &[1.0, -0.8], &[0.0]);
+        h.act
+            .set_param(
+                PORT_NUM,
+                ValueRef {
+                    shape: Shape::vector(2),
+                    data: &[0.0, 1.0],
+                },
+            )
+            .unwrap();
+        let err = h.act.set_param(
+            PORT_DEN,
+            ValueRef {
+                shape: Shape::vector(3),
+                data: &[1.0, 0.1, 0.1],
+            },
+        );
+        assert!(err.unwrap_err().contains("order"));
+        assert!(
+            h.act
+                .set_param(
+                    PORT_NOISE,
+                    ValueRef {
+                        shape: Shape::scalar(),
+                        data: &[-1.0]
+                    }
+                )
+                .is_err()
+        );
+    }
+}

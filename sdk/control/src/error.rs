@@ -1,0 +1,79 @@
+//! The one error type of this crate.
+//!
+//! Every fallible constructor or setter returns [`ControlError`], so callers
+//! (the host's config loader, ACT plugins) can report a precise reason for
+//! rejecting a model instead of silently running a filter that would produce
+//! NaN or divide by zero in the real-time loop.
+
+use thiserror::Error;
+
+/// Why a control-math object could not be built or updated.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ControlError {
+    /// A coefficient vector that must have at least one entry was empty.
+    #[error("{what} coefficient vector is empty")]
+    EmptyCoefficients {
+        /// Which vector (e.g. "numerator", "denominator").
+        what: &'static str,
+    },
+    /// The leading denominator coefficient (`den[0]` in z^-1, or the highest
+    /// power of s for continuous models) is zero, so the model is not causal
+    /// / cannot be normalised.
+    #[error("leading denominator coefficient is zero; the model cannot be normalised")]
+    ZeroLeadingDenominator,
+    /// A coefficient or parameter is NaN or infinite.
+    #[error("{what}[{index}] = {value} is not finite")]
+    NonFinite {
+        /// Which vector or parameter.
+        what: &'static str,
+        /// Position in the vector (0 for scalars).
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A saved state does not fit this filter.
+    #[error("state has length {got}, but this filter needs {expected}")]
+    StateLength {
+        /// Required length.
+        expected: usize,
+        /// Supplied length.
+        got: usize,
+    },
+    /// A scalar parameter is outside its allowed range.
+    #[error("invalid parameter {name} = {value}: {reason}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What was expected.
+        reason: &'static str,
+    },
+    /// A continuous transfer function is improper (numerator degree larger
+    /// than denominator degree) and has no state-space realisation.
+    #[error(
+        "improper transfer function: numerator degree {num_degree} > denominator degree {den_degree}"
+    )]
+    Improper {
+        /// Degree of the numerator in s.
+        num_degree: usize,
+        /// Degree of the denominator in s.
+        den_degree: usize,
+    },
+    /// A numerical routine (eigenvalues, matrix exponential, root bracketing)
+    /// did not produce a usable result.
+    #[error("numerical failure: {0}")]
+    Numerical(&'static str),
+}
+
+/// Check that every value of `v` is finite, naming the vector in the error.
+pub(crate) fn check_finite(what: &'static str, v: &[f64]) -> Result<(), ControlError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(ControlError::NonFinite {
+            what,
+            index,
+            value: v[index],
+        }),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,236 @@
+/* Multicon ACT plugin ABI. Generated from sdk/src/abi.rs by cbindgen: do not edit. */
+
+#ifndef MULTICON_H
+#define MULTICON_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+// ABI major version. A host refuses plugins of any other major.
+#define MC_ABI_MAJOR 1
+
+// ABI minor version. A host accepts plugins whose minor is at most its own.
+#define MC_ABI_MINOR 0
+
+// Status: success.
+#define MC_OK 0
+
+// Status: failure; a message has been written into the error buffer.
+#define MC_ERR 1
+
+// Status of `save_state`: the buffer is too small; `*out_len` holds the size needed.
+#define MC_ERR_BUFFER_TOO_SMALL 2
+
+// Port role: read from the pool every step.
+#define MC_ROLE_INPUT 0
+
+// Port role: written to the pool every step.
+#define MC_ROLE_OUTPUT 1
+
+// Port role: given at create time, changeable on line through `set_param` where allowed.
+#define MC_ROLE_PARAMETER 2
+
+// Value kind: one `f64`.
+#define MC_KIND_SCALAR 0
+
+// Value kind: one `f64`, 0.0 for false and 1.0 for true (any non-zero reads as true).
+#define MC_KIND_FLAG 1
+
+// Value kind: `dim0` `f64`s.
+#define MC_KIND_VECTOR 2
+
+// Value kind: `dim0` rows by `dim1` columns, row-major.
+#define MC_KIND_MATRIX 3
+
+// Value kind: transfer function in powers of z^-1. `dim0` numerator coefficients, then `dim1`
+// denominator coefficients, then the sample time in seconds: `dim0 + dim1 + 1` values.
+#define MC_KIND_TRANSFER_FUNCTION 4
+
+// Loop mode: the operator (or a fault) holds the outputs; controllers track.
+#define MC_MODE_MANUAL 0
+
+// Loop mode: controllers compute their outputs.
+#define MC_MODE_AUTO 1
+
+// Port flag (parameters): may only be given at create time; `set_param` is never called for it.
+#define MC_PORT_FIXED 1
+
+// Log level passed to [`McHost::log`].
+#define MC_LOG_ERROR 1
+
+// Log level passed to [`McHost::log`].
+#define MC_LOG_WARN 2
+
+// Log level passed to [`McHost::log`].
+#define MC_LOG_INFO 3
+
+// Log level passed to [`McHost::log`].
+#define MC_LOG_DEBUG 4
+
+// Log level passed to [`McHost::log`].
+#define MC_LOG_TRACE 5
+
+// The kind and dimensions of a value.
+//
+// Scalar and flag: `dim0 = dim1 = 1`. Vector: `dim0` = length, `dim1 = 1`. Matrix: rows and
+// columns. Transfer function: numerator and denominator lengths. In a port descriptor a zero
+// dimension means "set per instance": the host asks the instance through `port_shape`.
+typedef struct {
+  uint32_t kind;
+  uint32_t dim0;
+  uint32_t dim1;
+} McShape;
+
+// One entry of a plugin's port table.
+typedef struct {
+  const char *name;
+  // `MC_ROLE_*`.
+  uint32_t role;
+  // `MC_PORT_*` bits.
+  uint32_t flags;
+  // Kind and dimensions; a zero dimension is set per instance (see `port_shape`).
+  McShape shape;
+  uint32_t reserved;
+  // Engineering unit, e.g. "degC", "%", "1/s"; empty when dimensionless.
+  const char *unit;
+  // One line for `multicon plugins NAME` and the operator's `ls`.
+  const char *description;
+  // Default value of inputs and parameters (`default_len` values, laid out as the shape says;
+  // for a dynamic dimension it gives the default length). Null means zeros.
+  const double *default_value;
+  size_t default_len;
+} McPortDesc;
+
+// A read-only value: `len` `f64`s at `data`, laid out as `shape` says.
+typedef struct {
+  McShape shape;
+  const double *data;
+  size_t len;
+} McValue;
+
+// Host log callback: `msg` is `len` bytes of UTF-8, not necessarily NUL-terminated.
+typedef void (*McLogFn)(void *user, uint32_t level, const char *msg, size_t len);
+
+// Services the host offers a plugin. Valid for the duration of the call it is passed to.
+typedef struct {
+  // Size of this struct as the host built it (fields are appended in later minors).
+  uint32_t size;
+  uint32_t reserved;
+  // Opaque host pointer to pass back to the callbacks.
+  void *user;
+  // Log through the host: plugins do not print.
+  McLogFn log;
+} McHost;
+
+// A host-owned buffer for an error message: the plugin writes at most `cap - 1` bytes of UTF-8
+// and a terminating NUL.
+typedef struct {
+  char *ptr;
+  size_t cap;
+} McErrorBuf;
+
+// Create an instance from its parameters: one value per parameter port, in port-table order.
+typedef int32_t (*McCreateFn)(const McValue *params,
+                              size_t n_params,
+                              const McHost *host,
+                              void **out_instance,
+                              McErrorBuf err);
+
+// The shape of port `port` (index in the port table) for this instance.
+typedef int32_t (*McPortShapeFn)(void *instance, uint32_t port, McShape *out_shape);
+
+// A value the plugin writes in place. The host allocates `len` `f64`s for the port's shape and
+// fills them with the variable's current value before each call, so an output a plugin leaves
+// alone keeps (holds) its value.
+typedef struct {
+  McShape shape;
+  double *data;
+  size_t len;
+} McValueMut;
+
+// Everything a plugin sees in one call of `step` or `set_mode`.
+typedef struct {
+  // Size of this struct as the host built it.
+  uint32_t size;
+  // `MC_MODE_AUTO` or `MC_MODE_MANUAL`.
+  uint32_t mode;
+  // Time of this tick in seconds since the start of the run (simulated or process time).
+  double time;
+  // The loop's sample period in seconds.
+  double period;
+  // Number of this tick of the loop, from 0.
+  uint64_t tick;
+  // One value per input port, in port-table order.
+  const McValue *inputs;
+  size_t n_inputs;
+  // One value per output port, in port-table order.
+  const McValueMut *outputs;
+  size_t n_outputs;
+  const McHost *host;
+} McStepContext;
+
+// One sample: read `ctx.inputs`, write `ctx.outputs`.
+typedef int32_t (*McStepFn)(void *instance, const McStepContext *ctx, McErrorBuf err);
+
+// Change parameter `port` (index in the port table) on line; reject with a reason.
+typedef int32_t (*McSetParamFn)(void *instance, uint32_t port, const McValue *value, McErrorBuf err);
+
+// The loop changes mode. `ctx` carries the current inputs and outputs (for bumpless transfer).
+typedef int32_t (*McSetModeFn)(void *instance,
+                               uint32_t mode,
+                               const McStepContext *ctx,
+                               McErrorBuf err);
+
+// Write the instance's state into `buf`. With too small a `cap`, return
+// `MC_ERR_BUFFER_TOO_SMALL` and set `*out_len` to the size needed.
+typedef int32_t (*McSaveStateFn)(void *instance,
+                                 uint8_t *buf,
+                                 size_t cap,
+                                 size_t *out_len,
+                                 McErrorBuf err);
+
+// Restore state written by `save_state` of the same plugin version.
+typedef int32_t (*McLoadStateFn)(void *instance, const uint8_t *buf, size_t len, McErrorBuf err);
+
+// Free the instance.
+typedef void (*McDestroyFn)(void *instance);
+
+// What a plugin exports. Function pointers may only be null where noted. Version 1.0 of the ABI has exactly these fields; later minors append.
+typedef struct {
+  uint32_t abi_major;
+  uint32_t abi_minor;
+  // `sizeof(McPluginDescriptor)` as the plugin was compiled.
+  uint32_t size;
+  // `sizeof(McPortDesc)` as the plugin was compiled: the stride of `ports`.
+  uint32_t port_desc_size;
+  const char *name;
+  const char *version;
+  const char *description;
+  const McPortDesc *ports;
+  size_t n_ports;
+  McCreateFn create;
+  // May be null when no port has a dynamic dimension.
+  McPortShapeFn port_shape;
+  McStepFn step;
+  // May be null when no parameter can change on line.
+  McSetParamFn set_param;
+  // May be null when the plugin ignores mode changes.
+  McSetModeFn set_mode;
+  // May be null for a stateless plugin.
+  McSaveStateFn save_state;
+  McLoadStateFn load_state;
+  McDestroyFn destroy;
+} McPluginDescriptor;
+
+#endif  /* MULTICON_H */
+
+/* The one symbol a plugin exports. */
+#define MC_DESCRIPTOR_SYMBOL "multicon_plugin_descriptor"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+const McPluginDescriptor *multicon_plugin_descriptor(void);
+#ifdef __cplusplus
+}
+#endif

@@ -1,0 +1,284 @@
+//! The stable C ABI between the Multicon host and an ACT plugin.
+//!
+//! Everything here is plain C data: `#[repr(C)]` structs, integer constants and `extern "C"`
+//! function pointers. `include/multicon.h` is generated from this file by cbindgen, so a plugin
+//! written in C sees exactly these definitions.
+//!
+//! Rules that keep the ABI stable:
+//! - A plugin exports one symbol, `multicon_plugin_descriptor`, returning a pointer to a
+//!   [`McPluginDescriptor`] that lives as long as the library is loaded.
+//! - The descriptor starts with the ABI major and minor version and its own size. The host reads
+//!   those three fields first and refuses the plugin when the major differs, when the plugin needs
+//!   a newer minor than the host has, or when the size is smaller than that minor requires.
+//! - Fields are only ever appended (a minor bump); a field's meaning never changes without a
+//!   major bump. Port descriptors carry their own stride (`port_desc_size`) for the same reason.
+//! - Strings are NUL-terminated UTF-8. Arrays are a pointer plus a length. Errors come back as a
+//!   status code plus a message written into a host-owned buffer ([`McErrorBuf`]).
+//! - Values are arrays of `f64` with a shape ([`McShape`]): scalars, flags (0.0 / 1.0), vectors,
+//!   row-major matrices and transfer functions.
+
+use core::ffi::{c_char, c_void};
+
+/// ABI major version. A host refuses plugins of any other major.
+pub const MC_ABI_MAJOR: u32 = 1;
+/// ABI minor version. A host accepts plugins whose minor is at most its own.
+pub const MC_ABI_MINOR: u32 = 0;
+
+/// Status: success.
+pub const MC_OK: i32 = 0;
+/// Status: failure; a message has been written into the error buffer.
+pub const MC_ERR: i32 = 1;
+/// Status of `save_state`: the buffer is too small; `*out_len` holds the size needed.
+pub const MC_ERR_BUFFER_TOO_SMALL: i32 = 2;
+
+/// Port role: read from the pool every step.
+pub const MC_ROLE_INPUT: u32 = 0;
+/// Port role: written to the pool every step.
+pub const MC_ROLE_OUTPUT: u32 = 1;
+/// Port role: given at create time, changeable on line through `set_param` where allowed.
+pub const MC_ROLE_PARAMETER: u32 = 2;
+
+/// Value kind: one `f64`.
+pub const MC_KIND_SCALAR: u32 = 0;
+/// Value kind: one `f64`, 0.0 for false and 1.0 for true (any non-zero reads as true).
+pub const MC_KIND_FLAG: u32 = 1;
+/// Value kind: `dim0` `f64`s.
+pub const MC_KIND_VECTOR: u32 = 2;
+/// Value kind: `dim0` rows by `dim1` columns, row-major.
+pub const MC_KIND_MATRIX: u32 = 3;
+/// Value kind: transfer function in powers of z^-1. `dim0` numerator coefficients, then `dim1`
+/// denominator coefficients, then the sample time in seconds: `dim0 + dim1 + 1` values.
+pub const MC_KIND_TRANSFER_FUNCTION: u32 = 4;
+
+/// Loop mode: the operator (or a fault) holds the outputs; controllers track.
+pub const MC_MODE_MANUAL: u32 = 0;
+/// Loop mode: controllers compute their outputs.
+pub const MC_MODE_AUTO: u32 = 1;
+
+/// Port flag (parameters): may only be given at create time; `set_param` is never called for it.
+pub const MC_PORT_FIXED: u32 = 1;
+
+/// Log level passed to [`McHost::log`].
+pub const MC_LOG_ERROR: u32 = 1;
+/// Log level passed to [`McHost::log`].
+pub const MC_LOG_WARN: u32 = 2;
+/// Log level passed to [`McHost::log`].
+pub const MC_LOG_INFO: u32 = 3;
+/// Log level passed to [`McHost::log`].
+pub const MC_LOG_DEBUG: u32 = 4;
+/// Log level passed to [`McHost::log`].
+pub const MC_LOG_TRACE: u32 = 5;
+
+/// The kind and dimensions of a value.
+///
+/// Scalar and flag: `dim0 = dim1 = 1`. Vector: `dim0` = length, `dim1 = 1`. Matrix: rows and
+/// columns. Transfer function: numerator and denominator lengths. In a port descriptor a zero
+/// dimension means "set per instance": the host asks the instance through `port_shape`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct McShape {
+    pub kind: u32,
+    pub dim0: u32,
+    pub dim1: u32,
+}
+
+/// A read-only value: `len` `f64`s at `data`, laid out as `shape` says.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McValue {
+    pub shape: McShape,
+    pub data: *const f64,
+    pub len: usize,
+}
+
+/// A value the plugin writes in place. The host allocates `len` `f64`s for the port's shape and
+/// fills them with the variable's current value before each call, so an output a plugin leaves
+/// alone keeps (holds) its value.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McValueMut {
+    pub shape: McShape,
+    pub data: *mut f64,
+    pub len: usize,
+}
+
+/// A host-owned buffer for an error message: the plugin writes at most `cap - 1` bytes of UTF-8
+/// and a terminating NUL.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McErrorBuf {
+    pub ptr: *mut c_char,
+    pub cap: usize,
+}
+
+/// Host log callback: `msg` is `len` bytes of UTF-8, not necessarily NUL-terminated.
+pub type McLogFn =
+    Option<unsafe extern "C" fn(user: *mut c_void, level: u32, msg: *const c_char, len: usize)>;
+
+/// Services the host offers a plugin. Valid for the duration of the call it is passed to.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McHost {
+    /// Size of this struct as the host built it (fields are appended in later minors).
+    pub size: u32,
+    pub reserved: u32,
+    /// Opaque host pointer to pass back to the callbacks.
+    pub user: *mut c_void,
+    /// Log through the host: plugins do not print.
+    pub log: McLogFn,
+}
+
+/// Everything a plugin sees in one call of `step` or `set_mode`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McStepContext {
+    /// Size of this struct as the host built it.
+    pub size: u32,
+    /// `MC_MODE_AUTO` or `MC_MODE_MANUAL`.
+    pub mode: u32,
+    /// Time of this tick in seconds since the start of the run (simulated or process time).
+    pub time: f64,
+    /// The loop's sample period in seconds.
+    pub period: f64,
+    /// Number of this tick of the loop, from 0.
+    pub tick: u64,
+    /// One value per input port, in port-table order.
+    pub inputs: *const McValue,
+    pub n_inputs: usize,
+    /// One value per output port, in port-table order.
+    pub outputs: *const McValueMut,
+    pub n_outputs: usize,
+    pub host: *const McHost,
+}
+
+/// One entry of a plugin's port table.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McPortDesc {
+    pub name: *const c_char,
+    /// `MC_ROLE_*`.
+    pub role: u32,
+    /// `MC_PORT_*` bits.
+    pub flags: u32,
+    /// Kind and dimensions; a zero dimension is set per instance (see `port_shape`).
+    pub shape: McShape,
+    pub reserved: u32,
+    /// Engineering unit, e.g. "degC", "%", "1/s"; empty when dimensionless.
+    pub unit: *const c_char,
+    /// One line for `multicon plugins NAME` and the operator's `ls`.
+    pub description: *const c_char,
+    /// Default value of inputs and parameters (`default_len` values, laid out as the shape says;
+    /// for a dynamic dimension it gives the default length). Null means zeros.
+    pub default_value: *const f64,
+    pub default_len: usize,
+}
+
+/// Create an instance from its parameters: one value per parameter port, in port-table order.
+pub type McCreateFn = Option<
+    unsafe extern "C" fn(
+        params: *const McValue,
+        n_params: usize,
+        host: *const McHost,
+        out_instance: *mut *mut c_void,
+        err: McErrorBuf,
+    ) -> i32,
+>;
+/// The shape of port `port` (index in the port table) for this instance.
+pub type McPortShapeFn =
+    Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, out_shape: *mut McShape) -> i32>;
+/// One sample: read `ctx.inputs`, write `ctx.outputs`.
+pub type McStepFn = Option<
+    unsafe extern "C" fn(instance: *mut c_void, ctx: *const McStepContext, err: McErrorBuf) -> i32,
+>;
+/// Change parameter `port` (index in the port table) on line; reject with a reason.
+pub type McSetParamFn = Option<
+    unsafe extern "C" fn(
+        instance: *mut c_void,
+        port: u32,
+        value: *const McValue,
+        err: McErrorBuf,
+    ) -> i32,
+>;
+/// The loop changes mode. `ctx` carries the current inputs and outputs (for bumpless transfer).
+pub type McSetModeFn = Option<
+    unsafe extern "C" fn(
+        instance: *mut c_void,
+        mode: u32,
+        ctx: *const McStepContext,
+        err: McErrorBuf,
+    ) -> i32,
+>;
+/// Write the instance's state into `buf`. With too small a `cap`, return
+/// `MC_ERR_BUFFER_TOO_SMALL` and set `*out_len` to the size needed.
+pub type McSaveStateFn = Option<
+    unsafe extern "C" fn(
+        instance: *mut c_void,
+        buf: *mut u8,
+        cap: usize,
+        out_len: *mut usize,
+        err: McErrorBuf,
+    ) -> i32,
+>;
+/// Restore state written by `save_state` of the same plugin version.
+pub type McLoadStateFn = Option<
+    unsafe extern "C" fn(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32,
+>;
+/// Free the instance.
+pub type McDestroyFn = Option<unsafe extern "C" fn(instance: *mut c_void)>;
+
+/// What a plugin exports. Function pointers may only be null where noted. Version 1.0 of the ABI has exactly these fields; later minors append.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McPluginDescriptor {
+    pub abi_major: u32,
+    pub abi_minor: u32,
+    /// `sizeof(McPluginDescriptor)` as the plugin was compiled.
+    pub size: u32,
+    /// `sizeof(McPortDesc)` as the plugin was compiled: the stride of `ports`.
+    pub port_desc_size: u32,
+    pub name: *const c_char,
+    pub version: *const c_char,
+    pub description: *const c_char,
+    pub ports: *const McPortDesc,
+    pub n_ports: usize,
+    pub create: McCreateFn,
+    /// May be null when no port has a dynamic dimension.
+    pub port_shape: McPortShapeFn,
+    pub step: McStepFn,
+    /// May be null when no parameter can change on line.
+    pub set_param: McSetParamFn,
+    /// May be null when the plugin ignores mode changes.
+    pub set_mode: McSetModeFn,
+    /// May be null for a stateless plugin.
+    pub save_state: McSaveStateFn,
+    pub load_state: McLoadStateFn,
+    pub destroy: McDestroyFn,
+}
+
+/// The leading fields every descriptor of every ABI version starts with: the host reads only
+/// these before it has checked the versions.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct McAbiHeader {
+    pub abi_major: u32,
+    pub abi_minor: u32,
+    pub size: u32,
+    pub port_desc_size: u32,
+}
+
+/// Type of the one symbol a plugin exports.
+pub type McDescriptorFn = unsafe extern "C" fn() -> *const McPluginDescriptor;
+
+/// Name of the one symbol a plugin exports.
+pub const MC_DESCRIPTOR_SYMBOL: &str = "multicon_plugin_descriptor";
+
+/// The smallest descriptor and port-descriptor sizes a plugin of ABI minor `minor` may present.
+pub const fn min_sizes_for_minor(minor: u32) -> Option<(usize, usize)> {
+    match minor {
+        0 => Some((
+            core::mem::size_of::<McPluginDescriptor>(),
+            core::mem::size_of::<McPortDesc>(),
+        )),
+        _ => None,
+    }
+}

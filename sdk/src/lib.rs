@@ -1,0 +1,63 @@
+//! The Multicon SDK: the stable C ABI ([`abi`]) between the host and ACT plugins, and a safe Rust
+//! API on top of it.
+//!
+//! A Rust plugin describes its ports in a `const` [`PluginInfo`], implements [`Act`], and calls
+//! [`export_act!`] once. A C plugin includes `include/multicon.h` and fills in the same
+//! descriptor by hand (see `plugins/c-gain`).
+//!
+//! ```
+//! use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext};
+//!
+//! pub struct Gain { k: f64 }
+//!
+//! impl Act for Gain {
+//!     const INFO: PluginInfo = PluginInfo {
+//!         name: "gain",
+//!         version: "1.0.0",
+//!         description: "y = k u",
+//!         ports: &[
+//!             PortSpec::input("u", Shape::scalar()),
+//!             PortSpec::output("y", Shape::scalar()),
+//!             PortSpec::parameter("k", Shape::scalar()).default(&[1.0]),
+//!         ],
+//!     };
+//!     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
+//!         Ok(Gain { k: params.scalar("k")? })
+//!     }
+//!     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
+//!         let y = self.k * ctx.scalar(0);
+//!         ctx.set(0, y);
+//!         Ok(())
+//!     }
+//! }
+//! multicon_sdk::export_act!(Gain);
+//! ```
+
+pub mod abi;
+mod act;
+pub mod harness;
+pub mod raw;
+mod value;
+
+pub use act::{
+    Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, raw_slice,
+};
+pub use value::{Kind, Mode, Shape, TfRef, ValueRef, transfer_function_data};
+
+/// Export `$ty` (an [`Act`]) as this library's plugin: defines the one C symbol,
+/// `multicon_plugin_descriptor`, checked at compile time against [`abi::McDescriptorFn`].
+#[macro_export]
+macro_rules! export_act {
+    ($ty:ty) => {
+        /// The plugin's descriptor, built once and kept for the life of the library.
+        #[unsafe(no_mangle)]
+        pub extern "C" fn multicon_plugin_descriptor() -> *const $crate::abi::McPluginDescriptor {
+            static DESCRIPTOR: ::std::sync::OnceLock<$crate::raw::DescriptorHolder> =
+                ::std::sync::OnceLock::new();
+            DESCRIPTOR
+                .get_or_init($crate::raw::DescriptorHolder::new::<$ty>)
+                .as_ptr()
+        }
+        const _: $crate::abi::McDescriptorFn = multicon_plugin_descriptor;
+    };
+}

@@ -1,0 +1,244 @@
+//! Safe views of the ABI's values: shapes, kinds and borrowed `f64` data.
+
+use crate::abi;
+use std::fmt;
+
+/// What a value is. Mirrors the `MC_KIND_*` constants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Kind {
+    Scalar,
+    Flag,
+    Vector,
+    Matrix,
+    TransferFunction,
+}
+
+impl Kind {
+    pub const fn to_raw(self) -> u32 {
+        match self {
+            Kind::Scalar => abi::MC_KIND_SCALAR,
+            Kind::Flag => abi::MC_KIND_FLAG,
+            Kind::Vector => abi::MC_KIND_VECTOR,
+            Kind::Matrix => abi::MC_KIND_MATRIX,
+            Kind::TransferFunction => abi::MC_KIND_TRANSFER_FUNCTION,
+        }
+    }
+
+    pub const fn from_raw(raw: u32) -> Option<Kind> {
+        match raw {
+            abi::MC_KIND_SCALAR => Some(Kind::Scalar),
+            abi::MC_KIND_FLAG => Some(Kind::Flag),
+            abi::MC_KIND_VECTOR => Some(Kind::Vector),
+            abi::MC_KIND_MATRIX => Some(Kind::Matrix),
+            abi::MC_KIND_TRANSFER_FUNCTION => Some(Kind::TransferFunction),
+            _ => None,
+        }
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Kind::Scalar => "scalar",
+            Kind::Flag => "flag",
+            Kind::Vector => "vector",
+            Kind::Matrix => "matrix",
+            Kind::TransferFunction => "transfer function",
+        }
+    }
+}
+
+/// Kind plus dimensions. A zero dimension in a port specification means "set per instance".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Shape {
+    pub kind: Kind,
+    pub dim0: u32,
+    pub dim1: u32,
+}
+
+impl Shape {
+    pub const fn scalar() -> Shape {
+        Shape {
+            kind: Kind::Scalar,
+            dim0: 1,
+            dim1: 1,
+        }
+    }
+    pub const fn flag() -> Shape {
+        Shape {
+            kind: Kind::Flag,
+            dim0: 1,
+            dim1: 1,
+        }
+    }
+    /// A vector of `len` elements; `len = 0` means the instance decides.
+    pub const fn vector(len: u32) -> Shape {
+        Shape {
+            kind: Kind::Vector,
+            dim0: len,
+            dim1: 1,
+        }
+    }
+    pub const fn matrix(rows: u32, cols: u32) -> Shape {
+        Shape {
+            kind: Kind::Matrix,
+            dim0: rows,
+            dim1: cols,
+        }
+    }
+    /// A transfer function with `num` numerator and `den` denominator coefficients.
+    pub const fn transfer_function(num: u32, den: u32) -> Shape {
+        Shape {
+            kind: Kind::TransferFunction,
+            dim0: num,
+            dim1: den,
+        }
+    }
+
+    /// True when every dimension is known.
+    pub const fn is_concrete(&self) -> bool {
+        self.dim0 > 0 && self.dim1 > 0
+    }
+
+    /// Number of `f64`s a value of this shape occupies.
+    pub const fn len(&self) -> usize {
+        let (a, b) = (self.dim0 as usize, self.dim1 as usize);
+        match self.kind {
+            Kind::Scalar | Kind::Flag => 1,
+            Kind::Vector => a,
+            Kind::Matrix => a * b,
+            Kind::TransferFunction => a + b + 1,
+        }
+    }
+
+    pub const fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub const fn to_raw(self) -> abi::McShape {
+        abi::McShape {
+            kind: self.kind.to_raw(),
+            dim0: self.dim0,
+            dim1: self.dim1,
+        }
+    }
+
+    pub const fn from_raw(raw: abi::McShape) -> Option<Shape> {
+        match Kind::from_raw(raw.kind) {
+            Some(kind) => Some(Shape {
+                kind,
+                dim0: raw.dim0,
+                dim1: raw.dim1,
+            }),
+            None => None,
+        }
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let dim = |d: u32| {
+            if d == 0 {
+                "n".to_string()
+            } else {
+                d.to_string()
+            }
+        };
+        match self.kind {
+            Kind::Scalar | Kind::Flag => write!(f, "{}", self.kind.name()),
+            Kind::Vector => write!(f, "vector[{}]", dim(self.dim0)),
+            Kind::Matrix => write!(f, "matrix[{}x{}]", dim(self.dim0), dim(self.dim1)),
+            Kind::TransferFunction => {
+                write!(
+                    f,
+                    "transfer function[{}/{}]",
+                    dim(self.dim0),
+                    dim(self.dim1)
+                )
+            }
+        }
+    }
+}
+
+/// A borrowed value: data laid out as the shape says.
+#[derive(Debug, Clone, Copy)]
+pub struct ValueRef<'a> {
+    pub shape: Shape,
+    pub data: &'a [f64],
+}
+
+impl<'a> ValueRef<'a> {
+    /// The first element: the value of a scalar.
+    pub fn scalar(&self) -> f64 {
+        self.data.first().copied().unwrap_or(0.0)
+    }
+    /// A flag's value: any non-zero reads as true.
+    pub fn flag(&self) -> bool {
+        self.scalar() != 0.0
+    }
+    pub fn as_slice(&self) -> &'a [f64] {
+        self.data
+    }
+    /// A matrix's element at `row`, `col` (row-major).
+    pub fn at(&self, row: usize, col: usize) -> f64 {
+        self.data[row * self.shape.dim1 as usize + col]
+    }
+    /// A transfer function's numerator, denominator and sample time.
+    pub fn transfer_function(&self) -> Option<TfRef<'a>> {
+        if self.shape.kind != Kind::TransferFunction || self.data.len() != self.shape.len() {
+            return None;
+        }
+        let n = self.shape.dim0 as usize;
+        let d = self.shape.dim1 as usize;
+        Some(TfRef {
+            num: &self.data[..n],
+            den: &self.data[n..n + d],
+            sample_time: self.data[n + d],
+        })
+    }
+}
+
+/// A transfer function in powers of z^-1, borrowed from a value.
+#[derive(Debug, Clone, Copy)]
+pub struct TfRef<'a> {
+    pub num: &'a [f64],
+    pub den: &'a [f64],
+    pub sample_time: f64,
+}
+
+/// Lay out a transfer function as a value's data: numerator, denominator, sample time.
+pub fn transfer_function_data(num: &[f64], den: &[f64], sample_time: f64) -> Vec<f64> {
+    let mut data = Vec::with_capacity(num.len() + den.len() + 1);
+    data.extend_from_slice(num);
+    data.extend_from_slice(den);
+    data.push(sample_time);
+    data
+}
+
+/// Operating mode of a loop as a plugin sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    Manual,
+    Auto,
+}
+
+impl Mode {
+    pub const fn to_raw(self) -> u32 {
+        match self {
+            Mode::Manual => abi::MC_MODE_MANUAL,
+            Mode::Auto => abi::MC_MODE_AUTO,
+        }
+    }
+    /// Unknown values read as manual: the safe side.
+    pub const fn from_raw(raw: u32) -> Mode {
+        if raw == abi::MC_MODE_AUTO {
+            Mode::Auto
+        } else {
+            Mode::Manual
+        }
+    }
+    pub const fn name(self) -> &'static str {
+        match self {
+            Mode::Manual => "manual",
+            Mode::Auto => "auto",
+        }
+    }
+}
