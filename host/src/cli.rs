@@ -18,11 +18,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "multicon",
-    version,
-    about = "Multicon: a real-time control executive for ACT plugins"
-)]
+#[command(name = "multicon", version, about = "Multicon: a real-time control executive for ACT plugins")]
 pub struct Cli {
     /// More log output (-v debug, -vv trace); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
@@ -85,11 +81,7 @@ pub fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             let _ = e.print();
-            return if e.use_stderr() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::SUCCESS
-            };
+            return if e.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
         }
     };
     init_logging(cli.verbose, cli.quiet);
@@ -121,19 +113,13 @@ fn init_logging(verbose: u8, quiet: bool) {
 pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, String> {
     let (source, dir) = match config {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
             let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
             (Source::new(path.display().to_string(), text), dir)
         }
-        None => (
-            Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG),
-            PathBuf::from("."),
-        ),
+        None => (Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG), PathBuf::from(".")),
     };
-    let options = BuildOptions {
-        plugin_path: plugin_path.to_vec(),
-    };
+    let options = BuildOptions { plugin_path: plugin_path.to_vec() };
     wiring::build(source, &dir, &options).map_err(|d| d.to_string())
 }
 
@@ -151,10 +137,7 @@ fn run(args: RunArgs) -> ExitCode {
     };
     let until = args.until.or(system.duration);
     if clock == ClockKind::Simulated && until.is_none() {
-        return fail(
-            2,
-            "a simulated run needs an end: give --until (e.g. --until 600s) or run.duration in the config",
-        );
+        return fail(2, "a simulated run needs an end: give --until (e.g. --until 600s) or run.duration in the config");
     }
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -173,54 +156,29 @@ fn run(args: RunArgs) -> ExitCode {
         Ok(e) => e,
         Err(e) => return fail(1, &format!("{e:#}")),
     };
-    let clock_name = if clock == ClockKind::Simulated {
-        "simulated"
-    } else {
-        "real"
-    };
+    let clock_name = if clock == ClockKind::Simulated { "simulated" } else { "real" };
     tracing::info!("running '{name}' ({summary}) on {clock_name} time");
     let started = Instant::now();
-    let options = RunOptions {
-        clock,
-        until,
-        stop,
-        progress: true,
-    };
+    let options = RunOptions { clock, until, stop, progress: true };
     let report = engine.run(&options);
     print_report(&name, &report, clock, started.elapsed());
-    if report.loops.iter().any(|l| !l.faults.is_empty()) {
-        ExitCode::from(3)
-    } else {
-        ExitCode::SUCCESS
-    }
+    if report.loops.iter().any(|l| !l.faults.is_empty()) { ExitCode::from(3) } else { ExitCode::SUCCESS }
 }
 
 fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration) {
-    let how = if report.stopped {
-        "stopped by signal at"
-    } else {
-        "ran to"
-    };
+    let how = if report.stopped { "stopped by signal at" } else { "ran to" };
     let speed = if clock == ClockKind::Simulated && wall.as_secs_f64() > 0.0 {
         format!(" ({:.0}x real time)", report.time / wall.as_secs_f64())
     } else {
         String::new()
     };
-    println!(
-        "run '{name}': {how} t = {} s in {:.3} s of wall time{speed}",
-        report.time,
-        wall.as_secs_f64()
-    );
+    println!("run '{name}': {how} t = {} s in {:.3} s of wall time{speed}", report.time, wall.as_secs_f64());
     println!(
         "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
         "loop", "period", "ticks", "overruns", "mode", "exec mean", "exec max", "late max"
     );
     for l in &report.loops {
-        let late = if clock == ClockKind::RealTime {
-            micros(l.lateness.max as f64)
-        } else {
-            "-".into()
-        };
+        let late = if clock == ClockKind::RealTime { micros(l.lateness.max as f64) } else { "-".into() };
         println!(
             "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
             l.name,
@@ -283,45 +241,28 @@ fn plugins(name: Option<&str>, path: &PluginPathArgs) -> ExitCode {
             let mut failed = false;
             for (name, file) in found {
                 match PluginLibrary::load(&file) {
-                    Ok(lib) => println!(
-                        "{:<14} {:<8} {}  ({})",
-                        lib.name,
-                        lib.version,
-                        lib.description,
-                        file.display()
-                    ),
+                    Ok(lib) => {
+                        println!("{:<14} {:<8} {}  ({})", lib.name, lib.version, lib.description, file.display())
+                    }
                     Err(e) => {
                         failed = true;
                         println!("{name:<14} {:<8} refused: {e}", "-");
                     }
                 }
             }
-            if failed {
-                ExitCode::from(1)
-            } else {
-                ExitCode::SUCCESS
-            }
+            if failed { ExitCode::from(1) } else { ExitCode::SUCCESS }
         }
     }
 }
 
 fn print_plugin(lib: &PluginLibrary) {
-    println!(
-        "{} {} (ABI 1.{}) — {}",
-        lib.name, lib.version, lib.abi_minor, lib.description
-    );
+    println!("{} {} (ABI 1.{}) — {}", lib.name, lib.version, lib.abi_minor, lib.description);
     println!("file: {}", lib.path.display());
-    println!(
-        "{:<16} {:<10} {:<26} {:<10} {:<14} description",
-        "port", "role", "type", "unit", "default"
-    );
+    println!("{:<16} {:<10} {:<26} {:<10} {:<14} description", "port", "role", "type", "unit", "default");
     for p in &lib.ports {
         let role = if p.fixed { "param*" } else { p.role.name() };
-        let default = if p.default.is_empty() {
-            String::new()
-        } else {
-            format!("{:?}", p.default).replace("inf", "∞")
-        };
+        let default =
+            if p.default.is_empty() { String::new() } else { format!("{:?}", p.default).replace("inf", "∞") };
         println!(
             "{:<16} {:<10} {:<26} {:<10} {:<14} {}",
             p.name,

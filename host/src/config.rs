@@ -128,10 +128,7 @@ mod tests {
 
     #[test]
     fn spans_survive_for_map_keys_and_values() {
-        let src = Source::new(
-            "c.toml",
-            "[[instance]]\nname = \"p\"\nplugin = \"tf\"\nparams = { num = [1.0] }\n",
-        );
+        let src = Source::new("c.toml", "[[instance]]\nname = \"p\"\nplugin = \"tf\"\nparams = { num = [1.0] }\n");
         let cfg = parse(&src).unwrap();
         let (key, value) = cfg.instances[0].params.iter().next().unwrap();
         assert_eq!(src.line_column(key.span().start), (4, 12));

@@ -14,11 +14,7 @@ pub struct Diagnostic {
 
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{}:{}:{}: {}",
-            self.file, self.line, self.column, self.message
-        )
+        write!(f, "{}:{}:{}: {}", self.file, self.line, self.column, self.message)
     }
 }
 
@@ -52,14 +48,8 @@ pub struct Source {
 impl Source {
     pub fn new(name: impl Into<String>, text: impl Into<String>) -> Source {
         let text = text.into();
-        let line_starts = std::iter::once(0)
-            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
-            .collect();
-        Source {
-            name: name.into(),
-            text,
-            line_starts,
-        }
+        let line_starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        Source { name: name.into(), text, line_starts }
     }
 
     /// 1-based line and column (in characters) of byte offset `at`.
@@ -73,12 +63,7 @@ impl Source {
 
     pub fn at(&self, span: Range<usize>, message: impl Into<String>) -> Diagnostic {
         let (line, column) = self.line_column(span.start);
-        Diagnostic {
-            file: self.name.clone(),
-            line,
-            column,
-            message: message.into(),
-        }
+        Diagnostic { file: self.name.clone(), line, column, message: message.into() }
     }
 }
 
@@ -90,10 +75,7 @@ pub struct Reporter<'a> {
 
 impl<'a> Reporter<'a> {
     pub fn new(source: &'a Source) -> Reporter<'a> {
-        Reporter {
-            source,
-            found: Vec::new(),
-        }
+        Reporter { source, found: Vec::new() }
     }
 
     pub fn error(&mut self, span: Range<usize>, message: impl Into<String>) {

@@ -5,9 +5,7 @@ use std::time::Duration;
 /// Parse a duration; the error says what was expected.
 pub fn parse_duration(text: &str) -> Result<Duration, String> {
     let t = text.trim();
-    let split = t.find(|c: char| {
-        !(c.is_ascii_digit() || c == '.' || c == 'e' || c == 'E' || c == '+' || c == '-')
-    });
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == 'E' || c == '+' || c == '-'));
     let (number, unit) = match split {
         Some(i) => (&t[..i], t[i..].trim()),
         None => (t, "s"),
@@ -20,14 +18,11 @@ pub fn parse_duration(text: &str) -> Result<Duration, String> {
         "m" | "min" => 60.0,
         "h" => 3600.0,
         _ => {
-            return Err(format!(
-                "unknown unit '{unit}' in duration '{text}' (use ns, us, ms, s, m or h)"
-            ));
+            return Err(format!("unknown unit '{unit}' in duration '{text}' (use ns, us, ms, s, m or h)"));
         }
     };
-    let value: f64 = number
-        .parse()
-        .map_err(|_| format!("'{text}' is not a duration (expected e.g. 600s, 10m, 100ms)"))?;
+    let value: f64 =
+        number.parse().map_err(|_| format!("'{text}' is not a duration (expected e.g. 600s, 10m, 100ms)"))?;
     seconds_to_duration(value * scale).map_err(|e| format!("duration '{text}' {e}"))
 }
 
@@ -56,11 +51,7 @@ mod tests {
     fn bad_durations_say_why() {
         assert!(parse_duration("0s").unwrap_err().contains("positive"));
         assert!(parse_duration("-1s").unwrap_err().contains("positive"));
-        assert!(
-            parse_duration("10 parsecs")
-                .unwrap_err()
-                .contains("unknown unit")
-        );
+        assert!(parse_duration("10 parsecs").unwrap_err().contains("unknown unit"));
         assert!(parse_duration("abc").unwrap_err().contains("unknown unit"));
     }
 }

@@ -50,11 +50,7 @@ impl Stats {
         self.count += 1;
     }
     pub fn mean(&self) -> f64 {
-        if self.count == 0 {
-            0.0
-        } else {
-            self.total as f64 / self.count as f64
-        }
+        if self.count == 0 { 0.0 } else { self.total as f64 / self.count as f64 }
     }
 }
 
@@ -116,12 +112,7 @@ impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
-        let System {
-            pool,
-            loops: plans,
-            historians: mut historian_plans,
-            ..
-        } = system;
+        let System { pool, loops: plans, historians: mut historian_plans, .. } = system;
         if let Some(path) = csv_override {
             match historian_plans.first_mut() {
                 Some(h) => h.file = path.to_path_buf(),
@@ -139,23 +130,14 @@ impl Engine {
                 .map_err(|e| anyhow::anyhow!("historian {}: {e}", h.file.display()))?;
             historians.push(historian);
         }
-        let loops = plans
-            .into_iter()
-            .map(|plan| LoopRuntime::new(plan, &pool))
-            .collect();
-        Ok(Engine {
-            pool,
-            loops,
-            historians,
-        })
+        let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
+        Ok(Engine { pool, loops, historians })
     }
 
     /// Run until `until`, a stop request, or forever.
     pub fn run(&mut self, options: &RunOptions) -> RunReport {
-        let progress = crate::progress::Progress::new(
-            options.progress && options.clock == ClockKind::Simulated,
-            options.until,
-        );
+        let progress =
+            crate::progress::Progress::new(options.progress && options.clock == ClockKind::Simulated, options.until);
         let until_ns = options.until.map(|d| d.as_nanos());
         let start_ns = clock::now_ns();
         let mut time = 0.0;
@@ -168,9 +150,7 @@ impl Engine {
                 stopped = true;
                 break;
             }
-            if options.clock == ClockKind::RealTime
-                && !self.wait_for(li, start_ns, due_ns, &options.stop)
-            {
+            if options.clock == ClockKind::RealTime && !self.wait_for(li, start_ns, due_ns, &options.stop) {
                 stopped = true;
                 break;
             }
@@ -183,11 +163,7 @@ impl Engine {
             loops: self.loops.iter().map(|l| l.report.clone()).collect(),
             time,
             stopped,
-            historians: self
-                .historians
-                .iter()
-                .map(|h| (h.path.clone(), h.rows))
-                .collect(),
+            historians: self.historians.iter().map(|h| (h.path.clone(), h.rows)).collect(),
         }
     }
 
@@ -230,8 +206,7 @@ impl Engine {
             );
             l.next_tick += missed;
             l.report.overruns += missed;
-            self.pool
-                .set_scalar(l.plan.overruns_var, l.report.overruns as f64);
+            self.pool.set_scalar(l.plan.overruns_var, l.report.overruns as f64);
         }
         true
     }
@@ -240,17 +215,8 @@ impl Engine {
     /// then record the loop's historians.
     fn run_tick(&mut self, li: usize) {
         let started = clock::now_ns();
-        let LoopRuntime {
-            plan,
-            period_ns,
-            mode,
-            next_tick,
-            sources,
-            snapshots,
-            scratch,
-            faulted,
-            report,
-        } = &mut self.loops[li];
+        let LoopRuntime { plan, period_ns, mode, next_tick, sources, snapshots, scratch, faulted, report } =
+            &mut self.loops[li];
         let pool = &mut self.pool;
         for (var, buf) in snapshots.iter_mut() {
             buf.copy_from_slice(pool.data(*var));
@@ -267,12 +233,7 @@ impl Engine {
             for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
                 buf.copy_from_slice(pool.data(var));
             }
-            let tick = Tick {
-                time,
-                period,
-                tick: tick_no,
-                mode: *mode,
-            };
+            let tick = Tick { time, period, tick: tick_no, mode: *mode };
             let src = &sources[k];
             let snaps = &*snapshots;
             let view = &*pool;
@@ -294,19 +255,12 @@ impl Engine {
                         plan.name,
                         plan.name
                     );
-                    report
-                        .faults
-                        .push(format!("{}: {message}", task.instance.name));
+                    report.faults.push(format!("{}: {message}", task.instance.name));
                     faulted[k] = Some(message);
                     if *mode == Mode::Auto {
                         *mode = Mode::Manual;
                         pool.set_scalar(plan.mode_var, 0.0);
-                        let tick = Tick {
-                            time,
-                            period,
-                            tick: tick_no,
-                            mode: Mode::Manual,
-                        };
+                        let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
                         tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
                     }
                 }
@@ -335,32 +289,11 @@ impl Engine {
         }
         l.mode = mode;
         l.report.mode = mode;
-        self.pool
-            .set_scalar(l.plan.mode_var, if mode == Mode::Auto { 1.0 } else { 0.0 });
+        self.pool.set_scalar(l.plan.mode_var, if mode == Mode::Auto { 1.0 } else { 0.0 });
         let time = (l.next_tick as u128 * l.period_ns as u128) as f64 / 1e9;
-        let tick = Tick {
-            time,
-            period: l.plan.period.as_secs_f64(),
-            tick: l.next_tick,
-            mode,
-        };
-        let LoopRuntime {
-            plan,
-            sources,
-            snapshots,
-            scratch,
-            faulted,
-            ..
-        } = l;
-        tell_mode(
-            plan,
-            sources,
-            snapshots,
-            scratch,
-            faulted,
-            &mut self.pool,
-            tick,
-        );
+        let tick = Tick { time, period: l.plan.period.as_secs_f64(), tick: l.next_tick, mode };
+        let LoopRuntime { plan, sources, snapshots, scratch, faulted, .. } = l;
+        tell_mode(plan, sources, snapshots, scratch, faulted, &mut self.pool, tick);
     }
 
     pub fn loop_index(&self, name: &str) -> Option<usize> {
@@ -381,23 +314,16 @@ impl LoopRuntime {
                         if !b.delayed {
                             return Source::Pool(b.var);
                         }
-                        let slot = snapshots
-                            .iter()
-                            .position(|(v, _)| *v == b.var)
-                            .unwrap_or_else(|| {
-                                snapshots.push((b.var, pool.data(b.var).to_vec()));
-                                snapshots.len() - 1
-                            });
+                        let slot = snapshots.iter().position(|(v, _)| *v == b.var).unwrap_or_else(|| {
+                            snapshots.push((b.var, pool.data(b.var).to_vec()));
+                            snapshots.len() - 1
+                        });
                         Source::Snapshot(slot)
                     })
                     .collect()
             })
             .collect();
-        let scratch = plan
-            .tasks
-            .iter()
-            .map(|t| t.outputs.iter().map(|&v| pool.data(v).to_vec()).collect())
-            .collect();
+        let scratch = plan.tasks.iter().map(|t| t.outputs.iter().map(|&v| pool.data(v).to_vec()).collect()).collect();
         let period_ns = plan.period.as_nanos().max(1) as u64;
         let report = LoopReport {
             name: plan.name.clone(),
@@ -432,12 +358,7 @@ fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: So
 
 /// An output that is NaN or infinite is a fault of the task that wrote it.
 fn check_finite(task: &Task, outs: &[Vec<f64>]) -> Result<(), String> {
-    let output_names = task
-        .instance
-        .library
-        .ports
-        .iter()
-        .filter(|p| p.role == multicon_sdk::Role::Output);
+    let output_names = task.instance.library.ports.iter().filter(|p| p.role == multicon_sdk::Role::Output);
     for (buf, port) in outs.iter().zip(output_names) {
         if let Some(bad) = buf.iter().find(|v| !v.is_finite()) {
             return Err(format!("output '{}' is {bad}", port.name));
@@ -467,9 +388,7 @@ fn tell_mode(
         }
         let src = &sources[k];
         let view = &*pool;
-        let result = task
-            .instance
-            .set_mode(tick, |i| input_data(view, snapshots, src[i]), outs);
+        let result = task.instance.set_mode(tick, |i| input_data(view, snapshots, src[i]), outs);
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",

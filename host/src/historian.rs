@@ -21,12 +21,7 @@ pub struct Historian {
 
 impl Historian {
     /// Create the file (and its directory) and write the header.
-    pub fn create(
-        path: &Path,
-        loop_index: usize,
-        variables: Vec<VarId>,
-        pool: &Pool,
-    ) -> std::io::Result<Historian> {
+    pub fn create(path: &Path, loop_index: usize, variables: Vec<VarId>, pool: &Pool) -> std::io::Result<Historian> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
@@ -36,24 +31,9 @@ impl Historian {
             let var = pool.get(id);
             header.extend(column_names(&var.name, var.shape));
         }
-        writeln!(
-            out,
-            "{}",
-            header
-                .iter()
-                .map(|h| csv_field(h))
-                .collect::<Vec<_>>()
-                .join(",")
-        )?;
+        writeln!(out, "{}", header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(","))?;
         out.flush()?;
-        Ok(Historian {
-            path: path.to_path_buf(),
-            loop_index,
-            variables,
-            out: Some(out),
-            line: String::new(),
-            rows: 0,
-        })
+        Ok(Historian { path: path.to_path_buf(), loop_index, variables, out: Some(out), line: String::new(), rows: 0 })
     }
 
     /// Append the row for time `t`. A write error is logged once and the historian stops; the
@@ -69,9 +49,7 @@ impl Historian {
             }
         }
         self.line.push('\n');
-        let result = out
-            .write_all(self.line.as_bytes())
-            .and_then(|_| out.flush());
+        let result = out.write_all(self.line.as_bytes()).and_then(|_| out.flush());
         match result {
             Ok(()) => self.rows += 1,
             Err(e) => {
@@ -88,9 +66,5 @@ impl Historian {
 
 /// Quote a header field if it holds a comma or a quote.
 fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
+    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
 }

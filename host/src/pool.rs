@@ -104,9 +104,9 @@ pub fn column_names(name: &str, shape: Shape) -> Vec<String> {
     match shape.kind {
         Kind::Scalar | Kind::Flag => vec![name.to_string()],
         Kind::Vector => (0..shape.dim0).map(|i| format!("{name}[{i}]")).collect(),
-        Kind::Matrix => (0..shape.dim0)
-            .flat_map(|r| (0..shape.dim1).map(move |c| format!("{name}[{r}][{c}]")))
-            .collect(),
+        Kind::Matrix => {
+            (0..shape.dim0).flat_map(|r| (0..shape.dim1).map(move |c| format!("{name}[{r}][{c}]"))).collect()
+        }
         Kind::TransferFunction => (0..shape.dim0)
             .map(|i| format!("{name}.num[{i}]"))
             .chain((0..shape.dim1).map(|j| format!("{name}.den[{j}]")))
@@ -123,19 +123,9 @@ mod tests {
     fn columns_follow_the_layout_of_the_data() {
         assert_eq!(column_names("y", Shape::scalar()), ["y"]);
         assert_eq!(column_names("th", Shape::vector(2)), ["th[0]", "th[1]"]);
-        assert_eq!(
-            column_names("P", Shape::matrix(2, 2)),
-            ["P[0][0]", "P[0][1]", "P[1][0]", "P[1][1]"]
-        );
-        assert_eq!(
-            column_names("g", Shape::transfer_function(1, 2)),
-            ["g.num[0]", "g.den[0]", "g.den[1]", "g.ts"]
-        );
-        for shape in [
-            Shape::vector(3),
-            Shape::matrix(2, 3),
-            Shape::transfer_function(2, 3),
-        ] {
+        assert_eq!(column_names("P", Shape::matrix(2, 2)), ["P[0][0]", "P[0][1]", "P[1][0]", "P[1][1]"]);
+        assert_eq!(column_names("g", Shape::transfer_function(1, 2)), ["g.num[0]", "g.den[0]", "g.den[1]", "g.ts"]);
+        for shape in [Shape::vector(3), Shape::matrix(2, 3), Shape::transfer_function(2, 3)] {
             assert_eq!(column_names("v", shape).len(), shape.len());
         }
     }

@@ -43,22 +43,16 @@ impl Progress {
                 return;
             }
             let b = match self.total {
-                Some(total) => ProgressBar::with_draw_target(
-                    Some(total.as_secs()),
-                    ProgressDrawTarget::stderr(),
-                )
-                .with_style(
-                    ProgressStyle::with_template(
-                        "{spinner} simulated {pos}/{len} s [{bar:40}] {percent}% eta {eta}",
-                    )
-                    .expect("valid template")
-                    .progress_chars("=> "),
-                ),
-                None => ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
+                Some(total) => ProgressBar::with_draw_target(Some(total.as_secs()), ProgressDrawTarget::stderr())
                     .with_style(
-                        ProgressStyle::with_template("{spinner} simulated {pos} s")
-                            .expect("valid template"),
+                        ProgressStyle::with_template(
+                            "{spinner} simulated {pos}/{len} s [{bar:40}] {percent}% eta {eta}",
+                        )
+                        .expect("valid template")
+                        .progress_chars("=> "),
                     ),
+                None => ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
+                    .with_style(ProgressStyle::with_template("{spinner} simulated {pos} s").expect("valid template")),
             };
             *bar = Some(b);
         }

@@ -111,11 +111,7 @@ struct PortName {
 }
 
 /// Parse, load, create and check. `config_dir` anchors relative plugin paths.
-pub fn build(
-    source: Source,
-    config_dir: &Path,
-    options: &BuildOptions,
-) -> Result<System, Diagnostics> {
+pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Result<System, Diagnostics> {
     let config = crate::config::parse(&source)?;
     let mut r = Reporter::new(&source);
 
@@ -128,34 +124,22 @@ pub fn build(
     search.extend(crate::ffi::plugin::default_search_path());
     let mut registry = PluginRegistry::new(search);
 
-    let name = config
-        .system
-        .name
-        .as_ref()
-        .map(|n| n.get_ref().clone())
-        .unwrap_or_else(|| "multicon".into());
+    let name = config.system.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| "multicon".into());
     let clock = run_clock(&config, &mut r);
-    let run_duration = config
-        .run
-        .duration
-        .as_ref()
-        .and_then(|d| duration_value(d, "run.duration", &mut r));
+    let run_duration = config.run.duration.as_ref().and_then(|d| duration_value(d, "run.duration", &mut r));
 
-    check_unique_names(&config, &mut r);
+    let duplicates = check_unique_names(&config, &mut r);
     let mut prepared: Vec<Prepared> = Vec::new();
     // Variables an instance that failed to build may have written: not reported as unwritten,
     // so one mistake gives one error.
     let mut maybe_written: HashSet<String> = HashSet::new();
-    for section in &config.instances {
-        match prepare_instance(section, config_dir, &mut registry, &mut r) {
+    for (i, section) in config.instances.iter().enumerate() {
+        let built =
+            if duplicates.contains(&i) { None } else { prepare_instance(section, config_dir, &mut registry, &mut r) };
+        match built {
             Some(p) => prepared.push(p),
-            None => maybe_written.extend(
-                section
-                    .alias
-                    .values()
-                    .filter_map(|v| alias_target(v, Role::Output).ok())
-                    .map(|(var, _)| var),
-            ),
+            None => maybe_written
+                .extend(section.alias.values().filter_map(|v| alias_target(v, Role::Output).ok()).map(|(var, _)| var)),
         }
     }
 
@@ -165,31 +149,13 @@ pub fn build(
     let bindings = bind_inputs(&prepared, &mut pool, &maybe_written, &mut r);
 
     let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
-    let historians = plan_historians(
-        &config.historians,
-        &loops_and_idle.0,
-        &pool,
-        &maybe_written,
-        &mut r,
-    );
+    let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
     for i in &idle {
-        tracing::warn!(
-            "instance '{}' is in no loop: it is created but never stepped",
-            i.name
-        );
+        tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
     }
     r.finish(())?;
-    Ok(System {
-        name,
-        source,
-        pool,
-        loops,
-        historians,
-        clock,
-        duration: run_duration,
-        idle,
-    })
+    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, idle })
 }
 
 fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
@@ -198,10 +164,7 @@ fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
         "sim" | "simulated" => Some(ClockKind::Simulated),
         "realtime" | "real-time" | "real" => Some(ClockKind::RealTime),
         other => {
-            r.error(
-                clock.span(),
-                format!("run.clock must be \"sim\" or \"realtime\", not \"{other}\""),
-            );
+            r.error(clock.span(), format!("run.clock must be \"sim\" or \"realtime\", not \"{other}\""));
             None
         }
     }
@@ -210,53 +173,42 @@ fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
 /// A duration given as seconds or as a string like "100ms".
 fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
     let parsed = match value.get_ref() {
-        toml::Value::Integer(i) => {
-            duration::seconds_to_duration(*i as f64).map_err(|e| format!("{what} {e}"))
-        }
-        toml::Value::Float(f) => {
-            duration::seconds_to_duration(*f).map_err(|e| format!("{what} {e}"))
-        }
+        toml::Value::Integer(i) => duration::seconds_to_duration(*i as f64).map_err(|e| format!("{what} {e}")),
+        toml::Value::Float(f) => duration::seconds_to_duration(*f).map_err(|e| format!("{what} {e}")),
         toml::Value::String(s) => duration::parse_duration(s).map_err(|e| format!("{what}: {e}")),
-        other => Err(format!(
-            "{what} must be a number of seconds or a string like \"100ms\", not a {}",
-            other.type_str()
-        )),
+        other => {
+            Err(format!("{what} must be a number of seconds or a string like \"100ms\", not a {}", other.type_str()))
+        }
     };
     parsed.map_err(|e| r.error(value.span(), e)).ok()
 }
 
-/// Instance and loop names share one namespace (both prefix pool variables).
-fn check_unique_names(config: &Config, r: &mut Reporter) {
+/// Instance and loop names share one namespace (both prefix pool variables). Returns the
+/// indices of instances whose name was taken already (they are not built).
+fn check_unique_names(config: &Config, r: &mut Reporter) -> HashSet<usize> {
+    let mut duplicates = HashSet::new();
     let mut seen: HashMap<&str, (&str, usize)> = HashMap::new();
     let names = config
         .instances
         .iter()
-        .map(|i| (&i.name, "instance"))
-        .chain(config.loops.iter().map(|l| (&l.name, "loop")));
-    for (name, what) in names {
+        .enumerate()
+        .map(|(i, s)| (&s.name, "instance", Some(i)))
+        .chain(config.loops.iter().map(|l| (&l.name, "loop", None)));
+    for (name, what, instance) in names {
         let text = name.get_ref().as_str();
-        let valid = !text.is_empty()
-            && text
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        let valid = !text.is_empty() && text.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
         if !valid {
-            r.error(
-                name.span(),
-                format!("{what} name '{text}' must be letters, digits, '_' or '-'"),
-            );
+            r.error(name.span(), format!("{what} name '{text}' must be letters, digits, '_' or '-'"));
         }
         let (line, _) = r.source.line_column(name.span().start);
         if let Some((other, other_line)) = seen.get(text) {
-            r.error(
-                name.span(),
-                format!(
-                    "duplicate name '{text}': already used by the {other} at line {other_line}"
-                ),
-            );
+            r.error(name.span(), format!("duplicate name '{text}': already used by the {other} at line {other_line}"));
+            duplicates.extend(instance);
         } else {
             seen.insert(text, (what, line));
         }
     }
+    duplicates
 }
 
 fn prepare_instance<'c>(
@@ -266,10 +218,8 @@ fn prepare_instance<'c>(
     r: &mut Reporter,
 ) -> Option<Prepared<'c>> {
     let name = section.name.get_ref();
-    let library = registry
-        .get(section.plugin.get_ref(), config_dir)
-        .map_err(|e| r.error(section.plugin.span(), e))
-        .ok()?;
+    let library =
+        registry.get(section.plugin.get_ref(), config_dir).map_err(|e| r.error(section.plugin.span(), e)).ok()?;
 
     // Parameters: given, or the port's default.
     let mut ok = true;
@@ -289,28 +239,17 @@ fn prepare_instance<'c>(
                 ok = false;
             }
             None => {
-                r.error(
-                    key.span(),
-                    unknown_port(&library, key.get_ref(), Some(Role::Parameter)),
-                );
+                r.error(key.span(), unknown_port(&library, key.get_ref(), Some(Role::Parameter)));
                 ok = false;
             }
         }
     }
     let mut params = Vec::new();
     for port in library.ports.iter().filter(|p| p.role == Role::Parameter) {
-        let given = section
-            .params
-            .iter()
-            .find(|(k, _)| k.get_ref() == &port.name);
+        let given = section.params.iter().find(|(k, _)| k.get_ref() == &port.name);
         let value = match given {
             Some((_, v)) => value_for_port(v.get_ref(), port.shape)
-                .map_err(|e| {
-                    r.error(
-                        v.span(),
-                        format!("parameter '{}' of '{name}': {e}", port.name),
-                    )
-                })
+                .map_err(|e| r.error(v.span(), format!("parameter '{}' of '{name}': {e}", port.name)))
                 .ok(),
             None => Some(default_value(port)),
         };
@@ -330,21 +269,10 @@ fn prepare_instance<'c>(
         };
         match alias_target(value, library.ports[index].role) {
             Ok((var, delayed)) => {
-                aliases.insert(
-                    key.get_ref().as_str(),
-                    PortName {
-                        var,
-                        aliased: true,
-                        delayed,
-                        span: value.span(),
-                    },
-                );
+                aliases.insert(key.get_ref().as_str(), PortName { var, aliased: true, delayed, span: value.span() });
             }
             Err(e) => {
-                r.error(
-                    value.span(),
-                    format!("alias of '{name}.{}': {e}", key.get_ref()),
-                );
+                r.error(value.span(), format!("alias of '{name}.{}': {e}", key.get_ref()));
                 ok = false;
             }
         }
@@ -354,12 +282,7 @@ fn prepare_instance<'c>(
     }
 
     let instance = Instance::create(library.clone(), name, &params)
-        .map_err(|e| {
-            r.error(
-                section.name.span(),
-                format!("plugin '{}' refused instance '{name}': {e}", library.name),
-            )
-        })
+        .map_err(|e| r.error(section.name.span(), format!("plugin '{}' refused instance '{name}': {e}", library.name)))
         .ok()?;
     let names = library
         .ports
@@ -373,28 +296,14 @@ fn prepare_instance<'c>(
             })
         })
         .collect();
-    Some(Prepared {
-        section,
-        library,
-        instance,
-        params,
-        names,
-    })
+    Some(Prepared { section, library, instance, params, names })
 }
 
 fn unknown_port(library: &PluginLibrary, port: &str, role: Option<Role>) -> String {
-    let candidates: Vec<&str> = library
-        .ports
-        .iter()
-        .filter(|p| role.is_none_or(|r| p.role == r))
-        .map(|p| p.name.as_str())
-        .collect();
+    let candidates: Vec<&str> =
+        library.ports.iter().filter(|p| role.is_none_or(|r| p.role == r)).map(|p| p.name.as_str()).collect();
     let what = role.map(|r| r.name()).unwrap_or("port");
-    format!(
-        "plugin '{}' has no {what} '{port}' (it has: {})",
-        library.name,
-        candidates.join(", ")
-    )
+    format!("plugin '{}' has no {what} '{port}' (it has: {})", library.name, candidates.join(", "))
 }
 
 /// An alias is `"name"` or `{ var = "name", delay = 1 }` (delay only on inputs).
@@ -405,10 +314,7 @@ fn alias_target(value: &Spanned<toml::Value>, role: Role) -> Result<(String, boo
             if let Some(k) = t.keys().find(|k| *k != "var" && *k != "delay") {
                 return Err(format!("unknown key '{k}' (expected var and delay)"));
             }
-            let var = t
-                .get("var")
-                .and_then(|v| v.as_str())
-                .ok_or("expected var = \"variable name\"")?;
+            let var = t.get("var").and_then(|v| v.as_str()).ok_or("expected var = \"variable name\"")?;
             let delay = match t.get("delay") {
                 None => 0,
                 Some(toml::Value::Integer(d)) => *d,
@@ -424,17 +330,13 @@ fn alias_target(value: &Spanned<toml::Value>, role: Role) -> Result<(String, boo
         }
     };
     if !valid_variable_name(&var) {
-        return Err(format!(
-            "'{var}' is not a valid variable name (letters, digits, '_', '-', '.', '/')"
-        ));
+        return Err(format!("'{var}' is not a valid variable name (letters, digits, '_', '-', '.', '/')"));
     }
     match (delay, role) {
         (0, _) => Ok((var, false)),
         (1, Role::Input) => Ok((var, true)),
         (1, _) => Err("only inputs can read with a delay".into()),
-        (d, _) => Err(format!(
-            "delay must be 0 or 1 (a one-tick delay), got {d}; use a tf instance for longer delays"
-        )),
+        (d, _) => Err(format!("delay must be 0 or 1 (a one-tick delay), got {d}; use a tf instance for longer delays")),
     }
 }
 
@@ -442,9 +344,7 @@ fn valid_variable_name(name: &str) -> bool {
     !name.is_empty()
         && !name.starts_with('/')
         && !name.ends_with('/')
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
 }
 
 /// The default value of a port, shaped.
@@ -462,11 +362,7 @@ fn default_value(port: &PortMeta) -> (Shape, Vec<f64>) {
         }
         _ => {}
     }
-    let data = if port.default.len() == shape.len() {
-        port.default.clone()
-    } else {
-        vec![0.0; shape.len()]
-    };
+    let data = if port.default.len() == shape.len() { port.default.clone() } else { vec![0.0; shape.len()] };
     (shape, data)
 }
 
@@ -492,9 +388,7 @@ pub fn value_for_port(value: &toml::Value, shape: Shape) -> Result<(Shape, Vec<f
 /// The shape a TOML value has on its own: for `[variables]`.
 pub fn value_of_own_shape(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
     match value {
-        toml::Value::Integer(_) | toml::Value::Float(_) => {
-            Ok((Shape::scalar(), vec![number(value)?]))
-        }
+        toml::Value::Integer(_) | toml::Value::Float(_) => Ok((Shape::scalar(), vec![number(value)?])),
         toml::Value::Boolean(b) => Ok((Shape::flag(), vec![f64::from(u8::from(*b))])),
         toml::Value::Array(a) if a.first().is_some_and(|x| x.is_array()) => matrix(value),
         toml::Value::Array(_) => numbers(value).map(|v| (Shape::vector(v.len() as u32), v)),
@@ -526,71 +420,43 @@ fn flag(value: &toml::Value) -> Result<f64, String> {
 
 fn numbers(value: &toml::Value) -> Result<Vec<f64>, String> {
     match value {
-        toml::Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .map(|(i, x)| number(x).map_err(|e| format!("element {i}: {e}")))
-            .collect(),
-        other => Err(format!(
-            "expected an array of numbers, got a {}",
-            other.type_str()
-        )),
+        toml::Value::Array(a) => {
+            a.iter().enumerate().map(|(i, x)| number(x).map_err(|e| format!("element {i}: {e}"))).collect()
+        }
+        other => Err(format!("expected an array of numbers, got a {}", other.type_str())),
     }
 }
 
 fn matrix(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Array(rows) = value else {
-        return Err(format!(
-            "expected an array of rows, got a {}",
-            value.type_str()
-        ));
+        return Err(format!("expected an array of rows, got a {}", value.type_str()));
     };
     let mut data = Vec::new();
     let mut cols = None;
     for (i, row) in rows.iter().enumerate() {
         let row = numbers(row).map_err(|e| format!("row {i}: {e}"))?;
         if *cols.get_or_insert(row.len()) != row.len() {
-            return Err(format!(
-                "row {i} has {} columns, row 0 has {}",
-                row.len(),
-                cols.unwrap_or(0)
-            ));
+            return Err(format!("row {i} has {} columns, row 0 has {}", row.len(), cols.unwrap_or(0)));
         }
         data.extend(row);
     }
-    Ok((
-        Shape::matrix(rows.len() as u32, cols.unwrap_or(0) as u32),
-        data,
-    ))
+    Ok((Shape::matrix(rows.len() as u32, cols.unwrap_or(0) as u32), data))
 }
 
 fn transfer_function(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Table(t) = value else {
-        return Err(format!(
-            "expected {{ num = [...], den = [...], ts = seconds }}, got a {}",
-            value.type_str()
-        ));
+        return Err(format!("expected {{ num = [...], den = [...], ts = seconds }}, got a {}", value.type_str()));
     };
-    if let Some(k) = t
-        .keys()
-        .find(|k| !matches!(k.as_str(), "num" | "den" | "ts"))
-    {
-        return Err(format!(
-            "unknown key '{k}' in a transfer function (expected num, den, ts)"
-        ));
+    if let Some(k) = t.keys().find(|k| !matches!(k.as_str(), "num" | "den" | "ts")) {
+        return Err(format!("unknown key '{k}' in a transfer function (expected num, den, ts)"));
     }
-    let num = numbers(t.get("num").ok_or("a transfer function needs num")?)
-        .map_err(|e| format!("num: {e}"))?;
-    let den = numbers(t.get("den").ok_or("a transfer function needs den")?)
-        .map_err(|e| format!("den: {e}"))?;
+    let num = numbers(t.get("num").ok_or("a transfer function needs num")?).map_err(|e| format!("num: {e}"))?;
+    let den = numbers(t.get("den").ok_or("a transfer function needs den")?).map_err(|e| format!("den: {e}"))?;
     if num.is_empty() || den.is_empty() || den[0] == 0.0 {
         return Err("num and den must not be empty and den[0] must not be 0".into());
     }
     let ts = t.get("ts").map(number).transpose()?.unwrap_or(0.0);
-    Ok((
-        Shape::transfer_function(num.len() as u32, den.len() as u32),
-        transfer_function_data(&num, &den, ts),
-    ))
+    Ok((Shape::transfer_function(num.len() as u32, den.len() as u32), transfer_function_data(&num, &den, ts)))
 }
 
 /// Outputs and parameters become variables; a name taken twice is two writers.
@@ -603,25 +469,11 @@ fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
             let (writer, shape, data) = match port.role {
                 Role::Output => {
                     let shape = *outputs.next().expect("one shape per output");
-                    (
-                        Writer::Output {
-                            instance: inst.clone(),
-                            port: port.name.clone(),
-                        },
-                        shape,
-                        vec![0.0; shape.len()],
-                    )
+                    (Writer::Output { instance: inst.clone(), port: port.name.clone() }, shape, vec![0.0; shape.len()])
                 }
                 Role::Parameter => {
                     let (shape, data) = params.next().expect("one value per parameter");
-                    (
-                        Writer::Parameter {
-                            instance: inst.clone(),
-                            port: port.name.clone(),
-                        },
-                        *shape,
-                        data.clone(),
-                    )
+                    (Writer::Parameter { instance: inst.clone(), port: port.name.clone() }, *shape, data.clone())
                 }
                 Role::Input => continue,
             };
@@ -652,10 +504,7 @@ fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
 fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
     for (name, value) in &config.variables {
         if !valid_variable_name(name.get_ref()) {
-            r.error(
-                name.span(),
-                format!("'{}' is not a valid variable name", name.get_ref()),
-            );
+            r.error(name.span(), format!("'{}' is not a valid variable name", name.get_ref()));
             continue;
         }
         let (shape, data) = match value_of_own_shape(value.get_ref()) {
@@ -709,36 +558,27 @@ fn bind_inputs(
                 None if name.aliased => {
                     if !maybe_written.contains(&name.var) {
                         r.error(
-                        name.span.clone(),
-                        format!(
-                            "input '{inst}.{}' reads '{}', but nothing writes it (no output is aliased to it and \
+                            name.span.clone(),
+                            format!(
+                                "input '{inst}.{}' reads '{}', but nothing writes it (no output is aliased to it and \
                              it is not declared in [variables])",
-                            port.name, name.var
-                        ),
-                    );
+                                port.name, name.var
+                            ),
+                        );
                     }
-                    bindings.push(Binding {
-                        var: usize::MAX,
-                        delayed: name.delayed,
-                    });
+                    bindings.push(Binding { var: usize::MAX, delayed: name.delayed });
                     continue;
                 }
                 None => {
-                    let data = if port.default.len() == shape.len() {
-                        port.default.clone()
-                    } else {
-                        vec![0.0; shape.len()]
-                    };
+                    let data =
+                        if port.default.len() == shape.len() { port.default.clone() } else { vec![0.0; shape.len()] };
                     let var = Variable {
                         name: name.var.clone(),
                         shape,
                         data,
                         unit: port.unit.clone(),
                         description: port.description.clone(),
-                        writer: Writer::Default {
-                            instance: inst.clone(),
-                            port: port.name.clone(),
-                        },
+                        writer: Writer::Default { instance: inst.clone(), port: port.name.clone() },
                     };
                     pool.add(var).expect("name checked free")
                 }
@@ -756,10 +596,7 @@ fn bind_inputs(
                     ),
                 );
             }
-            bindings.push(Binding {
-                var: id,
-                delayed: name.delayed,
-            });
+            bindings.push(Binding { var: id, delayed: name.delayed });
         }
         all.push(bindings);
     }
@@ -774,16 +611,10 @@ fn place_in_loops(
     pool: &mut Pool,
     r: &mut Reporter,
 ) -> (Vec<LoopPlan>, Vec<Instance>) {
-    let index_of: HashMap<&str, usize> = prepared
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (p.section.name.get_ref().as_str(), i))
-        .collect();
-    let declared: HashMap<&str, &InstanceSection> = config
-        .instances
-        .iter()
-        .map(|i| (i.name.get_ref().as_str(), i))
-        .collect();
+    let index_of: HashMap<&str, usize> =
+        prepared.iter().enumerate().map(|(i, p)| (p.section.name.get_ref().as_str(), i)).collect();
+    let declared: HashMap<&str, &InstanceSection> =
+        config.instances.iter().map(|i| (i.name.get_ref().as_str(), i)).collect();
     // loop index and task position of each prepared instance
     let mut placement: Vec<Option<(usize, usize)>> = vec![None; prepared.len()];
     let mut periods = Vec::new();
@@ -799,33 +630,23 @@ fn place_in_loops(
                         } else {
                             format!("in loop '{}'", config.loops[other].name.get_ref())
                         };
-                        r.error(task.span(), format!("instance '{name}' is already a task {where_}: an instance runs in one place"));
+                        r.error(
+                            task.span(),
+                            format!("instance '{name}' is already a task {where_}: an instance runs in one place"),
+                        );
                     }
                     None => placement[pi] = Some((li, ti)),
                 },
                 // Declared but failed to build: its own error is reported already.
                 None if declared.contains_key(name) => {}
                 None => {
-                    let known: Vec<&str> = config
-                        .instances
-                        .iter()
-                        .map(|i| i.name.get_ref().as_str())
-                        .collect();
-                    r.error(
-                        task.span(),
-                        format!(
-                            "unknown instance '{name}' (instances: {})",
-                            known.join(", ")
-                        ),
-                    );
+                    let known: Vec<&str> = config.instances.iter().map(|i| i.name.get_ref().as_str()).collect();
+                    r.error(task.span(), format!("unknown instance '{name}' (instances: {})", known.join(", ")));
                 }
             }
         }
         if l.tasks.get_ref().is_empty() {
-            r.error(
-                l.tasks.span(),
-                format!("loop '{}' has no tasks", l.name.get_ref()),
-            );
+            r.error(l.tasks.span(), format!("loop '{}' has no tasks", l.name.get_ref()));
         }
     }
 
@@ -849,12 +670,7 @@ fn place_in_loops(
         let Some((li, ti)) = placement[pi] else {
             continue;
         };
-        let inputs = p
-            .library
-            .ports
-            .iter()
-            .zip(&p.names)
-            .filter(|(port, _)| port.role == Role::Input);
+        let inputs = p.library.ports.iter().zip(&p.names).filter(|(port, _)| port.role == Role::Input);
         for ((port, name), binding) in inputs.zip(&bindings[pi]) {
             if binding.var == usize::MAX || binding.delayed {
                 continue;
@@ -867,10 +683,7 @@ fn place_in_loops(
                 let by = if wt == ti {
                     "the same task".to_string()
                 } else {
-                    format!(
-                        "'{}', a later task",
-                        config.loops[li].tasks.get_ref()[wt].get_ref()
-                    )
+                    format!("'{}', a later task", config.loops[li].tasks.get_ref()[wt].get_ref())
                 };
                 r.error(
                     name.span.clone(),
@@ -909,12 +722,7 @@ fn place_in_loops(
             .filter(|((_, port), _)| port.role == Role::Parameter)
             .map(|((i, _), n)| (i, pool.id(&n.var).unwrap_or(usize::MAX)))
             .collect();
-        let task = Task {
-            instance: p.instance,
-            inputs,
-            outputs,
-            params,
-        };
+        let task = Task { instance: p.instance, inputs, outputs, params };
         match placement[pi] {
             Some((li, ti)) => slots[li].push((ti, task)),
             None => idle.push(task.instance),
@@ -936,21 +744,14 @@ fn place_in_loops(
             pool.add(var).unwrap_or_else(|existing| {
                 r.error(
                     l.name.span(),
-                    format!(
-                        "'{name}.{suffix}' is already written by {}",
-                        pool.get(existing).writer.describe()
-                    ),
+                    format!("'{name}.{suffix}' is already written by {}", pool.get(existing).writer.describe()),
                 );
                 usize::MAX
             })
         };
         let mode_var = host_var("mode", 1.0, Shape::flag(), "loop mode: 1 auto, 0 manual");
-        let overruns_var = host_var(
-            "overruns",
-            0.0,
-            Shape::scalar(),
-            "ticks started a period late or longer than a period",
-        );
+        let overruns_var =
+            host_var("overruns", 0.0, Shape::scalar(), "ticks started a period late or longer than a period");
         loops.push(LoopPlan {
             name,
             period: period.unwrap_or(Duration::from_secs(1)),
@@ -976,11 +777,7 @@ fn plan_historians(
             let names: Vec<&str> = loops.iter().map(|l| l.name.as_str()).collect();
             r.error(
                 h.loop_name.span(),
-                format!(
-                    "unknown loop '{}' (loops: {})",
-                    h.loop_name.get_ref(),
-                    names.join(", ")
-                ),
+                format!("unknown loop '{}' (loops: {})", h.loop_name.get_ref(), names.join(", ")),
             );
         }
         let mut variables = Vec::new();
@@ -988,21 +785,14 @@ fn plan_historians(
             match pool.id(v.get_ref()) {
                 Some(id) => variables.push(id),
                 None if maybe_written.contains(v.get_ref()) => {}
-                None => r.error(
-                    v.span(),
-                    format!("historian: unknown variable '{}'", v.get_ref()),
-                ),
+                None => r.error(v.span(), format!("historian: unknown variable '{}'", v.get_ref())),
             }
         }
         if h.variables.is_empty() {
             variables = (0..pool.len()).collect();
         }
         if let Some(loop_index) = loop_index {
-            plans.push(HistorianPlan {
-                file: PathBuf::from(h.file.get_ref()),
-                loop_index,
-                variables,
-            });
+            plans.push(HistorianPlan { file: PathBuf::from(h.file.get_ref()), loop_index, variables });
         }
     }
     plans

@@ -112,8 +112,7 @@ pub struct McErrorBuf {
 }
 
 /// Host log callback: `msg` is `len` bytes of UTF-8, not necessarily NUL-terminated.
-pub type McLogFn =
-    Option<unsafe extern "C" fn(user: *mut c_void, level: u32, msg: *const c_char, len: usize)>;
+pub type McLogFn = Option<unsafe extern "C" fn(user: *mut c_void, level: u32, msg: *const c_char, len: usize)>;
 
 /// Services the host offers a plugin. Valid for the duration of the call it is passed to.
 #[repr(C)]
@@ -184,45 +183,24 @@ pub type McCreateFn = Option<
     ) -> i32,
 >;
 /// The shape of port `port` (index in the port table) for this instance.
-pub type McPortShapeFn =
-    Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, out_shape: *mut McShape) -> i32>;
+pub type McPortShapeFn = Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, out_shape: *mut McShape) -> i32>;
 /// One sample: read `ctx.inputs`, write `ctx.outputs`.
-pub type McStepFn = Option<
-    unsafe extern "C" fn(instance: *mut c_void, ctx: *const McStepContext, err: McErrorBuf) -> i32,
->;
+pub type McStepFn =
+    Option<unsafe extern "C" fn(instance: *mut c_void, ctx: *const McStepContext, err: McErrorBuf) -> i32>;
 /// Change parameter `port` (index in the port table) on line; reject with a reason.
-pub type McSetParamFn = Option<
-    unsafe extern "C" fn(
-        instance: *mut c_void,
-        port: u32,
-        value: *const McValue,
-        err: McErrorBuf,
-    ) -> i32,
->;
+pub type McSetParamFn =
+    Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, value: *const McValue, err: McErrorBuf) -> i32>;
 /// The loop changes mode. `ctx` carries the current inputs and outputs (for bumpless transfer).
-pub type McSetModeFn = Option<
-    unsafe extern "C" fn(
-        instance: *mut c_void,
-        mode: u32,
-        ctx: *const McStepContext,
-        err: McErrorBuf,
-    ) -> i32,
->;
+pub type McSetModeFn =
+    Option<unsafe extern "C" fn(instance: *mut c_void, mode: u32, ctx: *const McStepContext, err: McErrorBuf) -> i32>;
 /// Write the instance's state into `buf`. With too small a `cap`, return
 /// `MC_ERR_BUFFER_TOO_SMALL` and set `*out_len` to the size needed.
 pub type McSaveStateFn = Option<
-    unsafe extern "C" fn(
-        instance: *mut c_void,
-        buf: *mut u8,
-        cap: usize,
-        out_len: *mut usize,
-        err: McErrorBuf,
-    ) -> i32,
+    unsafe extern "C" fn(instance: *mut c_void, buf: *mut u8, cap: usize, out_len: *mut usize, err: McErrorBuf) -> i32,
 >;
 /// Restore state written by `save_state` of the same plugin version.
-pub type McLoadStateFn = Option<
-    unsafe extern "C" fn(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32,
->;
+pub type McLoadStateFn =
+    Option<unsafe extern "C" fn(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32>;
 /// Free the instance.
 pub type McDestroyFn = Option<unsafe extern "C" fn(instance: *mut c_void)>;
 
@@ -275,10 +253,7 @@ pub const MC_DESCRIPTOR_SYMBOL: &str = "multicon_plugin_descriptor";
 /// The smallest descriptor and port-descriptor sizes a plugin of ABI minor `minor` may present.
 pub const fn min_sizes_for_minor(minor: u32) -> Option<(usize, usize)> {
     match minor {
-        0 => Some((
-            core::mem::size_of::<McPluginDescriptor>(),
-            core::mem::size_of::<McPortDesc>(),
-        )),
+        0 => Some((core::mem::size_of::<McPluginDescriptor>(), core::mem::size_of::<McPortDesc>())),
         _ => None,
     }
 }

@@ -61,15 +61,7 @@ pub struct PortSpec {
 
 impl PortSpec {
     const fn new(name: &'static str, role: Role, shape: Shape) -> PortSpec {
-        PortSpec {
-            name,
-            role,
-            shape,
-            unit: "",
-            description: "",
-            default: &[],
-            fixed: false,
-        }
+        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false }
     }
     pub const fn input(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Input, shape)
@@ -135,10 +127,7 @@ pub trait Act: Sized + Send + 'static {
 
     /// Change parameter `port` (index in the port table) on line.
     fn set_param(&mut self, port: usize, _value: ValueRef<'_>) -> Result<(), String> {
-        Err(format!(
-            "parameter '{}' cannot be changed on line",
-            Self::INFO.ports[port].name
-        ))
+        Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name))
     }
 
     /// The loop changes mode; `ctx` holds the current inputs and the outputs' current values.
@@ -153,11 +142,7 @@ pub trait Act: Sized + Send + 'static {
 
     /// Restore what `save_state` wrote.
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        if bytes.is_empty() {
-            Ok(())
-        } else {
-            Err("this plugin keeps no state".into())
-        }
+        if bytes.is_empty() { Ok(()) } else { Err("this plugin keeps no state".into()) }
     }
 }
 
@@ -171,9 +156,7 @@ impl<'a> Log<'a> {
     /// `host` must be null or point to a valid `McHost` for `'a`.
     pub unsafe fn from_raw(host: *const abi::McHost) -> Log<'a> {
         // SAFETY: the caller guarantees `host` is null or valid for 'a.
-        Log {
-            host: unsafe { host.as_ref() },
-        }
+        Log { host: unsafe { host.as_ref() } }
     }
 
     /// A log that discards everything (for calling an ACT directly, outside a host).
@@ -223,10 +206,7 @@ impl<'a> Params<'a> {
             .ports
             .iter()
             .filter(|p| p.role == Role::Parameter)
-            .map(|p| ValueRef {
-                shape: default_shape(p),
-                data: p.default,
-            })
+            .map(|p| ValueRef { shape: default_shape(p), data: p.default })
             .collect();
         Params { info, values }
     }
@@ -253,11 +233,7 @@ impl<'a> Params<'a> {
 
     pub fn scalar(&self, name: &str) -> Result<f64, String> {
         let v = self.get(name)?.scalar();
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(format!("parameter '{name}' must be finite"))
-        }
+        if v.is_finite() { Ok(v) } else { Err(format!("parameter '{name}' must be finite")) }
     }
 
     pub fn flag(&self, name: &str) -> Result<bool, String> {
@@ -270,9 +246,7 @@ impl<'a> Params<'a> {
         if v >= 0.0 && v.fract() == 0.0 && v < 1e15 {
             Ok(v as usize)
         } else {
-            Err(format!(
-                "parameter '{name}' must be a whole number >= 0, got {v}"
-            ))
+            Err(format!("parameter '{name}' must be a whole number >= 0, got {v}"))
         }
     }
 
@@ -286,9 +260,7 @@ impl<'a> Params<'a> {
     }
 
     pub fn transfer_function(&self, name: &str) -> Result<TfRef<'a>, String> {
-        self.get(name)?
-            .transfer_function()
-            .ok_or_else(|| format!("parameter '{name}' is not a transfer function"))
+        self.get(name)?.transfer_function().ok_or_else(|| format!("parameter '{name}' is not a transfer function"))
     }
 }
 
@@ -366,10 +338,7 @@ impl<'a> StepContext<'a> {
     pub fn held(&self, i: usize) -> f64 {
         let v = &self.outputs[i];
         // SAFETY: as in `output`, read-only.
-        unsafe { raw_slice(v.data as *const f64, v.len) }
-            .first()
-            .copied()
-            .unwrap_or(0.0)
+        unsafe { raw_slice(v.data as *const f64, v.len) }.first().copied().unwrap_or(0.0)
     }
 
     /// Write scalar output `i`.

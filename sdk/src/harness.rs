@@ -26,11 +26,7 @@ impl<T: Act> Harness<T> {
         let mut outputs = Vec::new();
         for (i, port) in T::INFO.ports.iter().enumerate() {
             let shape = act.port_shape(i).unwrap_or(port.shape);
-            let shape = if shape.is_concrete() {
-                shape
-            } else {
-                default_shape(port)
-            };
+            let shape = if shape.is_concrete() { shape } else { default_shape(port) };
             let mut data = vec![0.0; shape.len()];
             if port.default.len() == data.len() {
                 data.copy_from_slice(port.default);
@@ -60,12 +56,7 @@ impl<T: Act> Harness<T> {
 
     pub fn set_input(&mut self, i: usize, value: &[f64]) {
         let slot = &mut self.inputs[i].1;
-        assert_eq!(
-            slot.len(),
-            value.len(),
-            "input {i} has length {}",
-            slot.len()
-        );
+        assert_eq!(slot.len(), value.len(), "input {i} has length {}", slot.len());
         slot.copy_from_slice(value);
     }
 
@@ -102,20 +93,12 @@ impl<T: Act> Harness<T> {
         self.raw_inputs = self
             .inputs
             .iter()
-            .map(|(shape, data)| McValue {
-                shape: shape.to_raw(),
-                data: data.as_ptr(),
-                len: data.len(),
-            })
+            .map(|(shape, data)| McValue { shape: shape.to_raw(), data: data.as_ptr(), len: data.len() })
             .collect();
         self.raw_outputs = self
             .outputs
             .iter_mut()
-            .map(|(shape, data)| McValueMut {
-                shape: shape.to_raw(),
-                data: data.as_mut_ptr(),
-                len: data.len(),
-            })
+            .map(|(shape, data)| McValueMut { shape: shape.to_raw(), data: data.as_mut_ptr(), len: data.len() })
             .collect();
         McStepContext {
             size: core::mem::size_of::<McStepContext>() as u32,

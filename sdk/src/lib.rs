@@ -39,9 +39,7 @@ pub mod harness;
 pub mod raw;
 mod value;
 
-pub use act::{
-    Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, raw_slice,
-};
+pub use act::{Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, raw_slice};
 pub use value::{Kind, Mode, Shape, TfRef, ValueRef, transfer_function_data};
 
 /// Export `$ty` (an [`Act`]) as this library's plugin: defines the one C symbol,
@@ -52,11 +50,8 @@ macro_rules! export_act {
         /// The plugin's descriptor, built once and kept for the life of the library.
         #[unsafe(no_mangle)]
         pub extern "C" fn multicon_plugin_descriptor() -> *const $crate::abi::McPluginDescriptor {
-            static DESCRIPTOR: ::std::sync::OnceLock<$crate::raw::DescriptorHolder> =
-                ::std::sync::OnceLock::new();
-            DESCRIPTOR
-                .get_or_init($crate::raw::DescriptorHolder::new::<$ty>)
-                .as_ptr()
+            static DESCRIPTOR: ::std::sync::OnceLock<$crate::raw::DescriptorHolder> = ::std::sync::OnceLock::new();
+            DESCRIPTOR.get_or_init($crate::raw::DescriptorHolder::new::<$ty>).as_ptr()
         }
         const _: $crate::abi::McDescriptorFn = multicon_plugin_descriptor;
     };

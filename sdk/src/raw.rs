@@ -50,11 +50,7 @@ impl DescriptorHolder {
                 reserved: 0,
                 unit: c(p.unit),
                 description: c(p.description),
-                default_value: if p.default.is_empty() {
-                    core::ptr::null()
-                } else {
-                    p.default.as_ptr()
-                },
+                default_value: if p.default.is_empty() { core::ptr::null() } else { p.default.as_ptr() },
                 default_len: p.default.len(),
             })
             .collect();
@@ -77,11 +73,7 @@ impl DescriptorHolder {
             load_state: (Forward::<T>::LOAD_STATE),
             destroy: (Forward::<T>::DESTROY),
         };
-        DescriptorHolder {
-            descriptor,
-            _strings: strings,
-            _ports: ports,
-        }
+        DescriptorHolder { descriptor, _strings: strings, _ports: ports }
     }
 
     pub fn as_ptr(&self) -> *const McPluginDescriptor {
@@ -119,22 +111,12 @@ pub unsafe extern "C" fn create<T: Act>(
     guard(err, || {
         // SAFETY: the host passes `n_params` values valid for this call.
         let raw = unsafe { raw_slice(params, n_params) };
-        let expected = T::INFO
-            .ports
-            .iter()
-            .filter(|p| p.role == Role::Parameter)
-            .count();
+        let expected = T::INFO.ports.iter().filter(|p| p.role == Role::Parameter).count();
         if raw.len() != expected {
-            return Err(format!(
-                "expected {expected} parameter values, got {}",
-                raw.len()
-            ));
+            return Err(format!("expected {expected} parameter values, got {}", raw.len()));
         }
         // SAFETY: each value's data is valid for this call, as above.
-        let values = raw
-            .iter()
-            .map(|v| unsafe { value_ref(v) })
-            .collect::<Result<_, _>>()?;
+        let values = raw.iter().map(|v| unsafe { value_ref(v) }).collect::<Result<_, _>>()?;
         let params = Params::new(&T::INFO, values);
         // SAFETY: `host` is null or valid for this call.
         let log = unsafe { Log::from_raw(host) };
@@ -147,11 +129,7 @@ pub unsafe extern "C" fn create<T: Act>(
 
 /// # Safety
 /// `instance` must come from `create::<T>`; `out` must be writable.
-pub unsafe extern "C" fn port_shape<T: Act>(
-    instance: *mut c_void,
-    port: u32,
-    out: *mut McShape,
-) -> i32 {
+pub unsafe extern "C" fn port_shape<T: Act>(instance: *mut c_void, port: u32, out: *mut McShape) -> i32 {
     let result = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: the instance was made by `create::<T>` and is not used concurrently.
         let act = unsafe { &*(instance as *const T) };
@@ -170,11 +148,7 @@ pub unsafe extern "C" fn port_shape<T: Act>(
 
 /// # Safety
 /// `instance` must come from `create::<T>`; `ctx` must be valid for the call.
-pub unsafe extern "C" fn step<T: Act>(
-    instance: *mut c_void,
-    ctx: *const abi::McStepContext,
-    err: McErrorBuf,
-) -> i32 {
+pub unsafe extern "C" fn step<T: Act>(instance: *mut c_void, ctx: *const abi::McStepContext, err: McErrorBuf) -> i32 {
     guard(err, || {
         // SAFETY: the instance was made by `create::<T>`; the host never steps it concurrently.
         let act = unsafe { &mut *(instance as *mut T) };
@@ -193,16 +167,9 @@ pub unsafe extern "C" fn set_param<T: Act>(
     err: McErrorBuf,
 ) -> i32 {
     guard(err, || {
-        let spec = T::INFO
-            .ports
-            .get(port as usize)
-            .ok_or_else(|| format!("no port number {port}"))?;
+        let spec = T::INFO.ports.get(port as usize).ok_or_else(|| format!("no port number {port}"))?;
         if spec.role != Role::Parameter {
-            return Err(format!(
-                "'{}' is an {}, not a parameter",
-                spec.name,
-                spec.role.name()
-            ));
+            return Err(format!("'{}' is an {}, not a parameter", spec.name, spec.role.name()));
         }
         if spec.fixed {
             return Err(format!("parameter '{}' is fixed at create time", spec.name));
@@ -259,21 +226,12 @@ pub unsafe extern "C" fn save_state<T: Act>(
         }
         Ok(())
     });
-    if too_small {
-        abi::MC_ERR_BUFFER_TOO_SMALL
-    } else {
-        status
-    }
+    if too_small { abi::MC_ERR_BUFFER_TOO_SMALL } else { status }
 }
 
 /// # Safety
 /// `instance` must come from `create::<T>`; `buf` must hold `len` readable bytes.
-pub unsafe extern "C" fn load_state<T: Act>(
-    instance: *mut c_void,
-    buf: *const u8,
-    len: usize,
-    err: McErrorBuf,
-) -> i32 {
+pub unsafe extern "C" fn load_state<T: Act>(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32 {
     guard(err, || {
         // SAFETY: as in `step`.
         let act = unsafe { &mut *(instance as *mut T) };
@@ -301,20 +259,12 @@ pub unsafe extern "C" fn destroy<T: Act>(instance: *mut c_void) {
 /// # Safety
 /// `v.data` must point to `v.len` readable `f64`s valid for `'a`.
 unsafe fn value_ref<'a>(v: &McValue) -> Result<ValueRef<'a>, String> {
-    let shape =
-        Shape::from_raw(v.shape).ok_or_else(|| format!("unknown value kind {}", v.shape.kind))?;
+    let shape = Shape::from_raw(v.shape).ok_or_else(|| format!("unknown value kind {}", v.shape.kind))?;
     if shape.len() != v.len {
-        return Err(format!(
-            "a {shape} needs {} numbers, got {}",
-            shape.len(),
-            v.len
-        ));
+        return Err(format!("a {shape} needs {} numbers, got {}", shape.len(), v.len));
     }
     // SAFETY: guaranteed by the caller.
-    Ok(ValueRef {
-        shape,
-        data: unsafe { raw_slice(v.data, v.len) },
-    })
+    Ok(ValueRef { shape, data: unsafe { raw_slice(v.data, v.len) } })
 }
 
 thread_local! {
@@ -335,9 +285,7 @@ fn guard(err: McErrorBuf, f: impl FnOnce() -> Result<(), String>) -> i32 {
             abi::MC_ERR
         }
         Err(payload) => {
-            let message = LAST_PANIC
-                .with(|p| p.borrow_mut().take())
-                .unwrap_or_else(|| panic_message(payload.as_ref()));
+            let message = LAST_PANIC.with(|p| p.borrow_mut().take()).unwrap_or_else(|| panic_message(payload.as_ref()));
             write_error(err, &format!("panicked: {message}"));
             abi::MC_ERR
         }
@@ -378,10 +326,7 @@ fn install_panic_hook() {
         std::panic::set_hook(Box::new(move |info| {
             if IN_FORWARDER.with(|f| *f.borrow()) {
                 let payload = panic_message(info.payload());
-                let location = info
-                    .location()
-                    .map(|l| format!(" at {}:{}", l.file(), l.line()))
-                    .unwrap_or_default();
+                let location = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
                 LAST_PANIC.with(|p| *p.borrow_mut() = Some(format!("{payload}{location}")));
             } else {
                 previous(info);

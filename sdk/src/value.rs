@@ -56,41 +56,21 @@ pub struct Shape {
 
 impl Shape {
     pub const fn scalar() -> Shape {
-        Shape {
-            kind: Kind::Scalar,
-            dim0: 1,
-            dim1: 1,
-        }
+        Shape { kind: Kind::Scalar, dim0: 1, dim1: 1 }
     }
     pub const fn flag() -> Shape {
-        Shape {
-            kind: Kind::Flag,
-            dim0: 1,
-            dim1: 1,
-        }
+        Shape { kind: Kind::Flag, dim0: 1, dim1: 1 }
     }
     /// A vector of `len` elements; `len = 0` means the instance decides.
     pub const fn vector(len: u32) -> Shape {
-        Shape {
-            kind: Kind::Vector,
-            dim0: len,
-            dim1: 1,
-        }
+        Shape { kind: Kind::Vector, dim0: len, dim1: 1 }
     }
     pub const fn matrix(rows: u32, cols: u32) -> Shape {
-        Shape {
-            kind: Kind::Matrix,
-            dim0: rows,
-            dim1: cols,
-        }
+        Shape { kind: Kind::Matrix, dim0: rows, dim1: cols }
     }
     /// A transfer function with `num` numerator and `den` denominator coefficients.
     pub const fn transfer_function(num: u32, den: u32) -> Shape {
-        Shape {
-            kind: Kind::TransferFunction,
-            dim0: num,
-            dim1: den,
-        }
+        Shape { kind: Kind::TransferFunction, dim0: num, dim1: den }
     }
 
     /// True when every dimension is known.
@@ -114,20 +94,12 @@ impl Shape {
     }
 
     pub const fn to_raw(self) -> abi::McShape {
-        abi::McShape {
-            kind: self.kind.to_raw(),
-            dim0: self.dim0,
-            dim1: self.dim1,
-        }
+        abi::McShape { kind: self.kind.to_raw(), dim0: self.dim0, dim1: self.dim1 }
     }
 
     pub const fn from_raw(raw: abi::McShape) -> Option<Shape> {
         match Kind::from_raw(raw.kind) {
-            Some(kind) => Some(Shape {
-                kind,
-                dim0: raw.dim0,
-                dim1: raw.dim1,
-            }),
+            Some(kind) => Some(Shape { kind, dim0: raw.dim0, dim1: raw.dim1 }),
             None => None,
         }
     }
@@ -136,23 +108,14 @@ impl Shape {
 impl fmt::Display for Shape {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let dim = |d: u32| {
-            if d == 0 {
-                "n".to_string()
-            } else {
-                d.to_string()
-            }
+            if d == 0 { "n".to_string() } else { d.to_string() }
         };
         match self.kind {
             Kind::Scalar | Kind::Flag => write!(f, "{}", self.kind.name()),
             Kind::Vector => write!(f, "vector[{}]", dim(self.dim0)),
             Kind::Matrix => write!(f, "matrix[{}x{}]", dim(self.dim0), dim(self.dim1)),
             Kind::TransferFunction => {
-                write!(
-                    f,
-                    "transfer function[{}/{}]",
-                    dim(self.dim0),
-                    dim(self.dim1)
-                )
+                write!(f, "transfer function[{}/{}]", dim(self.dim0), dim(self.dim1))
             }
         }
     }
@@ -188,11 +151,7 @@ impl<'a> ValueRef<'a> {
         }
         let n = self.shape.dim0 as usize;
         let d = self.shape.dim1 as usize;
-        Some(TfRef {
-            num: &self.data[..n],
-            den: &self.data[n..n + d],
-            sample_time: self.data[n + d],
-        })
+        Some(TfRef { num: &self.data[..n], den: &self.data[n..n + d], sample_time: self.data[n + d] })
     }
 }
 
@@ -229,11 +188,7 @@ impl Mode {
     }
     /// Unknown values read as manual: the safe side.
     pub const fn from_raw(raw: u32) -> Mode {
-        if raw == abi::MC_MODE_AUTO {
-            Mode::Auto
-        } else {
-            Mode::Manual
-        }
+        if raw == abi::MC_MODE_AUTO { Mode::Auto } else { Mode::Manual }
     }
     pub const fn name(self) -> &'static str {
         match self {

@@ -1,1 +1,143 @@
+//! Helpers for the end-to-end tests: write configs, build C plugins with the system compiler,
+//! run systems, read historian files back.
 
+use multicon::diag::{Diagnostics, Source};
+use multicon::engine::{Engine, RunOptions, RunReport};
+use multicon::wiring::{self, BuildOptions, ClockKind, System};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+/// The workspace's root directory.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ is in the workspace").to_path_buf()
+}
+
+/// The directory with the SDK's C header.
+pub fn sdk_include() -> PathBuf {
+    workspace_root().join("sdk/include")
+}
+
+/// Compile C source `code` into `dir/libmulticon_act_<name>.so` with the system C compiler.
+pub fn build_c_plugin(code: &str, name: &str, dir: &Path, extra_flags: &[&str]) -> PathBuf {
+    let src = dir.join(format!("{name}.c"));
+    std::fs::write(&src, code).expect("write C source");
+    let out = dir.join(multicon::ffi::plugin::library_file_name(name));
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let output = Command::new(&cc)
+        .args(["-shared", "-fPIC", "-std=c11", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(sdk_include())
+        .args(extra_flags)
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .arg("-lm")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run the C compiler '{cc}': {e}"));
+    assert!(output.status.success(), "{cc} failed on {}:\n{}", src.display(), String::from_utf8_lossy(&output.stderr));
+    out
+}
+
+/// Build the example C plugin from plugins/c-gain/gain.c into `dir`.
+pub fn build_gain_plugin(dir: &Path) -> PathBuf {
+    let code = std::fs::read_to_string(workspace_root().join("plugins/c-gain/gain.c")).expect("gain.c");
+    build_c_plugin(&code, "gain", dir, &[])
+}
+
+/// Build a system from config text, as if it were the file `dir/test.toml`.
+pub fn build(config: &str, dir: &Path) -> Result<System, Diagnostics> {
+    let source = Source::new(dir.join("test.toml").display().to_string(), config);
+    wiring::build(source, dir, &BuildOptions { plugin_path: vec![dir.to_path_buf()] })
+}
+
+/// Build and run a system on simulated time until `until`.
+pub fn run_sim(config: &str, dir: &Path, until: Duration) -> RunReport {
+    let system = build(config, dir).unwrap_or_else(|e| panic!("config does not build:\n{e}"));
+    let mut engine = Engine::new(system, None).expect("engine");
+    let options = RunOptions {
+        clock: ClockKind::Simulated,
+        until: Some(until),
+        stop: Arc::new(AtomicBool::new(false)),
+        progress: false,
+    };
+    engine.run(&options)
+}
+
+/// A historian file: its header and its rows parsed as numbers.
+pub struct Csv {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Csv {
+    pub fn read(path: &Path) -> Csv {
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        Csv::parse(&text)
+    }
+
+    pub fn parse(text: &str) -> Csv {
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().expect("a header").split(',').map(str::to_string).collect();
+        let rows = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|f| f.parse::<f64>().unwrap_or_else(|_| panic!("not a number: {f:?} in {l:?}")))
+                    .collect()
+            })
+            .collect();
+        Csv { header, rows }
+    }
+
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        let i = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header));
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+}
+
+/// The `multicon` binary that `cargo test` built next to the test programs.
+pub fn multicon_bin() -> PathBuf {
+    let exe = std::env::current_exe().expect("test exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let bin = dir.join(format!("multicon{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.is_file(),
+        "{} is missing: run the tests with `cargo test --workspace`, which builds it",
+        bin.display()
+    );
+    bin
+}
+
+/// A minimal C plugin whose descriptor's version fields and size come from `-D` flags
+/// (`ABI_MAJOR`, `ABI_MINOR`, `DESC_SIZE`, `PLUGIN_NAME`), for testing the host's ABI checks.
+pub const MINIMAL_C_PLUGIN: &str = r#"
+#include <stdlib.h>
+#include "multicon.h"
+#ifndef ABI_MAJOR
+#define ABI_MAJOR MC_ABI_MAJOR
+#endif
+#ifndef ABI_MINOR
+#define ABI_MINOR MC_ABI_MINOR
+#endif
+#ifndef DESC_SIZE
+#define DESC_SIZE sizeof(McPluginDescriptor)
+#endif
+static int32_t create(const McValue *p, size_t n, const McHost *h, void **out, McErrorBuf e) {
+    (void)p; (void)n; (void)h; (void)e;
+    *out = malloc(1);
+    return MC_OK;
+}
+static int32_t step(void *i, const McStepContext *c, McErrorBuf e) { (void)i; (void)c; (void)e; return MC_OK; }
+static void destroy(void *i) { free(i); }
+static const McPluginDescriptor D = {
+    .abi_major = ABI_MAJOR, .abi_minor = ABI_MINOR, .size = DESC_SIZE, .port_desc_size = sizeof(McPortDesc),
+    .name = PLUGIN_NAME, .version = "0.0.1", .description = "ABI test plugin",
+    .ports = NULL, .n_ports = 0, .create = create, .step = step, .destroy = destroy,
+};
+const McPluginDescriptor *multicon_plugin_descriptor(void) { return &D; }
+"#;

@@ -6,8 +6,8 @@
 //! of the process.
 
 use multicon_sdk::abi::{
-    self, McAbiHeader, McDescriptorFn, McErrorBuf, McHost, McPluginDescriptor, McPortDesc, McShape,
-    McStepContext, McValue, McValueMut,
+    self, McAbiHeader, McDescriptorFn, McErrorBuf, McHost, McPluginDescriptor, McPortDesc, McShape, McStepContext,
+    McValue, McValueMut,
 };
 use multicon_sdk::{Mode, Role, Shape};
 use std::collections::HashMap;
@@ -21,10 +21,7 @@ use std::sync::Arc;
 pub enum LoadError {
     #[error("{path}: not a loadable shared library: {reason}")]
     NotALibrary { path: PathBuf, reason: String },
-    #[error(
-        "{path}: not a Multicon plugin: it does not export `{}`",
-        abi::MC_DESCRIPTOR_SYMBOL
-    )]
+    #[error("{path}: not a Multicon plugin: it does not export `{}`", abi::MC_DESCRIPTOR_SYMBOL)]
     MissingSymbol { path: PathBuf },
     #[error("{path}: incompatible plugin ABI: {detail}")]
     AbiMismatch { path: PathBuf, detail: String },
@@ -66,10 +63,7 @@ unsafe impl Sync for PluginLibrary {}
 
 impl std::fmt::Debug for PluginLibrary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PluginLibrary")
-            .field("path", &self.path)
-            .field("name", &self.name)
-            .finish()
+        f.debug_struct("PluginLibrary").field("path", &self.path).field("name", &self.name).finish()
     }
 }
 
@@ -79,56 +73,37 @@ impl PluginLibrary {
         let path = path.to_path_buf();
         // SAFETY: loading a library runs its initialisers. That is the point of a plugin; the
         // user chose this file by naming it in a config or plugin path.
-        let library =
-            unsafe { libloading::Library::new(&path) }.map_err(|e| LoadError::NotALibrary {
-                path: path.clone(),
-                reason: e.to_string(),
-            })?;
+        let library = unsafe { libloading::Library::new(&path) }
+            .map_err(|e| LoadError::NotALibrary { path: path.clone(), reason: e.to_string() })?;
         // SAFETY: the symbol, if present, has the ABI's signature: that is what exporting
         // `multicon_plugin_descriptor` promises (and the SDK's macro checks at compile time).
-        let entry: McDescriptorFn =
-            unsafe { library.get::<McDescriptorFn>(abi::MC_DESCRIPTOR_SYMBOL.as_bytes()) }
-                .map(|symbol| *symbol)
-                .map_err(|_| LoadError::MissingSymbol { path: path.clone() })?;
+        let entry: McDescriptorFn = unsafe { library.get::<McDescriptorFn>(abi::MC_DESCRIPTOR_SYMBOL.as_bytes()) }
+            .map(|symbol| *symbol)
+            .map_err(|_| LoadError::MissingSymbol { path: path.clone() })?;
         // SAFETY: a plugin's entry point takes no arguments and returns a pointer to a
         // descriptor that lives as long as the library.
         let raw = unsafe { entry() };
         if raw.is_null() {
-            return Err(LoadError::BadDescriptor {
-                path,
-                detail: "the entry point returned null".into(),
-            });
+            return Err(LoadError::BadDescriptor { path, detail: "the entry point returned null".into() });
         }
         // SAFETY: every ABI version starts with the header's four u32s; reading them is valid
         // for any descriptor, whatever its version.
         let header = unsafe { std::ptr::read(raw as *const McAbiHeader) };
-        check_abi(&header).map_err(|detail| LoadError::AbiMismatch {
-            path: path.clone(),
-            detail,
-        })?;
+        check_abi(&header).map_err(|detail| LoadError::AbiMismatch { path: path.clone(), detail })?;
         // SAFETY: `check_abi` confirmed the plugin's descriptor is at least as large as this
         // host's `McPluginDescriptor`, so reading that prefix stays inside the plugin's struct.
         let descriptor = unsafe { std::ptr::read(raw) };
-        let bad = |detail: String| LoadError::BadDescriptor {
-            path: path.clone(),
-            detail,
-        };
-        if descriptor.create.is_none() || descriptor.step.is_none() || descriptor.destroy.is_none()
-        {
+        let bad = |detail: String| LoadError::BadDescriptor { path: path.clone(), detail };
+        if descriptor.create.is_none() || descriptor.step.is_none() || descriptor.destroy.is_none() {
             return Err(bad("create, step and destroy must not be null".into()));
         }
         // SAFETY: the descriptor's strings are NUL-terminated and live with the library.
-        let text = |p: *const c_char, what: &str| {
-            unsafe { c_text(p) }.map_err(|e| bad(format!("{what}: {e}")))
-        };
+        let text = |p: *const c_char, what: &str| unsafe { c_text(p) }.map_err(|e| bad(format!("{what}: {e}")));
         let name = text(descriptor.name, "name")?;
         let version = text(descriptor.version, "version")?;
         let description = text(descriptor.description, "description")?;
         if descriptor.n_ports > 10_000 || (descriptor.n_ports > 0 && descriptor.ports.is_null()) {
-            return Err(bad(format!(
-                "port table of {} entries at {:?}",
-                descriptor.n_ports, descriptor.ports
-            )));
+            return Err(bad(format!("port table of {} entries at {:?}", descriptor.n_ports, descriptor.ports)));
         }
         let mut ports = Vec::with_capacity(descriptor.n_ports);
         for i in 0..descriptor.n_ports {
@@ -136,8 +111,7 @@ impl PluginLibrary {
             // `check_abi` confirmed that stride is at least this host's `McPortDesc`.
             let port = unsafe {
                 std::ptr::read(
-                    (descriptor.ports as *const u8).add(i * header.port_desc_size as usize)
-                        as *const McPortDesc,
+                    (descriptor.ports as *const u8).add(i * header.port_desc_size as usize) as *const McPortDesc
                 )
             };
             // SAFETY: as for the descriptor's own strings and arrays.
@@ -163,10 +137,8 @@ impl PluginLibrary {
 
 /// Compare a plugin's ABI header with this host's; the message names both sides.
 fn check_abi(header: &McAbiHeader) -> Result<(), String> {
-    let (plugin, host) = (
-        format!("{}.{}", header.abi_major, header.abi_minor),
-        format!("{}.{}", abi::MC_ABI_MAJOR, abi::MC_ABI_MINOR),
-    );
+    let (plugin, host) =
+        (format!("{}.{}", header.abi_major, header.abi_minor), format!("{}.{}", abi::MC_ABI_MAJOR, abi::MC_ABI_MINOR));
     if header.abi_major != abi::MC_ABI_MAJOR {
         return Err(format!(
             "plugin was built for ABI {plugin}, this host speaks ABI {host}: major versions differ \
@@ -205,9 +177,7 @@ unsafe fn c_text(p: *const c_char) -> Result<String, String> {
     }
     // SAFETY: guaranteed by the caller.
     let s = unsafe { CStr::from_ptr(p) };
-    s.to_str()
-        .map(str::to_owned)
-        .map_err(|_| "not UTF-8".into())
+    s.to_str().map(str::to_owned).map_err(|_| "not UTF-8".into())
 }
 
 /// # Safety
@@ -215,10 +185,8 @@ unsafe fn c_text(p: *const c_char) -> Result<String, String> {
 unsafe fn port_meta(port: &McPortDesc) -> Result<PortMeta, String> {
     // SAFETY: guaranteed by the caller.
     let name = unsafe { c_text(port.name) }.map_err(|e| format!("name: {e}"))?;
-    let role =
-        Role::from_raw(port.role).ok_or_else(|| format!("'{name}': unknown role {}", port.role))?;
-    let shape = Shape::from_raw(port.shape)
-        .ok_or_else(|| format!("'{name}': unknown kind {}", port.shape.kind))?;
+    let role = Role::from_raw(port.role).ok_or_else(|| format!("'{name}': unknown role {}", port.role))?;
+    let shape = Shape::from_raw(port.shape).ok_or_else(|| format!("'{name}': unknown kind {}", port.shape.kind))?;
     // SAFETY: guaranteed by the caller; a null unit or description reads as empty.
     let unit = unsafe { c_text(port.unit) }.unwrap_or_default();
     // SAFETY: as above.
@@ -228,27 +196,13 @@ unsafe fn port_meta(port: &McPortDesc) -> Result<PortMeta, String> {
     }
     // SAFETY: `default_value` holds `default_len` f64s (or is null).
     let default = unsafe { multicon_sdk::raw_slice(port.default_value, port.default_len) }.to_vec();
-    Ok(PortMeta {
-        name,
-        role,
-        shape,
-        unit,
-        description,
-        default,
-        fixed: port.flags & abi::MC_PORT_FIXED != 0,
-    })
+    Ok(PortMeta { name, role, shape, unit, description, default, fixed: port.flags & abi::MC_PORT_FIXED != 0 })
 }
 
 fn check_ports(ports: &[PortMeta]) -> Result<(), String> {
     for (i, p) in ports.iter().enumerate() {
-        let valid = p
-            .name
-            .chars()
-            .next()
-            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-            && p.name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let valid = p.name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && p.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !valid {
             return Err(format!("port name '{}' is not an identifier", p.name));
         }
@@ -256,12 +210,7 @@ fn check_ports(ports: &[PortMeta]) -> Result<(), String> {
             return Err(format!("two ports are called '{}'", p.name));
         }
         if p.shape.is_concrete() && !p.default.is_empty() && p.default.len() != p.shape.len() {
-            return Err(format!(
-                "'{}' is a {} but its default has {} values",
-                p.name,
-                p.shape,
-                p.default.len()
-            ));
+            return Err(format!("'{}' is a {} but its default has {} values", p.name, p.shape, p.default.len()));
         }
     }
     Ok(())
@@ -276,11 +225,7 @@ pub struct PluginRegistry {
 
 /// The file a plugin called `name` lives in: `libmulticon_act_NAME.so` on Linux.
 pub fn library_file_name(name: &str) -> String {
-    format!(
-        "{}multicon_act_{name}{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    )
+    format!("{}multicon_act_{name}{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX)
 }
 
 /// The plugin name in a library file name, if it follows the naming convention.
@@ -295,10 +240,7 @@ pub fn plugin_name_of_file(file: &str) -> Option<&str> {
 /// (`target/<profile>/deps/` when built as the host's dependencies, `target/<profile>/` when
 /// built on their own); for test and bench programs, which live in `deps/`, its parent too.
 pub fn default_search_path() -> Vec<PathBuf> {
-    let Some(dir) = std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.parent().map(Path::to_path_buf))
-    else {
+    let Some(dir) = std::env::current_exe().ok().and_then(|exe| exe.parent().map(Path::to_path_buf)) else {
         return Vec::new();
     };
     if dir.file_name().is_some_and(|n| n == "deps") {
@@ -311,17 +253,12 @@ pub fn default_search_path() -> Vec<PathBuf> {
 
 /// Directories from `MULTICON_PLUGIN_PATH` (separated like `PATH`).
 pub fn env_search_path() -> Vec<PathBuf> {
-    std::env::var_os("MULTICON_PLUGIN_PATH")
-        .map(|v| std::env::split_paths(&v).collect())
-        .unwrap_or_default()
+    std::env::var_os("MULTICON_PLUGIN_PATH").map(|v| std::env::split_paths(&v).collect()).unwrap_or_default()
 }
 
 impl PluginRegistry {
     pub fn new(search_path: Vec<PathBuf>) -> PluginRegistry {
-        PluginRegistry {
-            search_path,
-            loaded: HashMap::new(),
-        }
+        PluginRegistry { search_path, loaded: HashMap::new() }
     }
 
     /// Find and load the plugin `name`, or the library at a path (when `name` names a file).
@@ -335,31 +272,15 @@ impl PluginRegistry {
             p
         } else {
             let file = library_file_name(name);
-            self.search_path
-                .iter()
-                .map(|d| d.join(&file))
-                .find(|p| p.is_file())
-                .ok_or_else(|| {
-                    let dirs: Vec<_> = self
-                        .search_path
-                        .iter()
-                        .map(|d| d.display().to_string())
-                        .collect();
-                    let known = self
-                        .available()
-                        .into_iter()
-                        .map(|(n, _)| n)
-                        .collect::<Vec<_>>();
-                    format!(
-                        "unknown plugin '{name}': no {file} in the plugin path [{}]{}",
-                        dirs.join(", "),
-                        if known.is_empty() {
-                            String::new()
-                        } else {
-                            format!("; plugins found: {}", known.join(", "))
-                        }
-                    )
-                })?
+            self.search_path.iter().map(|d| d.join(&file)).find(|p| p.is_file()).ok_or_else(|| {
+                let dirs: Vec<_> = self.search_path.iter().map(|d| d.display().to_string()).collect();
+                let known = self.available().into_iter().map(|(n, _)| n).collect::<Vec<_>>();
+                format!(
+                    "unknown plugin '{name}': no {file} in the plugin path [{}]{}",
+                    dirs.join(", "),
+                    if known.is_empty() { String::new() } else { format!("; plugins found: {}", known.join(", ")) }
+                )
+            })?
         };
         let key = file.canonicalize().unwrap_or(file.clone());
         if let Some(lib) = self.loaded.get(&key) {
@@ -367,11 +288,7 @@ impl PluginRegistry {
         }
         let lib = Arc::new(PluginLibrary::load(&file).map_err(|e| e.to_string())?);
         if !is_path && lib.name != name {
-            return Err(format!(
-                "{} calls itself '{}', not '{name}'",
-                file.display(),
-                lib.name
-            ));
+            return Err(format!("{} calls itself '{}', not '{name}'", file.display(), lib.name));
         }
         self.loaded.insert(key, lib.clone());
         Ok(lib)
@@ -440,42 +357,22 @@ const ERROR_CAPACITY: usize = 1024;
 
 impl Instance {
     /// Create an instance: `params` holds one value per parameter port, in port-table order.
-    pub fn create(
-        library: Arc<PluginLibrary>,
-        name: &str,
-        params: &[(Shape, Vec<f64>)],
-    ) -> Result<Instance, String> {
-        let log_context = Box::new(LogContext {
-            instance: name.to_string(),
-        });
+    pub fn create(library: Arc<PluginLibrary>, name: &str, params: &[(Shape, Vec<f64>)]) -> Result<Instance, String> {
+        let log_context = Box::new(LogContext { instance: name.to_string() });
         let host = Box::new(McHost {
             size: std::mem::size_of::<McHost>() as u32,
             reserved: 0,
             user: &*log_context as *const LogContext as *mut c_void,
             log: Some(host_log),
         });
-        let raw: Vec<McValue> = params
-            .iter()
-            .map(|(s, d)| McValue {
-                shape: s.to_raw(),
-                data: d.as_ptr(),
-                len: d.len(),
-            })
-            .collect();
+        let raw: Vec<McValue> =
+            params.iter().map(|(s, d)| McValue { shape: s.to_raw(), data: d.as_ptr(), len: d.len() }).collect();
         let mut error = vec![0u8; ERROR_CAPACITY];
         let mut handle: *mut c_void = std::ptr::null_mut();
         let create = library.descriptor.create.expect("checked at load");
         // SAFETY: `raw` points into `params`, alive for the call; `host` and its log context
         // outlive the instance; `handle` and `error` are writable.
-        let status = unsafe {
-            create(
-                raw.as_ptr(),
-                raw.len(),
-                &*host,
-                &mut handle,
-                error_buf(&mut error),
-            )
-        };
+        let status = unsafe { create(raw.as_ptr(), raw.len(), &*host, &mut handle, error_buf(&mut error)) };
         if status != abi::MC_OK {
             return Err(error_text(&error, status));
         }
@@ -517,25 +414,15 @@ impl Instance {
             return Ok(meta.shape);
         }
         let Some(query) = self.library.descriptor.port_shape else {
-            return Err(format!(
-                "port '{}' has an open shape but the plugin has no port_shape function",
-                meta.name
-            ));
+            return Err(format!("port '{}' has an open shape but the plugin has no port_shape function", meta.name));
         };
-        let mut raw = McShape {
-            kind: 0,
-            dim0: 0,
-            dim1: 0,
-        };
+        let mut raw = McShape { kind: 0, dim0: 0, dim1: 0 };
         // SAFETY: `handle` is a live instance of this library; `raw` is writable.
         let status = unsafe { query(self.handle, port as u32, &mut raw) };
         let shape = Shape::from_raw(raw).filter(|_| status == abi::MC_OK);
         match shape {
             Some(s) if s.kind == meta.shape.kind && s.is_concrete() => Ok(s),
-            _ => Err(format!(
-                "the plugin gave no valid shape for port '{}' ({raw:?}, status {status})",
-                meta.name
-            )),
+            _ => Err(format!("the plugin gave no valid shape for port '{}' ({raw:?}, status {status})", meta.name)),
         }
     }
 
@@ -575,14 +462,7 @@ impl Instance {
         };
         let ctx = self.context(tick, input, outputs);
         // SAFETY: as in `step`.
-        let status = unsafe {
-            set_mode(
-                self.handle,
-                tick.mode.to_raw(),
-                &ctx,
-                error_buf(&mut self.error),
-            )
-        };
+        let status = unsafe { set_mode(self.handle, tick.mode.to_raw(), &ctx, error_buf(&mut self.error)) };
         self.status(status)
     }
 
@@ -590,32 +470,17 @@ impl Instance {
     pub fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {
         let meta = &self.library.ports[port];
         if meta.role != Role::Parameter {
-            return Err(format!(
-                "'{}' is an {}, not a parameter",
-                meta.name,
-                meta.role.name()
-            ));
+            return Err(format!("'{}' is an {}, not a parameter", meta.name, meta.role.name()));
         }
         if meta.fixed {
-            return Err(format!(
-                "parameter '{}' is fixed once the instance is created",
-                meta.name
-            ));
+            return Err(format!("parameter '{}' is fixed once the instance is created", meta.name));
         }
         let Some(set_param) = self.library.descriptor.set_param else {
-            return Err(format!(
-                "plugin '{}' changes no parameter on line",
-                self.library.name
-            ));
+            return Err(format!("plugin '{}' changes no parameter on line", self.library.name));
         };
-        let value = McValue {
-            shape: shape.to_raw(),
-            data: data.as_ptr(),
-            len: data.len(),
-        };
+        let value = McValue { shape: shape.to_raw(), data: data.as_ptr(), len: data.len() };
         // SAFETY: `value` points into `data`, alive for the call; `handle` is live.
-        let status =
-            unsafe { set_param(self.handle, port as u32, &value, error_buf(&mut self.error)) };
+        let status = unsafe { set_param(self.handle, port as u32, &value, error_buf(&mut self.error)) };
         self.status(status)
     }
 
@@ -628,28 +493,16 @@ impl Instance {
         loop {
             let mut needed = 0usize;
             // SAFETY: `buf` has `buf.len()` writable bytes; `needed` is writable.
-            let status = unsafe {
-                save(
-                    self.handle,
-                    buf.as_mut_ptr(),
-                    buf.len(),
-                    &mut needed,
-                    error_buf(&mut self.error),
-                )
-            };
+            let status =
+                unsafe { save(self.handle, buf.as_mut_ptr(), buf.len(), &mut needed, error_buf(&mut self.error)) };
             match status {
                 abi::MC_OK if needed <= buf.len() => {
                     buf.truncate(needed);
                     return Ok(buf);
                 }
-                abi::MC_ERR_BUFFER_TOO_SMALL if needed > buf.len() && needed < 1 << 30 => {
-                    buf.resize(needed, 0)
-                }
+                abi::MC_ERR_BUFFER_TOO_SMALL if needed > buf.len() && needed < 1 << 30 => buf.resize(needed, 0),
                 _ => {
-                    return Err(self
-                        .status(status)
-                        .err()
-                        .unwrap_or_else(|| "save_state failed".into()));
+                    return Err(self.status(status).err().unwrap_or_else(|| "save_state failed".into()));
                 }
             }
         }
@@ -657,21 +510,10 @@ impl Instance {
 
     pub fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let Some(load) = self.library.descriptor.load_state else {
-            return if bytes.is_empty() {
-                Ok(())
-            } else {
-                Err("the plugin cannot load state".into())
-            };
+            return if bytes.is_empty() { Ok(()) } else { Err("the plugin cannot load state".into()) };
         };
         // SAFETY: `bytes` is readable for the call; `handle` is live.
-        let status = unsafe {
-            load(
-                self.handle,
-                bytes.as_ptr(),
-                bytes.len(),
-                error_buf(&mut self.error),
-            )
-        };
+        let status = unsafe { load(self.handle, bytes.as_ptr(), bytes.len(), error_buf(&mut self.error)) };
         self.status(status)
     }
 
@@ -684,19 +526,11 @@ impl Instance {
         self.raw_inputs.clear();
         for (i, shape) in self.input_shapes.iter().enumerate() {
             let data = input(i);
-            self.raw_inputs.push(McValue {
-                shape: shape.to_raw(),
-                data: data.as_ptr(),
-                len: data.len(),
-            });
+            self.raw_inputs.push(McValue { shape: shape.to_raw(), data: data.as_ptr(), len: data.len() });
         }
         self.raw_outputs.clear();
         for (shape, data) in self.output_shapes.iter().zip(outputs.iter_mut()) {
-            self.raw_outputs.push(McValueMut {
-                shape: shape.to_raw(),
-                data: data.as_mut_ptr(),
-                len: data.len(),
-            });
+            self.raw_outputs.push(McValueMut { shape: shape.to_raw(), data: data.as_mut_ptr(), len: data.len() });
         }
         McStepContext {
             size: std::mem::size_of::<McStepContext>() as u32,
@@ -713,11 +547,7 @@ impl Instance {
     }
 
     fn status(&self, status: i32) -> Result<(), String> {
-        if status == abi::MC_OK {
-            Ok(())
-        } else {
-            Err(error_text(&self.error, status))
-        }
+        if status == abi::MC_OK { Ok(()) } else { Err(error_text(&self.error, status)) }
     }
 }
 
@@ -731,21 +561,14 @@ impl Drop for Instance {
 
 fn error_buf(buf: &mut [u8]) -> McErrorBuf {
     buf[0] = 0;
-    McErrorBuf {
-        ptr: buf.as_mut_ptr() as *mut c_char,
-        cap: buf.len(),
-    }
+    McErrorBuf { ptr: buf.as_mut_ptr() as *mut c_char, cap: buf.len() }
 }
 
 /// The message a plugin left in the error buffer (lossy UTF-8, up to the first NUL).
 fn error_text(buf: &[u8], status: i32) -> String {
     let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
     let text = String::from_utf8_lossy(&buf[..end]).trim().to_string();
-    if text.is_empty() {
-        format!("failed with status {status} and no message")
-    } else {
-        text
-    }
+    if text.is_empty() { format!("failed with status {status} and no message") } else { text }
 }
 
 /// The log callback every instance gets.

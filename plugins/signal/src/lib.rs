@@ -30,29 +30,16 @@ impl Act for Signal {
         description: "Setpoint schedule (steps at given times) + ramp + PRBS",
         ports: &[
             PortSpec::output("y", Shape::scalar()).describe("the signal"),
-            PortSpec::parameter("initial", Shape::scalar())
-                .default(&[0.0])
-                .describe("level before the first step"),
-            PortSpec::parameter("step_times", Shape::vector(0))
-                .unit("s")
-                .describe("times of the steps, increasing"),
-            PortSpec::parameter("step_values", Shape::vector(0))
-                .describe("level from each step time on"),
-            PortSpec::parameter("ramp_rate", Shape::scalar())
-                .unit("1/s")
-                .default(&[0.0])
-                .describe("ramp slope"),
-            PortSpec::parameter("ramp_start", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .describe("ramp start time"),
+            PortSpec::parameter("initial", Shape::scalar()).default(&[0.0]).describe("level before the first step"),
+            PortSpec::parameter("step_times", Shape::vector(0)).unit("s").describe("times of the steps, increasing"),
+            PortSpec::parameter("step_values", Shape::vector(0)).describe("level from each step time on"),
+            PortSpec::parameter("ramp_rate", Shape::scalar()).unit("1/s").default(&[0.0]).describe("ramp slope"),
+            PortSpec::parameter("ramp_start", Shape::scalar()).unit("s").default(&[0.0]).describe("ramp start time"),
             PortSpec::parameter("ramp_stop", Shape::scalar())
                 .unit("s")
                 .default(&[f64::INFINITY])
                 .describe("ramp stop time (the ramp then holds)"),
-            PortSpec::parameter("prbs_amplitude", Shape::scalar())
-                .default(&[0.0])
-                .describe("PRBS amplitude (0: off)"),
+            PortSpec::parameter("prbs_amplitude", Shape::scalar()).default(&[0.0]).describe("PRBS amplitude (0: off)"),
             PortSpec::parameter("prbs_order", Shape::scalar())
                 .default(&[7.0])
                 .fixed()
@@ -77,10 +64,7 @@ impl Act for Signal {
         let prbs_amplitude = params.scalar("prbs_amplitude")?;
         let prbs_hold = params.count("prbs_hold")?.max(1) as u64;
         let prbs = if prbs_amplitude != 0.0 {
-            Some(Lfsr::new(
-                params.count("prbs_order")? as u32,
-                params.count("prbs_seed")? as u32,
-            )?)
+            Some(Lfsr::new(params.count("prbs_order")? as u32, params.count("prbs_seed")? as u32)?)
         } else {
             None
         };
@@ -90,11 +74,7 @@ impl Act for Signal {
             step_values,
             ramp_rate: params.scalar("ramp_rate")?,
             ramp_start: params.scalar("ramp_start")?,
-            ramp_stop: if ramp_stop.is_nan() {
-                f64::INFINITY
-            } else {
-                ramp_stop
-            },
+            ramp_stop: if ramp_stop.is_nan() { f64::INFINITY } else { ramp_stop },
             prbs_amplitude,
             prbs,
             prbs_hold,
@@ -107,21 +87,13 @@ impl Act for Signal {
             Some(i) => self.step_values[i],
             None => self.initial,
         };
-        let ramp = if t >= self.ramp_start {
-            self.ramp_rate * (t.min(self.ramp_stop) - self.ramp_start)
-        } else {
-            0.0
-        };
+        let ramp = if t >= self.ramp_start { self.ramp_rate * (t.min(self.ramp_stop) - self.ramp_start) } else { 0.0 };
         let mut prbs = 0.0;
         if let Some(lfsr) = &mut self.prbs {
             if ctx.tick > 0 && ctx.tick % self.prbs_hold == 0 {
                 lfsr.shift();
             }
-            prbs = if lfsr.bit() {
-                self.prbs_amplitude
-            } else {
-                -self.prbs_amplitude
-            };
+            prbs = if lfsr.bit() { self.prbs_amplitude } else { -self.prbs_amplitude };
         }
         ctx.set(OUT_Y, level + ramp + prbs);
         Ok(())
@@ -131,11 +103,7 @@ impl Act for Signal {
         let v = value.as_slice();
         let scalar = || {
             let x = value.scalar();
-            if x.is_finite() {
-                Ok(x)
-            } else {
-                Err(format!("value must be finite, got {x}"))
-            }
+            if x.is_finite() { Ok(x) } else { Err(format!("value must be finite, got {x}")) }
         };
         match Self::INFO.ports[port].name {
             "initial" => self.initial = scalar()?,
@@ -152,28 +120,20 @@ impl Act for Signal {
             "ramp_stop" => self.ramp_stop = value.scalar(),
             "prbs_amplitude" if self.prbs.is_some() => self.prbs_amplitude = scalar()?,
             _ => {
-                return Err(format!(
-                    "parameter '{}' cannot be changed on line",
-                    Self::INFO.ports[port].name
-                ));
+                return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name));
             }
         }
         Ok(())
     }
 
     fn save_state(&self) -> Vec<u8> {
-        self.prbs
-            .as_ref()
-            .map(|l| l.state.to_le_bytes().to_vec())
-            .unwrap_or_default()
+        self.prbs.as_ref().map(|l| l.state.to_le_bytes().to_vec()).unwrap_or_default()
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         match (&mut self.prbs, bytes.len()) {
             (None, 0) => Ok(()),
-            (Some(lfsr), 4) => {
-                lfsr.set_state(u32::from_le_bytes(bytes.try_into().expect("4 bytes")))
-            }
+            (Some(lfsr), 4) => lfsr.set_state(u32::from_le_bytes(bytes.try_into().expect("4 bytes"))),
             _ => Err(format!("unexpected state of {} bytes", bytes.len())),
         }
     }
@@ -181,11 +141,7 @@ impl Act for Signal {
 
 fn check_schedule(times: &[f64], values: &[f64]) -> Result<(), String> {
     if times.len() != values.len() {
-        return Err(format!(
-            "step_times has {} entries but step_values has {}",
-            times.len(),
-            values.len()
-        ));
+        return Err(format!("step_times has {} entries but step_values has {}", times.len(), values.len()));
     }
     if times.windows(2).any(|w| w[1] < w[0]) {
         return Err("step_times must be increasing".into());
@@ -241,14 +197,8 @@ impl Lfsr {
         if !(2..=31).contains(&order) {
             return Err(format!("prbs_order must be 2..=31, got {order}"));
         }
-        let taps = Self::TAPS[(order - 2) as usize]
-            .iter()
-            .fold(0u32, |m, &k| m | 1 << (k - 1));
-        let mut lfsr = Lfsr {
-            order,
-            taps,
-            state: 1,
-        };
+        let taps = Self::TAPS[(order - 2) as usize].iter().fold(0u32, |m, &k| m | 1 << (k - 1));
+        let mut lfsr = Lfsr { order, taps, state: 1 };
         lfsr.set_state(seed)?;
         Ok(lfsr)
     }
@@ -256,10 +206,7 @@ impl Lfsr {
     fn set_state(&mut self, state: u32) -> Result<(), String> {
         let mask = (1u32 << self.order) - 1;
         if state & mask == 0 {
-            return Err(format!(
-                "prbs_seed must be non-zero in the low {} bits",
-                self.order
-            ));
+            return Err(format!("prbs_seed must be non-zero in the low {} bits", self.order));
         }
         self.state = state & mask;
         Ok(())
@@ -333,11 +280,6 @@ mod tests {
     #[test]
     fn mismatched_schedule_is_refused() {
         let params = Params::defaults(&Signal::INFO).with("step_times", Shape::vector(1), &[2.0]);
-        assert!(
-            Harness::<Signal>::new(&params, 1.0)
-                .err()
-                .unwrap()
-                .contains("step_values has 0")
-        );
+        assert!(Harness::<Signal>::new(&params, 1.0).err().unwrap().contains("step_values has 0"));
     }
 }

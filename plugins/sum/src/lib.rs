@@ -21,24 +21,12 @@ impl Act for Sum {
             PortSpec::input("b", Shape::scalar()),
             PortSpec::input("c", Shape::scalar()),
             PortSpec::output("y", Shape::scalar()),
-            PortSpec::parameter("ka", Shape::scalar())
-                .default(&[1.0])
-                .describe("weight of a"),
-            PortSpec::parameter("kb", Shape::scalar())
-                .default(&[-1.0])
-                .describe("weight of b"),
-            PortSpec::parameter("kc", Shape::scalar())
-                .default(&[0.0])
-                .describe("weight of c"),
-            PortSpec::parameter("bias", Shape::scalar())
-                .default(&[0.0])
-                .describe("added after the weights"),
-            PortSpec::parameter("lo", Shape::scalar())
-                .default(&[f64::NEG_INFINITY])
-                .describe("lower limit"),
-            PortSpec::parameter("hi", Shape::scalar())
-                .default(&[f64::INFINITY])
-                .describe("upper limit"),
+            PortSpec::parameter("ka", Shape::scalar()).default(&[1.0]).describe("weight of a"),
+            PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
+            PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
+            PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
+            PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).describe("lower limit"),
+            PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).describe("upper limit"),
         ],
     };
 
@@ -72,10 +60,7 @@ fn check(k: &[f64; 6]) -> Result<(), String> {
         return Err("weights and bias must be finite".into());
     }
     if k[4].is_nan() || k[5].is_nan() || k[4] > k[5] {
-        return Err(format!(
-            "limits must satisfy lo <= hi, got lo = {}, hi = {}",
-            k[4], k[5]
-        ));
+        return Err(format!("limits must satisfy lo <= hi, got lo = {}, hi = {}", k[4], k[5]));
     }
     Ok(())
 }
@@ -98,16 +83,6 @@ mod tests {
         h.set_input(1, &[-1.0]);
         h.step().unwrap();
         assert_eq!(h.output(0)[0], 2.5);
-        assert!(
-            h.act
-                .set_param(
-                    8,
-                    ValueRef {
-                        shape: Shape::scalar(),
-                        data: &[3.0]
-                    }
-                )
-                .is_err()
-        );
+        assert!(h.act.set_param(8, ValueRef { shape: Shape::scalar(), data: &[3.0] }).is_err());
     }
 }

@@ -65,18 +65,12 @@ impl Act for Tf {
             PortSpec::parameter("noise_std", Shape::scalar())
                 .default(&[0.0])
                 .describe("standard deviation of white output noise"),
-            PortSpec::parameter("seed", Shape::scalar())
-                .default(&[0.0])
-                .fixed()
-                .describe("noise generator seed"),
+            PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
         ],
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
-        let (num, den) = (
-            params.vector("num")?.to_vec(),
-            params.vector("den")?.to_vec(),
-        );
+        let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
         let filter = Filter::new(&num, &den, params.count("delay")?).map_err(|e| e.to_string())?;
         let noise_std = params.scalar("noise_std")?;
         if noise_std < 0.0 {
@@ -130,11 +124,8 @@ impl Act for Tf {
                 if num.len() != self.num.len() || den.len() != self.den.len() {
                     return Err("the order of num and den is fixed once created".into());
                 }
-                let mut filter =
-                    Filter::new(num, den, self.filter.delay()).map_err(|e| e.to_string())?;
-                filter
-                    .set_state(&self.filter.state())
-                    .map_err(|e| e.to_string())?;
+                let mut filter = Filter::new(num, den, self.filter.delay()).map_err(|e| e.to_string())?;
+                filter.set_state(&self.filter.state()).map_err(|e| e.to_string())?;
                 (self.num, self.den) = (num.to_vec(), den.to_vec());
                 self.filter = filter;
                 self.model_period = f64::NAN;
@@ -148,10 +139,7 @@ impl Act for Tf {
                 self.noise_std = v;
                 Ok(())
             }
-            _ => Err(format!(
-                "parameter '{}' cannot be changed on line",
-                Self::INFO.ports[port].name
-            )),
+            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
         }
     }
 
@@ -168,16 +156,11 @@ impl Act for Tf {
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let expected = 16 + 8 * self.filter.state_len();
         if bytes.len() != expected {
-            return Err(format!(
-                "state of this tf instance is {expected} bytes, got {}",
-                bytes.len()
-            ));
+            return Err(format!("state of this tf instance is {expected} bytes, got {}", bytes.len()));
         }
         let word_pos = u128::from_le_bytes(bytes[..16].try_into().expect("16 bytes"));
-        let state: Vec<f64> = bytes[16..]
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect();
+        let state: Vec<f64> =
+            bytes[16..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
         self.filter.set_state(&state).map_err(|e| e.to_string())?;
         self.rng = ChaCha8Rng::seed_from_u64(self.seed);
         self.rng.set_word_pos(word_pos);
@@ -215,11 +198,7 @@ mod tests {
         for e in expected {
             h.set_input(IN_U, &[1.0]);
             h.step().unwrap();
-            assert!(
-                (h.output(OUT_Y)[0] - e).abs() < 1e-15,
-                "{} vs {e}",
-                h.output(OUT_Y)[0]
-            );
+            assert!((h.output(OUT_Y)[0] - e).abs() < 1e-15, "{} vs {e}", h.output(OUT_Y)[0]);
         }
         // The model output folds the delay into the numerator: [0, 0, 0, 0.5] / [1, -0.8], ts.
         assert_eq!(h.output(OUT_MODEL), &[0.0, 0.0, 0.0, 0.5, 1.0, -0.8, 1.0]);
@@ -254,33 +233,9 @@ mod tests {
     #[test]
     fn coefficients_change_on_line_but_not_the_order() {
         let mut h = plant(&[0.0, 0.5], &[1.0, -0.8], &[0.0]);
-        h.act
-            .set_param(
-                PORT_NUM,
-                ValueRef {
-                    shape: Shape::vector(2),
-                    data: &[0.0, 1.0],
-                },
-            )
-            .unwrap();
-        let err = h.act.set_param(
-            PORT_DEN,
-            ValueRef {
-                shape: Shape::vector(3),
-                data: &[1.0, 0.1, 0.1],
-            },
-        );
+        h.act.set_param(PORT_NUM, ValueRef { shape: Shape::vector(2), data: &[0.0, 1.0] }).unwrap();
+        let err = h.act.set_param(PORT_DEN, ValueRef { shape: Shape::vector(3), data: &[1.0, 0.1, 0.1] });
         assert!(err.unwrap_err().contains("order"));
-        assert!(
-            h.act
-                .set_param(
-                    PORT_NOISE,
-                    ValueRef {
-                        shape: Shape::scalar(),
-                        data: &[-1.0]
-                    }
-                )
-                .is_err()
-        );
+        assert!(h.act.set_param(PORT_NOISE, ValueRef { shape: Shape::scalar(), data: &[-1.0] }).is_err());
     }
 }

@@ -63,9 +63,7 @@ impl ContinuousTf {
             return Err(ControlError::EmptyCoefficients { what: "numerator" });
         }
         if den.is_empty() {
-            return Err(ControlError::EmptyCoefficients {
-                what: "denominator",
-            });
+            return Err(ControlError::EmptyCoefficients { what: "denominator" });
         }
         check_finite("num", num)?;
         check_finite("den", den)?;
@@ -78,10 +76,7 @@ impl ContinuousTf {
             None => vec![0.0],
         };
         if num.len() > den.len() {
-            return Err(ControlError::Improper {
-                num_degree: num.len() - 1,
-                den_degree: den.len() - 1,
-            });
+            return Err(ControlError::Improper { num_degree: num.len() - 1, den_degree: den.len() - 1 });
         }
         Ok(ContinuousTf { num, den })
     }
@@ -114,11 +109,7 @@ impl ContinuousTf {
 
         if n == 0 {
             // Static gain: y(k) = D u(k-d) or D u(k-d-1).
-            let num = if frac > 0.0 {
-                vec![0.0, feedthrough]
-            } else {
-                vec![feedthrough]
-            };
+            let num = if frac > 0.0 { vec![0.0, feedthrough] } else { vec![feedthrough] };
             return DiscreteTf::new(&num, &[1.0], d, ts);
         }
 
@@ -157,9 +148,7 @@ impl ContinuousTf {
                 v.push(c.iter().zip(x.iter()).map(|(ci, xi)| ci * xi).sum::<f64>());
                 x = &phi * x;
             }
-            (0..n)
-                .map(|k| (0..=k).map(|i| alpha[i] * v[k - i]).sum())
-                .collect()
+            (0..n).map(|k| (0..=k).map(|i| alpha[i] * v[k - i]).sum()).collect()
         };
 
         let extra = usize::from(gamma1.is_some());
@@ -188,10 +177,7 @@ fn zoh_blocks(a: &DMatrix<f64>, b: &DVector<f64>, h: f64) -> (DMatrix<f64>, DVec
     m.view_mut((0, 0), (n, n)).copy_from(&(a * h));
     m.view_mut((0, n), (n, 1)).copy_from(&(b * h));
     let e = m.exp();
-    (
-        e.view((0, 0), (n, n)).into_owned(),
-        e.view((0, n), (n, 1)).column(0).into_owned(),
-    )
+    (e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, 1)).column(0).into_owned())
 }
 
 /// Split a dead time `θ ≥ 0` into `(d, τ')` with `θ = d·T + τ'`,
@@ -232,25 +218,14 @@ pub fn split_dead_time(dead_time: f64, ts: f64) -> Result<(usize, f64), ControlE
 
 /// First order plus dead time `K e^{-θs} / (τ s + 1)` discretized exactly
 /// (ZOH) with sample time `ts`. `τ = 0` gives a pure delayed gain.
-pub fn fopdt(
-    gain: f64,
-    time_constant: f64,
-    dead_time: f64,
-    ts: f64,
-) -> Result<DiscreteTf, ControlError> {
+pub fn fopdt(gain: f64, time_constant: f64, dead_time: f64, ts: f64) -> Result<DiscreteTf, ControlError> {
     check_nonneg("time_constant", time_constant)?;
     ContinuousTf::new(&[gain], &[time_constant, 1.0])?.discretize_zoh(dead_time, ts)
 }
 
 /// Second order plus dead time `K e^{-θs} / ((τ1 s + 1)(τ2 s + 1))`
 /// discretized exactly (ZOH) with sample time `ts`.
-pub fn sopdt(
-    gain: f64,
-    tau1: f64,
-    tau2: f64,
-    dead_time: f64,
-    ts: f64,
-) -> Result<DiscreteTf, ControlError> {
+pub fn sopdt(gain: f64, tau1: f64, tau2: f64, dead_time: f64, ts: f64) -> Result<DiscreteTf, ControlError> {
     check_nonneg("tau1", tau1)?;
     check_nonneg("tau2", tau2)?;
     ContinuousTf::new(&[gain], &[tau1 * tau2, tau1 + tau2, 1.0])?.discretize_zoh(dead_time, ts)
@@ -260,11 +235,7 @@ fn check_nonneg(name: &'static str, v: f64) -> Result<(), ControlError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(ControlError::InvalidParameter {
-            name,
-            value: v,
-            reason: "must be non-negative and finite",
-        })
+        Err(ControlError::InvalidParameter { name, value: v, reason: "must be non-negative and finite" })
     }
 }
 
@@ -287,10 +258,7 @@ mod tests {
     fn continuous_validation() {
         assert!(matches!(
             ContinuousTf::new(&[1.0, 0.0, 0.0], &[1.0, 1.0]),
-            Err(ControlError::Improper {
-                num_degree: 2,
-                den_degree: 1
-            })
+            Err(ControlError::Improper { num_degree: 2, den_degree: 1 })
         ));
         assert!(ContinuousTf::new(&[1.0], &[0.0, 0.0]).is_err());
         let g = ContinuousTf::new(&[0.0, 0.0, 2.0], &[0.0, 1.0, 3.0]).unwrap();

@@ -51,9 +51,7 @@ pub enum ControlError {
     },
     /// A continuous transfer function is improper (numerator degree larger
     /// than denominator degree) and has no state-space realisation.
-    #[error(
-        "improper transfer function: numerator degree {num_degree} > denominator degree {den_degree}"
-    )]
+    #[error("improper transfer function: numerator degree {num_degree} > denominator degree {den_degree}")]
     Improper {
         /// Degree of the numerator in s.
         num_degree: usize,
@@ -69,11 +67,7 @@ pub enum ControlError {
 /// Check that every value of `v` is finite, naming the vector in the error.
 pub(crate) fn check_finite(what: &'static str, v: &[f64]) -> Result<(), ControlError> {
     match v.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(ControlError::NonFinite {
-            what,
-            index,
-            value: v[index],
-        }),
+        Some(index) => Err(ControlError::NonFinite { what, index, value: v[index] }),
         None => Ok(()),
     }
 }

@@ -79,9 +79,7 @@ impl Filter {
             return Err(ControlError::EmptyCoefficients { what: "numerator" });
         }
         if den.is_empty() {
-            return Err(ControlError::EmptyCoefficients {
-                what: "denominator",
-            });
+            return Err(ControlError::EmptyCoefficients { what: "denominator" });
         }
         check_finite("num", num)?;
         check_finite("den", den)?;
@@ -95,20 +93,12 @@ impl Filter {
         // Normalisation can overflow (e.g. tiny d0); refuse rather than run NaN.
         check_finite("num / den[0]", &b)?;
         check_finite("den / den[0]", &a)?;
-        let u_len = delay
-            .checked_add(b.len())
-            .ok_or(ControlError::InvalidParameter {
-                name: "delay",
-                value: delay as f64,
-                reason: "delay + num.len() overflows",
-            })?;
-        Ok(Filter {
-            u_hist: vec![0.0; u_len],
-            y_hist: vec![0.0; a.len() - 1],
-            b,
-            a,
-            delay,
-        })
+        let u_len = delay.checked_add(b.len()).ok_or(ControlError::InvalidParameter {
+            name: "delay",
+            value: delay as f64,
+            reason: "delay + num.len() overflows",
+        })?;
+        Ok(Filter { u_hist: vec![0.0; u_len], y_hist: vec![0.0; a.len() - 1], b, a, delay })
     }
 
     /// Feed one input sample, return the output sample of this period.
@@ -166,10 +156,7 @@ impl Filter {
     pub fn set_state(&mut self, s: &[f64]) -> Result<(), ControlError> {
         let expected = self.state_len();
         if s.len() != expected {
-            return Err(ControlError::StateLength {
-                expected,
-                got: s.len(),
-            });
+            return Err(ControlError::StateLength { expected, got: s.len() });
         }
         check_finite("state", s)?;
         let nu = self.u_hist.len();
@@ -213,32 +200,12 @@ mod tests {
 
     #[test]
     fn rejects_bad_coefficients() {
-        assert_eq!(
-            Filter::new(&[], &[1.0], 0),
-            Err(ControlError::EmptyCoefficients { what: "numerator" })
-        );
-        assert_eq!(
-            Filter::new(&[1.0], &[], 0),
-            Err(ControlError::EmptyCoefficients {
-                what: "denominator"
-            })
-        );
-        assert_eq!(
-            Filter::new(&[1.0], &[0.0, 1.0], 0),
-            Err(ControlError::ZeroLeadingDenominator)
-        );
-        assert!(matches!(
-            Filter::new(&[1.0, f64::NAN], &[1.0], 0),
-            Err(ControlError::NonFinite { index: 1, .. })
-        ));
-        assert!(matches!(
-            Filter::new(&[1.0], &[f64::INFINITY], 0),
-            Err(ControlError::NonFinite { index: 0, .. })
-        ));
-        assert!(matches!(
-            Filter::new(&[1.0], &[1e-300, 1e300], 0),
-            Err(ControlError::NonFinite { .. })
-        ));
+        assert_eq!(Filter::new(&[], &[1.0], 0), Err(ControlError::EmptyCoefficients { what: "numerator" }));
+        assert_eq!(Filter::new(&[1.0], &[], 0), Err(ControlError::EmptyCoefficients { what: "denominator" }));
+        assert_eq!(Filter::new(&[1.0], &[0.0, 1.0], 0), Err(ControlError::ZeroLeadingDenominator));
+        assert!(matches!(Filter::new(&[1.0, f64::NAN], &[1.0], 0), Err(ControlError::NonFinite { index: 1, .. })));
+        assert!(matches!(Filter::new(&[1.0], &[f64::INFINITY], 0), Err(ControlError::NonFinite { index: 0, .. })));
+        assert!(matches!(Filter::new(&[1.0], &[1e-300, 1e300], 0), Err(ControlError::NonFinite { .. })));
     }
 
     #[test]
@@ -330,13 +297,7 @@ mod tests {
             let u = (k as f64).sin();
             assert_eq!(f.step(u).to_bits(), g.step(u).to_bits());
         }
-        assert_eq!(
-            g.set_state(&s[1..]),
-            Err(ControlError::StateLength {
-                expected: s.len(),
-                got: s.len() - 1
-            })
-        );
+        assert_eq!(g.set_state(&s[1..]), Err(ControlError::StateLength { expected: s.len(), got: s.len() - 1 }));
         let mut bad = s.clone();
         bad[2] = f64::NAN;
         let before = g.state();

@@ -20,9 +20,6 @@ mod tf;
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
 pub use error::ControlError;
 pub use filter::Filter;
-pub use margins::{
-    GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins,
-    stability_margins_with,
-};
+pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
 pub use nalgebra::Complex;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};

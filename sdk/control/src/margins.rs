@@ -47,10 +47,7 @@ impl Default for MarginOptions {
     /// separate the phase crossovers of a loop with hundreds of samples of
     /// delay.
     fn default() -> Self {
-        MarginOptions {
-            n_grid: 20_000,
-            decades: 6.0,
-        }
+        MarginOptions { n_grid: 20_000, decades: 6.0 }
     }
 }
 
@@ -100,11 +97,7 @@ impl Margins {
     /// stable with some phase margin at each crossing. `None` without a
     /// crossing with `PM >= 0`.
     pub fn min_delay_margin_s(&self) -> Option<f64> {
-        self.gain_crossovers
-            .iter()
-            .filter(|c| c.phase_margin_deg >= 0.0)
-            .map(|c| c.delay_margin_s)
-            .reduce(f64::min)
+        self.gain_crossovers.iter().filter(|c| c.phase_margin_deg >= 0.0).map(|c| c.delay_margin_s).reduce(f64::min)
     }
 }
 
@@ -115,10 +108,7 @@ pub fn stability_margins(loop_tf: &DiscreteTf) -> Result<Margins, ControlError> 
 
 /// Gain, phase and delay margins of the open loop `loop_tf` (see module
 /// docs for the method and selection rules).
-pub fn stability_margins_with(
-    loop_tf: &DiscreteTf,
-    opts: &MarginOptions,
-) -> Result<Margins, ControlError> {
+pub fn stability_margins_with(loop_tf: &DiscreteTf, opts: &MarginOptions) -> Result<Margins, ControlError> {
     if opts.n_grid < 2 {
         return Err(ControlError::InvalidParameter {
             name: "n_grid",
@@ -163,35 +153,20 @@ pub fn stability_margins_with(
         phase_crossovers.push(phase_crossover(PI / ts, l_nyq.abs()));
     }
 
-    let gain = phase_crossovers.iter().copied().reduce(|best, c| {
-        if c.gain_margin.ln().abs() < best.gain_margin.ln().abs() {
-            c
-        } else {
-            best
-        }
-    });
-    let phase = gain_crossovers.iter().copied().reduce(|best, c| {
-        if c.phase_margin_deg.abs() < best.phase_margin_deg.abs() {
-            c
-        } else {
-            best
-        }
-    });
-    Ok(Margins {
-        gain,
-        phase,
-        phase_crossovers,
-        gain_crossovers,
-    })
+    let gain = phase_crossovers
+        .iter()
+        .copied()
+        .reduce(|best, c| if c.gain_margin.ln().abs() < best.gain_margin.ln().abs() { c } else { best });
+    let phase = gain_crossovers
+        .iter()
+        .copied()
+        .reduce(|best, c| if c.phase_margin_deg.abs() < best.phase_margin_deg.abs() { c } else { best });
+    Ok(Margins { gain, phase, phase_crossovers, gain_crossovers })
 }
 
 fn phase_crossover(omega: f64, mag: f64) -> PhaseCrossover {
     let gm = 1.0 / mag;
-    PhaseCrossover {
-        omega,
-        gain_margin: gm,
-        gain_margin_db: 20.0 * gm.log10(),
-    }
+    PhaseCrossover { omega, gain_margin: gm, gain_margin_db: 20.0 * gm.log10() }
 }
 
 /// `L(z = -1)` in real arithmetic (exactly real, unlike `e^{jπ}`).
@@ -199,11 +174,7 @@ fn value_at_minus_one(l: &DiscreteTf) -> f64 {
     let m1 = Complex::new(-1.0, 0.0);
     let n = poly::eval_ascending(l.num(), m1).re;
     let d = poly::eval_ascending(l.den(), m1).re;
-    let sign = if l.delay().is_multiple_of(2) {
-        1.0
-    } else {
-        -1.0
-    };
+    let sign = if l.delay().is_multiple_of(2) { 1.0 } else { -1.0 };
     sign * n / d
 }
 
@@ -276,10 +247,7 @@ mod tests {
     #[test]
     fn options_are_validated() {
         let l = DiscreteTf::new(&[0.5], &[1.0], 1, 1.0).unwrap();
-        let bad = MarginOptions {
-            n_grid: 1,
-            decades: 3.0,
-        };
+        let bad = MarginOptions { n_grid: 1, decades: 3.0 };
         assert!(stability_margins_with(&l, &bad).is_err());
     }
 }

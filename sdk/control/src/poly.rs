@@ -20,17 +20,13 @@ use crate::error::ControlError;
 /// Sum of two ascending polynomials (the shorter one is zero-padded).
 pub fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
     let n = a.len().max(b.len());
-    (0..n)
-        .map(|i| a.get(i).copied().unwrap_or(0.0) + b.get(i).copied().unwrap_or(0.0))
-        .collect()
+    (0..n).map(|i| a.get(i).copied().unwrap_or(0.0) + b.get(i).copied().unwrap_or(0.0)).collect()
 }
 
 /// `a - b` for ascending polynomials.
 pub fn sub(a: &[f64], b: &[f64]) -> Vec<f64> {
     let n = a.len().max(b.len());
-    (0..n)
-        .map(|i| a.get(i).copied().unwrap_or(0.0) - b.get(i).copied().unwrap_or(0.0))
-        .collect()
+    (0..n).map(|i| a.get(i).copied().unwrap_or(0.0) - b.get(i).copied().unwrap_or(0.0)).collect()
 }
 
 /// Product (convolution) of two polynomials. Works for either ordering as
@@ -50,15 +46,12 @@ pub fn mul(a: &[f64], b: &[f64]) -> Vec<f64> {
 
 /// Evaluate an ascending polynomial `Σ c[k] x^k` at a complex `x` (Horner).
 pub fn eval_ascending(c: &[f64], x: Complex<f64>) -> Complex<f64> {
-    c.iter()
-        .rev()
-        .fold(Complex::new(0.0, 0.0), |acc, &ck| acc * x + ck)
+    c.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &ck| acc * x + ck)
 }
 
 /// Evaluate a descending polynomial `c[0] x^n + ... + c[n]` at complex `x`.
 pub fn eval_descending(c: &[f64], x: Complex<f64>) -> Complex<f64> {
-    c.iter()
-        .fold(Complex::new(0.0, 0.0), |acc, &ck| acc * x + ck)
+    c.iter().fold(Complex::new(0.0, 0.0), |acc, &ck| acc * x + ck)
 }
 
 /// Evaluate a polynomial in z^-1 (ascending, `c(z^-1)`) at the point `z`.
@@ -77,11 +70,7 @@ pub fn eval_z_inv(c: &[f64], z: Complex<f64>) -> Complex<f64> {
 /// # Panics
 /// If `power + 1 < c.len()`.
 pub fn to_positive_powers(c: &[f64], power: usize) -> Vec<f64> {
-    assert!(
-        power + 1 >= c.len(),
-        "z^{power} · c(z^-1) is not a polynomial for c of length {}",
-        c.len()
-    );
+    assert!(power + 1 >= c.len(), "z^{power} · c(z^-1) is not a polynomial for c of length {}", c.len());
     let mut out = c.to_vec();
     out.resize(power + 1, 0.0);
     out
@@ -125,9 +114,8 @@ pub fn roots(desc: &[f64]) -> Result<Vec<Complex<f64>>, ControlError> {
         m[(i, i - 1)] = 1.0;
     }
     balance(&mut m);
-    let schur = Schur::try_new(m, f64::EPSILON, 10_000).ok_or(ControlError::Numerical(
-        "companion-matrix eigenvalues did not converge",
-    ))?;
+    let schur = Schur::try_new(m, f64::EPSILON, 10_000)
+        .ok_or(ControlError::Numerical("companion-matrix eigenvalues did not converge"))?;
     let mut r: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
     polish(core, &mut r);
     out.extend(r);
@@ -202,11 +190,7 @@ fn balance(m: &mut DMatrix<f64>) {
 fn polish(desc: &[f64], r: &mut [Complex<f64>]) {
     let deriv: Vec<f64> = {
         let n = desc.len() - 1;
-        desc[..n]
-            .iter()
-            .enumerate()
-            .map(|(k, &c)| c * (n - k) as f64)
-            .collect()
+        desc[..n].iter().enumerate().map(|(k, &c)| c * (n - k) as f64).collect()
     };
     for idx in 0..r.len() {
         let nearest = r
@@ -261,10 +245,7 @@ mod tests {
         assert_eq!(eval_descending(&[1.0, 2.0, 3.0], c(0.0, 1.0)), c(2.0, 2.0));
         // 1 - 0.5 z^-1 at z = 2 -> 0.75
         assert_eq!(eval_z_inv(&[1.0, -0.5], c(2.0, 0.0)), c(0.75, 0.0));
-        assert_eq!(
-            to_positive_powers(&[1.0, -0.5], 3),
-            vec![1.0, -0.5, 0.0, 0.0]
-        );
+        assert_eq!(to_positive_powers(&[1.0, -0.5], 3), vec![1.0, -0.5, 0.0, 0.0]);
     }
 
     #[test]

@@ -60,12 +60,7 @@ impl DiscreteTf {
         }
         // Reuse the filter's validation so both types accept the same models.
         let f = Filter::new(num, den, delay)?;
-        Ok(DiscreteTf {
-            num: f.num().to_vec(),
-            den: f.den().to_vec(),
-            delay,
-            ts,
-        })
+        Ok(DiscreteTf { num: f.num().to_vec(), den: f.den().to_vec(), delay, ts })
     }
 
     /// Normalised numerator, ascending powers of z^-1.
@@ -91,8 +86,7 @@ impl DiscreteTf {
     /// A real-time [`Filter`] implementing this transfer function, with zero
     /// initial state.
     pub fn to_filter(&self) -> Filter {
-        Filter::new(&self.num, &self.den, self.delay)
-            .expect("DiscreteTf invariants guarantee a valid filter")
+        Filter::new(&self.num, &self.den, self.delay).expect("DiscreteTf invariants guarantee a valid filter")
     }
 
     /// Steady-state gain `N(1)/D(1)`, `None` for an integrating model.
@@ -227,11 +221,7 @@ fn wrap_deg(x: f64) -> f64 {
 ///
 /// `ω_i = (π/ts) · 10^(-decades · (1 - i/(n-1)))`, with the last point set to
 /// `π/ts` exactly. One point gives `[π/ts]`, zero points an empty grid.
-pub fn log_frequency_grid(
-    ts: f64,
-    n_points: usize,
-    decades: f64,
-) -> Result<Vec<f64>, ControlError> {
+pub fn log_frequency_grid(ts: f64, n_points: usize, decades: f64) -> Result<Vec<f64>, ControlError> {
     if !(ts.is_finite() && ts > 0.0) {
         return Err(ControlError::InvalidParameter {
             name: "ts",
@@ -252,9 +242,7 @@ pub fn log_frequency_grid(
         1 => vec![nyq],
         n => {
             let last = (n - 1) as f64;
-            let mut g: Vec<f64> = (0..n)
-                .map(|i| nyq * 10f64.powf(-decades * (1.0 - i as f64 / last)))
-                .collect();
+            let mut g: Vec<f64> = (0..n).map(|i| nyq * 10f64.powf(-decades * (1.0 - i as f64 / last))).collect();
             g[n - 1] = nyq;
             g
         }
@@ -314,16 +302,8 @@ mod tests {
         let r = g.freq_response(&[3.0, 3.1]);
         assert!(r[0].phase_deg > -180.0 && r[0].phase_deg <= 180.0);
         let expect = (-30.0f64).to_degrees().rem_euclid(360.0);
-        let expect = if expect > 180.0 {
-            expect - 360.0
-        } else {
-            expect
-        };
-        assert!(
-            (r[0].phase_deg - expect).abs() < 1e-9,
-            "{} vs {expect}",
-            r[0].phase_deg
-        );
+        let expect = if expect > 180.0 { expect - 360.0 } else { expect };
+        assert!((r[0].phase_deg - expect).abs() < 1e-9, "{} vs {expect}", r[0].phase_deg);
         assert!((r[1].phase_deg - r[0].phase_deg + 1.0f64.to_degrees()).abs() < 1e-9);
     }
 

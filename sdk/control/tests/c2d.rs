@@ -18,11 +18,7 @@ fn assert_coeffs(name: &str, got: &[f64], want: &[f64], rel: f64) {
     assert_eq!(got.len(), want.len(), "{name}: {got:?} vs {want:?}");
     let scale = want.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= rel * w.abs() + 1e-14 * scale,
-            "{name}[{i}]: {g:e} vs {w:e} (diff {:e})",
-            g - w
-        );
+        assert!((g - w).abs() <= rel * w.abs() + 1e-14 * scale, "{name}[{i}]: {g:e} vs {w:e} (diff {:e})", g - w);
     }
 }
 
@@ -30,10 +26,7 @@ fn assert_coeffs(name: &str, got: &[f64], want: &[f64], rel: f64) {
 fn delay_free_matches_python_control_c2d() {
     assert!(reference::C2D.len() >= 9);
     for case in reference::C2D {
-        let g = ContinuousTf::new(case.num_s, case.den_s)
-            .unwrap()
-            .discretize_zoh(0.0, case.ts)
-            .unwrap();
+        let g = ContinuousTf::new(case.num_s, case.den_s).unwrap().discretize_zoh(0.0, case.ts).unwrap();
         assert_eq!(g.delay(), 0, "{}", case.name);
         assert_eq!(g.ts(), case.ts);
         assert_coeffs(case.name, g.num(), case.num_z, 1e-9);
@@ -49,14 +42,7 @@ fn discrete_step(g: &DiscreteTf, n: usize) -> Vec<f64> {
 
 /// Compare `y(k)` with the continuous step response `y_c(kT - θ)`
 /// (`y_c(t) = 0` for `t <= 0`), to `tol·max(1, |y|)`.
-fn assert_step_matches(
-    name: &str,
-    g: &DiscreteTf,
-    theta: f64,
-    n: usize,
-    tol: f64,
-    yc: impl Fn(f64) -> f64,
-) {
+fn assert_step_matches(name: &str, g: &DiscreteTf, theta: f64, n: usize, tol: f64, yc: impl Fn(f64) -> f64) {
     let y = discrete_step(g, n);
     let mut nonzero = 0;
     for (k, yk) in y.iter().enumerate() {
@@ -65,11 +51,7 @@ fn assert_step_matches(
         if want.abs() > 1e-3 {
             nonzero += 1;
         }
-        assert!(
-            (yk - want).abs() <= tol * want.abs().max(1.0),
-            "{name}: k={k}: {yk} vs {want} (diff {:e})",
-            yk - want
-        );
+        assert!((yk - want).abs() <= tol * want.abs().max(1.0), "{name}: k={k}: {yk} vs {want} (diff {:e})", yk - want);
     }
     assert!(nonzero > n / 2, "{name}: the test must see the response");
 }
@@ -84,9 +66,7 @@ fn fopdt_step_is_exact_at_samples() {
         (1.0, 2.0, 0.999, 1.0),
     ] {
         let g = fopdt(k, tau, theta, ts).unwrap();
-        assert_step_matches("fopdt", &g, theta, 120, 1e-10, |t| {
-            k * (1.0 - (-t / tau).exp())
-        });
+        assert_step_matches("fopdt", &g, theta, 120, 1e-10, |t| k * (1.0 - (-t / tau).exp()));
     }
 }
 
@@ -103,15 +83,11 @@ fn sopdt_overdamped_step_is_exact_at_samples() {
 #[test]
 fn underdamped_second_order_step_is_exact_at_samples() {
     let (k, wn, zeta, theta, ts) = (2.0f64, 0.5f64, 0.3f64, 2.7, 1.0);
-    let g = ContinuousTf::new(&[k * wn * wn], &[1.0, 2.0 * zeta * wn, wn * wn])
-        .unwrap()
-        .discretize_zoh(theta, ts)
-        .unwrap();
+    let g =
+        ContinuousTf::new(&[k * wn * wn], &[1.0, 2.0 * zeta * wn, wn * wn]).unwrap().discretize_zoh(theta, ts).unwrap();
     let wd = wn * (1.0 - zeta * zeta).sqrt();
     assert_step_matches("underdamped", &g, theta, 80, 1e-10, |t| {
-        k * (1.0
-            - (-zeta * wn * t).exp()
-                * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
+        k * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
     });
 }
 
@@ -119,10 +95,7 @@ fn underdamped_second_order_step_is_exact_at_samples() {
 fn second_order_with_zero_step_is_exact_at_samples() {
     // (3s+1)/((10s+1)(2s+1)): y(t) = 1 - 0.875 e^{-t/10} - 0.125 e^{-t/2}.
     let theta = 3.7;
-    let g = ContinuousTf::new(&[3.0, 1.0], &[20.0, 12.0, 1.0])
-        .unwrap()
-        .discretize_zoh(theta, 0.5)
-        .unwrap();
+    let g = ContinuousTf::new(&[3.0, 1.0], &[20.0, 12.0, 1.0]).unwrap().discretize_zoh(theta, 0.5).unwrap();
     assert_step_matches("lead-lag", &g, theta, 150, 1e-10, |t| {
         1.0 - 0.875 * (-t / 10.0).exp() - 0.125 * (-t / 2.0).exp()
     });
@@ -134,18 +107,12 @@ fn biproper_step_with_fractional_delay_is_exact() {
     // feedthrough must come out one sample later when the delay has a
     // fractional part (the held input switches between samples).
     let theta = 1.3;
-    let g = ContinuousTf::new(&[2.0, 1.0], &[1.0, 1.0])
-        .unwrap()
-        .discretize_zoh(theta, 0.5)
-        .unwrap();
+    let g = ContinuousTf::new(&[2.0, 1.0], &[1.0, 1.0]).unwrap().discretize_zoh(theta, 0.5).unwrap();
     assert_eq!(g.delay(), 2);
     assert_eq!(g.num()[0], 0.0);
     assert_step_matches("biproper", &g, theta, 30, 1e-10, |t| 1.0 + (-t).exp());
     // Integer delay: the feedthrough appears at k = d exactly.
-    let g = ContinuousTf::new(&[2.0, 1.0], &[1.0, 1.0])
-        .unwrap()
-        .discretize_zoh(1.0, 0.5)
-        .unwrap();
+    let g = ContinuousTf::new(&[2.0, 1.0], &[1.0, 1.0]).unwrap().discretize_zoh(1.0, 0.5).unwrap();
     let y = discrete_step(&g, 4);
     assert_eq!(y[1], 0.0);
     assert!((y[2] - 2.0).abs() < 1e-15);
@@ -155,10 +122,7 @@ fn biproper_step_with_fractional_delay_is_exact() {
 fn integrating_plant_step_is_exact_at_samples() {
     // 1/(s(s+1)): y(t) = t - 1 + e^{-t}.
     let theta = 0.7;
-    let g = ContinuousTf::new(&[1.0], &[1.0, 1.0, 0.0])
-        .unwrap()
-        .discretize_zoh(theta, 0.5)
-        .unwrap();
+    let g = ContinuousTf::new(&[1.0], &[1.0, 1.0, 0.0]).unwrap().discretize_zoh(theta, 0.5).unwrap();
     assert_eq!(g.dc_gain(), None);
     assert_step_matches("integrator", &g, theta, 60, 1e-10, |t| t - 1.0 + (-t).exp());
 }
@@ -188,11 +152,8 @@ fn thesis_table_5_1_csth_models() {
         assert_eq!(g.delay(), d);
         let a = (-ts / tau).exp();
         let e = (-(ts - frac) / tau).exp();
-        let want_num: Vec<f64> = if frac == 0.0 {
-            vec![0.0, k * (1.0 - a)]
-        } else {
-            vec![0.0, k * (1.0 - e), k * (e - a)]
-        };
+        let want_num: Vec<f64> =
+            if frac == 0.0 { vec![0.0, k * (1.0 - a)] } else { vec![0.0, k * (1.0 - e), k * (e - a)] };
         assert_coeffs("table 5.1 num", g.num(), &want_num, 1e-12);
         assert_coeffs("table 5.1 den", g.den(), &[1.0, -a], 1e-14);
         assert!((g.dc_gain().unwrap() - k).abs() < 1e-12);

@@ -30,24 +30,14 @@ fn matches_python_control() {
             let name = case.name;
             assert_eq!(p.omega, case.omega[i]);
             let rel = (p.magnitude - case.mag[i]).abs() / case.mag[i];
-            assert!(
-                rel < 1e-9,
-                "{name}[{i}]: |H| {} vs {}",
-                p.magnitude,
-                case.mag[i]
-            );
+            assert!(rel < 1e-9, "{name}[{i}]: |H| {} vs {}", p.magnitude, case.mag[i]);
             let db = 20.0 * case.mag[i].log10();
             assert!((p.mag_db - db).abs() < 1e-9, "{name}[{i}]: dB");
             let d = p.phase_deg - case.phase_deg_raw[i];
             let d = d - 360.0 * (d / 360.0).round();
             assert!(d.abs() < 1e-9, "{name}[{i}]: phase mod 360 differs by {d}");
             let du = p.phase_deg - case.phase_deg_unwrapped[i];
-            assert!(
-                du.abs() < 1e-9,
-                "{name}[{i}]: unwrapped phase {} vs {}",
-                p.phase_deg,
-                case.phase_deg_unwrapped[i]
-            );
+            assert!(du.abs() < 1e-9, "{name}[{i}]: unwrapped phase {} vs {}", p.phase_deg, case.phase_deg_unwrapped[i]);
         }
         assert!(fr[0].phase_deg > -180.0 && fr[0].phase_deg <= 180.0);
     }
@@ -104,17 +94,10 @@ fn long_delay_unwraps_on_the_default_grid() {
     let grid = log_frequency_grid(8.0, 50, 3.0).unwrap();
     let fr = g.freq_response(&grid);
     for w in fr.windows(2) {
-        assert!(
-            w[1].phase_deg < w[0].phase_deg,
-            "phase must decrease monotonically here"
-        );
+        assert!(w[1].phase_deg < w[0].phase_deg, "phase must decrease monotonically here");
     }
     let last = fr.last().unwrap();
     // At z = -1, (b1 + b2 z^-1)/(1 - 0.9 z^-1) = 0.05/1.9 > 0 has phase 0 and
     // the remaining z^-10 contributes -10·180°.
-    assert!(
-        (last.phase_deg + 1800.0).abs() < 1e-9,
-        "phase at Nyquist {}",
-        last.phase_deg
-    );
+    assert!((last.phase_deg + 1800.0).abs() < 1e-9, "phase at Nyquist {}", last.phase_deg);
 }

@@ -25,62 +25,21 @@ fn match_python_control() {
         let name = c.name;
 
         let gm = m.gain.expect("phase crossover");
-        assert!(
-            close_rel(gm.gain_margin, c.gm, 1e-9),
-            "{name}: GM {} vs {}",
-            gm.gain_margin,
-            c.gm
-        );
-        assert!(
-            close_rel(gm.omega, c.wpc, 1e-9),
-            "{name}: wpc {} vs {}",
-            gm.omega,
-            c.wpc
-        );
+        assert!(close_rel(gm.gain_margin, c.gm, 1e-9), "{name}: GM {} vs {}", gm.gain_margin, c.gm);
+        assert!(close_rel(gm.omega, c.wpc, 1e-9), "{name}: wpc {} vs {}", gm.omega, c.wpc);
         assert!((gm.gain_margin_db - 20.0 * c.gm.log10()).abs() < 1e-8);
 
         let pm = m.phase.expect("gain crossover");
-        assert!(
-            (pm.phase_margin_deg - c.pm).abs() < 1e-9,
-            "{name}: PM {} vs {}",
-            pm.phase_margin_deg,
-            c.pm
-        );
-        assert!(
-            close_rel(pm.omega, c.wgc, 1e-9),
-            "{name}: wgc {} vs {}",
-            pm.omega,
-            c.wgc
-        );
+        assert!((pm.phase_margin_deg - c.pm).abs() < 1e-9, "{name}: PM {} vs {}", pm.phase_margin_deg, c.pm);
+        assert!(close_rel(pm.omega, c.wgc, 1e-9), "{name}: wgc {} vs {}", pm.omega, c.wgc);
         let dm = c.pm.to_radians() / c.wgc;
-        assert!(
-            close_rel(pm.delay_margin_s, dm, 1e-9),
-            "{name}: DM {} vs {dm}",
-            pm.delay_margin_s
-        );
+        assert!(close_rel(pm.delay_margin_s, dm, 1e-9), "{name}: DM {} vs {dm}", pm.delay_margin_s);
         assert!(close_rel(pm.delay_margin_samples, dm / c.ts, 1e-9));
 
-        assert_eq!(
-            m.phase_crossovers.len(),
-            c.all_wpc.len(),
-            "{name}: {:?}",
-            m.phase_crossovers
-        );
-        for (got, (&w, &g)) in m
-            .phase_crossovers
-            .iter()
-            .zip(c.all_wpc.iter().zip(c.all_gm))
-        {
-            assert!(
-                close_rel(got.omega, w, 1e-9),
-                "{name}: {} vs {w}",
-                got.omega
-            );
-            assert!(
-                close_rel(got.gain_margin, g, 1e-9),
-                "{name}: {} vs {g}",
-                got.gain_margin
-            );
+        assert_eq!(m.phase_crossovers.len(), c.all_wpc.len(), "{name}: {:?}", m.phase_crossovers);
+        for (got, (&w, &g)) in m.phase_crossovers.iter().zip(c.all_wpc.iter().zip(c.all_gm)) {
+            assert!(close_rel(got.omega, w, 1e-9), "{name}: {} vs {w}", got.omega);
+            assert!(close_rel(got.gain_margin, g, 1e-9), "{name}: {} vs {g}", got.gain_margin);
         }
         assert_eq!(m.gain_crossovers.len(), c.all_wgc.len(), "{name}");
         for (got, (&w, &p)) in m.gain_crossovers.iter().zip(c.all_wgc.iter().zip(c.all_pm)) {

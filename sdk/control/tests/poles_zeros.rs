@@ -16,30 +16,17 @@ mod reference {
 }
 
 fn canonical(mut r: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
-    r.sort_by(|a, b| {
-        if (a.re - b.re).abs() <= 1e-9 {
-            a.im.total_cmp(&b.im)
-        } else {
-            a.re.total_cmp(&b.re)
-        }
-    });
+    r.sort_by(|a, b| if (a.re - b.re).abs() <= 1e-9 { a.im.total_cmp(&b.im) } else { a.re.total_cmp(&b.re) });
     r
 }
 
 fn assert_roots(name: &str, got: Vec<Complex<f64>>, re: &[f64], im: &[f64]) {
-    let want: Vec<Complex<f64>> = re
-        .iter()
-        .zip(im)
-        .map(|(&a, &b)| Complex::new(a, b))
-        .collect();
+    let want: Vec<Complex<f64>> = re.iter().zip(im).map(|(&a, &b)| Complex::new(a, b)).collect();
     let got = canonical(got);
     let want = canonical(want);
     assert_eq!(got.len(), want.len(), "{name}: {got:?} vs {want:?}");
     for (g, w) in got.iter().zip(&want) {
-        assert!(
-            (g - w).norm() <= 1e-9 * w.norm().max(1.0),
-            "{name}: {g} vs {w}\n got {got:?}\nwant {want:?}"
-        );
+        assert!((g - w).norm() <= 1e-9 * w.norm().max(1.0), "{name}: {g} vs {w}\n got {got:?}\nwant {want:?}");
     }
 }
 
@@ -59,14 +46,8 @@ fn delay_gives_exact_poles_at_origin() {
     let p = g.poles().unwrap();
     // p = 2, d = 5: z^7 - 0.9 z^6 -> six exact zeros and 0.9.
     assert_eq!(p.len(), 7);
-    assert_eq!(
-        p.iter().filter(|z| **z == Complex::new(0.0, 0.0)).count(),
-        6
-    );
-    assert!(
-        p.iter()
-            .any(|z| (z - Complex::new(0.9, 0.0)).norm() < 1e-15)
-    );
+    assert_eq!(p.iter().filter(|z| **z == Complex::new(0.0, 0.0)).count(), 6);
+    assert!(p.iter().any(|z| (z - Complex::new(0.9, 0.0)).norm() < 1e-15));
     // Leading zero numerator coefficient: one finite zero only (-0.02/0.07).
     let z = g.zeros().unwrap();
     assert_eq!(z.len(), 1);

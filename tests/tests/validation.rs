@@ -1,0 +1,269 @@
+//! Every validation error names the file, line and column of the mistake and says what was
+//! expected. Each case marks the line it expects with `#!`.
+
+use multicon_tests::{build, build_c_plugin};
+
+/// Build `config` and expect exactly one error, on the line marked `#!`, containing `needle`.
+fn expect_error(config: &str, needle: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    expect_error_in(config, needle, dir.path());
+}
+
+fn expect_error_in(config: &str, needle: &str, dir: &std::path::Path) {
+    let expected_line = config.lines().position(|l| l.contains("#!")).expect("a #! marker") + 1;
+    let errors = match build(config, dir) {
+        Ok(_) => panic!("config was accepted, expected an error containing {needle:?}:\n{config}"),
+        Err(e) => e,
+    };
+    assert_eq!(errors.0.len(), 1, "expected one error, got:\n{errors}");
+    let e = &errors.0[0];
+    assert!(e.message.contains(needle), "message {:?} does not contain {needle:?}", e.message);
+    assert_eq!(e.line, expected_line, "error on line {} (expected {expected_line}): {e}", e.line);
+    assert!(e.file.ends_with("test.toml"), "{e}");
+    assert!(e.column >= 1);
+    assert_eq!(e.to_string(), format!("{}:{}:{}: {}", e.file, e.line, e.column, e.message));
+}
+
+/// A closed loop that builds: setpoint, plant (reading last tick's u), error and "controller".
+const GOOD: &str = r#"
+[[instance]]
+name = "sp"
+plugin = "signal"
+alias = { y = "sp" }
+
+[[instance]]
+name = "plant"
+plugin = "tf"
+params = { num = [0.0, 0.5], den = [1.0, -0.5] }
+alias = { u = { var = "u", delay = 1 }, y = "y" }
+
+[[instance]]
+name = "err"
+plugin = "sum"
+alias = { a = "sp", b = "y", y = "u" }
+
+[[loop]]
+name = "main"
+period = 1
+tasks = ["sp", "plant", "err"]
+"#;
+
+#[test]
+fn the_reference_config_builds() {
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(GOOD, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(system.loops.len(), 1);
+    assert_eq!(system.loops[0].tasks.len(), 3);
+}
+
+#[test]
+fn unknown_plugin() {
+    expect_error(&GOOD.replace("plugin = \"sum\"", "plugin = \"summ\" #!"), "unknown plugin 'summ'");
+}
+
+#[test]
+fn unknown_port_in_an_alias() {
+    expect_error(
+        &GOOD.replace("alias = { y = \"sp\" }", "alias = { out = \"sp\" } #!"),
+        "plugin 'signal' has no port 'out'",
+    );
+}
+
+#[test]
+fn unknown_parameter() {
+    expect_error(
+        &GOOD.replace("params = { num = [0.0, 0.5], den = [1.0, -0.5] }", "params = { num = [0.0, 0.5], gain = 2 } #!"),
+        "plugin 'tf' has no parameter 'gain'",
+    );
+}
+
+#[test]
+fn an_input_given_as_a_parameter() {
+    expect_error(
+        &GOOD.replace("params = { num = [0.0, 0.5], den = [1.0, -0.5] }", "params = { u = 1 } #!"),
+        "'u' is an input",
+    );
+}
+
+#[test]
+fn unknown_instance_in_a_loop() {
+    expect_error(
+        &GOOD.replace("tasks = [\"sp\", \"plant\", \"err\"]", "tasks = [\"sp\", \"plant\", \"err\", \"pid\"] #!"),
+        "unknown instance 'pid'",
+    );
+}
+
+#[test]
+fn an_instance_twice_in_loops() {
+    let config = format!("{GOOD}\n[[loop]]\nname = \"other\"\nperiod = 2\ntasks = [\"sp\"] #!\n");
+    expect_error(&config, "instance 'sp' is already a task in loop 'main'");
+}
+
+#[test]
+fn type_mismatch_between_writer_and_reader() {
+    let config = GOOD
+        .replace("alias = { a = \"sp\", b = \"y\", y = \"u\" }", "alias = { a = \"v\", b = \"y\", y = \"u\" } #!")
+        + "\n[variables]\nv = [1.0, 2.0]\n";
+    expect_error(&config, "input 'err.a' is a scalar but 'v' is a vector[2]");
+}
+
+#[test]
+fn vector_length_mismatch_between_writer_and_reader() {
+    let config = r#"
+[[instance]]
+name = "three"
+plugin = "probe"
+params = { n = 3 }
+alias = { y = "w" }
+
+[[instance]]
+name = "two"
+plugin = "probe"
+params = { n = 2 }
+alias = { x = "w" } #!
+
+[[loop]]
+name = "main"
+period = 1
+tasks = ["three", "two"]
+"#;
+    expect_error(config, "input 'two.x' is a vector[2] but 'w' is a vector[3] (written by output three.y)");
+}
+
+#[test]
+fn two_writers_of_one_variable() {
+    let config = GOOD.replace(
+        "[[loop]]",
+        "[[instance]]\nname = \"err2\"\nplugin = \"sum\"\nalias = { a = \"sp\", y = \"u\" } #!\n\n[[loop]]",
+    );
+    expect_error(&config, "variable 'u' has two writers: output err.y and output err2.y");
+}
+
+#[test]
+fn a_declared_variable_that_an_output_writes() {
+    let config = format!("{GOOD}\n[variables]\ny = 0.0 #!\n");
+    expect_error(&config, "variable 'y' is declared in [variables] but output plant.y writes it already");
+}
+
+#[test]
+fn reading_what_a_later_task_writes_needs_an_explicit_delay() {
+    let config =
+        GOOD.replace("alias = { u = { var = \"u\", delay = 1 }, y = \"y\" }", "alias = { u = \"u\", y = \"y\" } #!");
+    expect_error(&config, "input 'plant.u' reads 'u' before 'err', a later task of loop 'main' writes it");
+    // The message says how to fix it.
+    let dir = tempfile::tempdir().unwrap();
+    let e = build(&config, dir.path()).err().unwrap();
+    assert!(e.0[0].message.contains("u = { var = \"u\", delay = 1 }"), "{e}");
+}
+
+#[test]
+fn reading_your_own_output_needs_an_explicit_delay() {
+    let config =
+        GOOD.replace("alias = { a = \"sp\", b = \"y\", y = \"u\" }", "alias = { a = \"sp\", b = \"u\", y = \"u\" } #!");
+    let config = config
+        .replace("alias = { u = { var = \"u\", delay = 1 }, y = \"y\" }", "alias = { u = { var = \"u\", delay = 1 } }");
+    expect_error(&config, "before the same task of loop 'main' writes it");
+}
+
+#[test]
+fn a_delay_other_than_one_tick() {
+    expect_error(
+        &GOOD.replace("{ var = \"u\", delay = 1 }, y = \"y\" }", "{ var = \"u\", delay = 2 }, y = \"y\" } #!"),
+        "delay must be 0 or 1",
+    );
+}
+
+#[test]
+fn zero_period() {
+    expect_error(&GOOD.replace("period = 1", "period = 0 #!"), "period must be positive");
+}
+
+#[test]
+fn negative_period() {
+    expect_error(&GOOD.replace("period = 1", "period = \"-10ms\" #!"), "must be positive");
+}
+
+#[test]
+fn a_period_that_is_not_a_duration() {
+    expect_error(&GOOD.replace("period = 1", "period = \"fast\" #!"), "unknown unit 'fast'");
+}
+
+#[test]
+fn duplicate_instance_names() {
+    let config = GOOD.replace("name = \"err\"", "name = \"sp\" #!").replace("\"plant\", \"err\"]", "\"plant\"]");
+    expect_error(&config, "duplicate name 'sp': already used by the instance at line 3");
+}
+
+#[test]
+fn a_loop_named_like_an_instance() {
+    expect_error(
+        &GOOD.replace("name = \"main\"", "name = \"plant\" #!"),
+        "duplicate name 'plant': already used by the instance",
+    );
+}
+
+#[test]
+fn a_parameter_of_the_wrong_type() {
+    expect_error(
+        &GOOD.replace("num = [0.0, 0.5]", "num = \"0.5\"").replace("den = [1.0, -0.5] }", "den = [1.0, -0.5] } #!"),
+        "parameter 'num' of 'plant': expected an array of numbers, got a string",
+    );
+}
+
+#[test]
+fn a_parameter_the_plugin_refuses() {
+    expect_error(
+        &GOOD.replace("name = \"plant\"", "name = \"plant\" #!").replace("den = [1.0, -0.5]", "den = [0.0, 1.0]"),
+        "plugin 'tf' refused instance 'plant'",
+    );
+}
+
+#[test]
+fn an_unknown_key() {
+    expect_error(&GOOD.replace("period = 1", "period = 1\nprio = 3 #!"), "unknown field `prio`");
+}
+
+#[test]
+fn a_toml_syntax_error() {
+    expect_error(&GOOD.replace("tasks = [\"sp\", \"plant\", \"err\"]", "tasks = [\"sp\", \"plant\" #!"), "");
+}
+
+#[test]
+fn an_input_reading_a_variable_nothing_writes() {
+    expect_error(
+        &GOOD
+            .replace("a = \"sp\"", "a = \"setpoint\"")
+            .replace("alias = { a = \"setpoint\"", "alias = { a = \"setpoint\"")
+            .replace("b = \"y\", y = \"u\" }", "b = \"y\", y = \"u\" } #!"),
+        "reads 'setpoint', but nothing writes it",
+    );
+}
+
+#[test]
+fn a_historian_of_an_unknown_variable_or_loop() {
+    expect_error(
+        &format!("{GOOD}\n[[historian]]\nfile = \"h.csv\"\nloop = \"main\"\nvariables = [\"y\", \"yy\"] #!\n"),
+        "historian: unknown variable 'yy'",
+    );
+    expect_error(
+        &format!("{GOOD}\n[[historian]]\nfile = \"h.csv\"\nloop = \"mian\" #!\n"),
+        "unknown loop 'mian' (loops: main)",
+    );
+}
+
+#[test]
+fn a_library_from_an_older_abi_is_refused_at_the_plugin_line() {
+    let dir = tempfile::tempdir().unwrap();
+    build_c_plugin(multicon_tests::MINIMAL_C_PLUGIN, "old", dir.path(), &["-DPLUGIN_NAME=\"old\"", "-DABI_MAJOR=0"]);
+    let config = GOOD.replace("plugin = \"sum\"", "plugin = \"old\" #!");
+    expect_error_in(&config, "plugin was built for ABI 0.0, this host speaks ABI 1.0", dir.path());
+}
+
+#[test]
+fn all_errors_are_reported_in_one_pass() {
+    let config = GOOD.replace("plugin = \"sum\"", "plugin = \"summ\"").replace("period = 1", "period = 0");
+    let dir = tempfile::tempdir().unwrap();
+    let e = build(&config, dir.path()).err().unwrap();
+    assert_eq!(e.0.len(), 2, "{e}");
+    assert!(e.0[0].line < e.0[1].line, "errors come in file order: {e}");
+}
