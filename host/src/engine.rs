@@ -12,6 +12,7 @@
 use crate::ffi::clock;
 use crate::ffi::plugin::Tick;
 use crate::historian::Historian;
+use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
 use crate::pool::{Pool, VarId};
 use crate::wiring::{ClockKind, LoopPlan, System, Task};
 use multicon_sdk::Mode;
@@ -99,6 +100,10 @@ struct LoopRuntime {
     /// Per task, per output: buffers the plugin writes before they are committed to the pool.
     scratch: Vec<Vec<Vec<f64>>>,
     faulted: Vec<Option<String>>,
+    /// Execution time of each task in the last tick.
+    task_exec_ns: Vec<u64>,
+    /// Lateness of the last tick's start (real time).
+    lateness_ns: u64,
     report: LoopReport,
 }
 
@@ -106,13 +111,15 @@ pub struct Engine {
     pub pool: Pool,
     loops: Vec<LoopRuntime>,
     historians: Vec<Historian>,
+    observers: Vec<Box<dyn Observer>>,
+    info: RunInfo,
 }
 
 impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
-        let System { pool, loops: plans, historians: mut historian_plans, .. } = system;
+        let System { pool, loops: plans, historians: mut historian_plans, name, source, .. } = system;
         if let Some(path) = csv_override {
             match historian_plans.first_mut() {
                 Some(h) => h.file = path.to_path_buf(),
@@ -130,8 +137,25 @@ impl Engine {
                 .map_err(|e| anyhow::anyhow!("historian {}: {e}", h.file.display()))?;
             historians.push(historian);
         }
+        let info = RunInfo {
+            system: name,
+            config_name: source.name.clone(),
+            config_text: source.text.clone(),
+            loops: plans.iter().map(loop_info).collect(),
+            simulated: true,
+        };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
-        Ok(Engine { pool, loops, historians })
+        Ok(Engine { pool, loops, historians, observers: Vec::new(), info })
+    }
+
+    /// Add an observer; it sees the run from its start.
+    pub fn add_observer(&mut self, observer: Box<dyn Observer>) {
+        self.observers.push(observer);
+    }
+
+    /// The run's description, as observers get it.
+    pub fn info(&self) -> &RunInfo {
+        &self.info
     }
 
     /// Run until `until`, a stop request, or forever.
@@ -142,6 +166,10 @@ impl Engine {
         let start_ns = clock::now_ns();
         let mut time = 0.0;
         let mut stopped = false;
+        self.info.simulated = options.clock == ClockKind::Simulated;
+        for o in &mut self.observers {
+            o.on_start(&self.info, &self.pool);
+        }
         while let Some((li, due_ns)) = self.next_due() {
             if until_ns.is_some_and(|u| due_ns >= u) {
                 break;
@@ -159,12 +187,16 @@ impl Engine {
             progress.update(time);
         }
         progress.finish();
-        RunReport {
+        let report = RunReport {
             loops: self.loops.iter().map(|l| l.report.clone()).collect(),
             time,
             stopped,
             historians: self.historians.iter().map(|h| (h.path.clone(), h.rows)).collect(),
+        };
+        for o in &mut self.observers {
+            o.on_finish(&report);
         }
+        report
     }
 
     /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
@@ -196,6 +228,7 @@ impl Engine {
         let lateness = (clock::now_ns() as u128).saturating_sub(deadline) as u64;
         let l = &mut self.loops[li];
         l.report.lateness.add(lateness);
+        l.lateness_ns = lateness;
         if lateness >= l.period_ns {
             let missed = lateness / l.period_ns;
             tracing::warn!(
@@ -215,8 +248,19 @@ impl Engine {
     /// then record the loop's historians.
     fn run_tick(&mut self, li: usize) {
         let started = clock::now_ns();
-        let LoopRuntime { plan, period_ns, mode, next_tick, sources, snapshots, scratch, faulted, report } =
-            &mut self.loops[li];
+        let LoopRuntime {
+            plan,
+            period_ns,
+            mode,
+            next_tick,
+            sources,
+            snapshots,
+            scratch,
+            faulted,
+            task_exec_ns,
+            lateness_ns,
+            report,
+        } = &mut self.loops[li];
         let pool = &mut self.pool;
         for (var, buf) in snapshots.iter_mut() {
             buf.copy_from_slice(pool.data(*var));
@@ -224,10 +268,12 @@ impl Engine {
         let tick_no = *next_tick;
         let period = plan.period.as_secs_f64();
         let time = (tick_no as u128 * *period_ns as u128) as f64 / 1e9;
+        task_exec_ns.iter_mut().for_each(|t| *t = 0);
         for k in 0..plan.tasks.len() {
             if faulted[k].is_some() {
                 continue;
             }
+            let task_started = clock::now_ns();
             let task = &mut plan.tasks[k];
             let outs = &mut scratch[k];
             for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
@@ -241,6 +287,7 @@ impl Engine {
                 .instance
                 .step(tick, |i| input_data(view, snaps, src[i]), outs)
                 .and_then(|()| check_finite(task, outs));
+            task_exec_ns[k] = clock::now_ns().saturating_sub(task_started);
             match result {
                 Ok(()) => {
                     for (buf, &var) in outs.iter().zip(&task.outputs) {
@@ -277,6 +324,23 @@ impl Engine {
         }
         for h in self.historians.iter_mut().filter(|h| h.loop_index == li) {
             h.record(time, pool);
+        }
+        if !self.observers.is_empty() {
+            let wall_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+            let event = TickEvent {
+                loop_index: li,
+                time,
+                tick: tick_no,
+                mode: *mode,
+                wall_ns,
+                exec_ns: elapsed,
+                task_exec_ns,
+                lateness_ns: *lateness_ns,
+                overruns: report.overruns,
+            };
+            for o in &mut self.observers {
+                o.on_tick(&event, pool);
+            }
         }
     }
 
@@ -337,6 +401,8 @@ impl LoopRuntime {
         };
         LoopRuntime {
             faulted: vec![None; plan.tasks.len()],
+            task_exec_ns: vec![0; plan.tasks.len()],
+            lateness_ns: 0,
             plan,
             period_ns,
             mode: Mode::Auto,
@@ -347,6 +413,32 @@ impl LoopRuntime {
             report,
         }
     }
+}
+
+fn loop_info(plan: &LoopPlan) -> LoopInfo {
+    let tasks = plan
+        .tasks
+        .iter()
+        .map(|t| {
+            let lib = &t.instance.library;
+            let (mut inputs, mut outputs) = (t.inputs.iter(), t.outputs.iter());
+            let mut params = t.params.iter();
+            let ports = lib
+                .ports
+                .iter()
+                .filter_map(|p| {
+                    let var = match p.role {
+                        multicon_sdk::Role::Input => inputs.next().map(|b| b.var),
+                        multicon_sdk::Role::Output => outputs.next().copied(),
+                        multicon_sdk::Role::Parameter => params.next().map(|(_, v)| *v),
+                    }?;
+                    Some((p.name.clone(), p.role, var))
+                })
+                .collect();
+            TaskInfo { instance: t.instance.name.clone(), plugin: lib.name.clone(), plugin_version: lib.version.clone(), ports }
+        })
+        .collect();
+    LoopInfo { name: plan.name.clone(), period: plan.period, tasks, mode_var: plan.mode_var, overruns_var: plan.overruns_var }
 }
 
 fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: Source) -> &'a [f64] {

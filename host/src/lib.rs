@@ -6,7 +6,7 @@
 //! - [`config`], [`diag`], [`duration`]: the config as written, with places for errors.
 //! - [`pool`]: named variables of any shape.
 //! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
-//! - [`engine`]: runs loops, handles faults, feeds the [`historian`].
+//! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -19,6 +19,7 @@ pub mod engine;
 #[allow(unsafe_code)]
 pub mod ffi;
 pub mod historian;
+pub mod observe;
 pub mod pool;
 mod progress;
 pub mod wiring;

@@ -1,0 +1,64 @@
+//! Watching a run from outside the control path: the engine calls every [`Observer`] once at
+//! the start and after every tick of every loop. Recorders (the historian's siblings: Rerun
+//! streaming, network publishing) implement this; an observer must return quickly and never
+//! block, since it runs between ticks.
+
+use crate::engine::RunReport;
+use crate::pool::{Pool, VarId};
+use multicon_sdk::{Mode, Role};
+use std::time::Duration;
+
+/// A task's ports as wired: port name, role, and the variable it is aliased to.
+#[derive(Debug, Clone)]
+pub struct TaskInfo {
+    pub instance: String,
+    pub plugin: String,
+    pub plugin_version: String,
+    pub ports: Vec<(String, Role, VarId)>,
+}
+
+#[derive(Debug, Clone)]
+pub struct LoopInfo {
+    pub name: String,
+    pub period: Duration,
+    pub tasks: Vec<TaskInfo>,
+    pub mode_var: VarId,
+    pub overruns_var: VarId,
+}
+
+/// What a run is: given to observers once, before the first tick.
+#[derive(Debug, Clone)]
+pub struct RunInfo {
+    pub system: String,
+    /// The config file's name and its full text, as resolved for this run.
+    pub config_name: String,
+    pub config_text: String,
+    pub loops: Vec<LoopInfo>,
+    /// True on the simulated clock.
+    pub simulated: bool,
+}
+
+/// One finished tick of one loop.
+#[derive(Debug, Clone, Copy)]
+pub struct TickEvent<'a> {
+    pub loop_index: usize,
+    pub time: f64,
+    pub tick: u64,
+    pub mode: Mode,
+    /// Wall-clock time at the end of the tick, nanoseconds since the Unix epoch.
+    pub wall_ns: u128,
+    /// Execution time of the whole tick.
+    pub exec_ns: u64,
+    /// Execution time of each task's step, in task order (0 for a faulted task).
+    pub task_exec_ns: &'a [u64],
+    /// How late the tick started after its deadline (real time; 0 on the simulated clock).
+    pub lateness_ns: u64,
+    /// Overruns of this loop so far.
+    pub overruns: u64,
+}
+
+pub trait Observer {
+    fn on_start(&mut self, _info: &RunInfo, _pool: &Pool) {}
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool);
+    fn on_finish(&mut self, _report: &RunReport) {}
+}

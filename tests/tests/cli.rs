@@ -1,0 +1,153 @@
+//! The `multicon` command as a user runs it: the default job, check, plugins, exit codes, and a
+//! real-time run stopped by SIGTERM that leaves a complete historian file.
+
+use multicon_tests::{Csv, multicon_bin};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn multicon(dir: &Path, args: &[&str]) -> Output {
+    Command::new(multicon_bin()).args(args).current_dir(dir).env_remove("RUST_LOG").output().expect("run multicon")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn the_default_job_runs_a_simulated_loop_and_writes_its_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = multicon(dir.path(), &["run"]);
+    assert!(out.status.success(), "{}\n{}", text(&out.stdout), text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("run 'default': ran to t = 1592 s"), "{stdout}");
+    let csv = Csv::read(&dir.path().join("multicon-default.csv"));
+    assert_eq!(csv.header, ["t", "sp", "y", "e", "u"]);
+    assert_eq!(csv.rows.len(), 200);
+    // The PI loop tracks its setpoint (1 degC after t = 800 s) with no offset.
+    let (y, u) = (csv.column("y"), csv.column("u"));
+    assert!((y[199] - 1.0).abs() < 1e-3, "y = {}", y[199]);
+    // At steady state u = setpoint / plant gain = 1 / 0.76.
+    assert!((u[199] - 1.0 / 0.76).abs() < 1e-3, "u = {}", u[199]);
+}
+
+#[test]
+fn csv_and_until_override_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = multicon(dir.path(), &["run", "--until", "80s", "--csv", "sub/out.csv"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = Csv::read(&dir.path().join("sub/out.csv"));
+    assert_eq!(csv.rows.len(), 10, "80 s at 8 s per tick");
+    assert!(!dir.path().join("multicon-default.csv").exists());
+}
+
+const BAD: &str = "[[instance]]\nname = \"p\"\nplugin = \"nope\"\n\n[[loop]]\nname = \"l\"\nperiod = 1\ntasks = [\"p\"]\n\n[[historian]]\nfile = \"never.csv\"\nloop = \"l\"\n";
+
+#[test]
+fn an_invalid_config_is_refused_with_its_place_and_nothing_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.toml"), BAD).unwrap();
+    for cmd in ["check", "run"] {
+        let out = multicon(dir.path(), &[cmd, "bad.toml"]);
+        assert_eq!(out.status.code(), Some(2), "{cmd}");
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains("bad.toml:3:10: unknown plugin 'nope'"), "{cmd}: {stderr}");
+    }
+    assert!(!dir.path().join("never.csv").exists(), "a refused config must not start a historian");
+    let out = multicon(dir.path(), &["check", "missing.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("missing.toml: cannot read"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn check_accepts_the_shipped_configs() {
+    let root = multicon_tests::workspace_root();
+    for entry in std::fs::read_dir(root.join("configs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let out = multicon(&root, &["check", path.to_str().unwrap()]);
+            assert!(out.status.success(), "{}: {}", path.display(), text(&out.stderr));
+            assert!(text(&out.stdout).contains(": ok ("));
+        }
+    }
+}
+
+#[test]
+fn a_simulated_run_without_an_end_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = "[[instance]]\nname = \"s\"\nplugin = \"signal\"\n[[loop]]\nname = \"l\"\nperiod = 1\ntasks = [\"s\"]\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let out = multicon(dir.path(), &["run", "c.toml", "--sim"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("needs an end"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn plugins_lists_and_describes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = multicon(dir.path(), &["plugins"]);
+    assert!(out.status.success());
+    let listing = text(&out.stdout);
+    for name in ["tf ", "signal ", "sum "] {
+        assert!(listing.lines().any(|l| l.starts_with(name)), "{name} missing:\n{listing}");
+    }
+    let out = multicon(dir.path(), &["plugins", "tf"]);
+    assert!(out.status.success());
+    let tf = text(&out.stdout);
+    assert!(tf.contains("transfer function[n/n]"), "{tf}");
+    assert!(tf.lines().any(|l| l.starts_with("delay") && l.contains("param*") && l.contains("samples")), "{tf}");
+    let out = multicon(dir.path(), &["plugins", "nope"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("unknown plugin 'nope'"));
+}
+
+#[test]
+fn a_faulted_run_exits_3_and_names_the_instance() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = "[[instance]]\nname = \"bad\"\nplugin = \"probe\"\nparams = { fault = 1, fault_at = 2 }\n\
+               [[loop]]\nname = \"l\"\nperiod = 1\ntasks = [\"bad\"]\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let out = multicon(dir.path(), &["run", "c.toml", "--sim", "--until", "5s"]);
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("instance 'bad' (loop 'l') failed at t = 2 s"), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("fault: bad: probe error at tick 2"), "{}", text(&out.stdout));
+}
+
+#[test]
+fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = "[[instance]]\nname = \"s\"\nplugin = \"signal\"\nparams = { ramp_rate = 1.0 }\nalias = { y = \"r\" }\n\
+               [[loop]]\nname = \"l\"\nperiod = \"20ms\"\ntasks = [\"s\"]\n\
+               [[historian]]\nfile = \"rt.csv\"\nloop = \"l\"\nvariables = [\"r\"]\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let child = Command::new(multicon_bin())
+        .args(["run", "c.toml", "--realtime"])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = dir.path().join("rt.csv");
+    let start = Instant::now();
+    while std::fs::read_to_string(&csv).map(|t| t.lines().count()).unwrap_or(0) < 15 {
+        assert!(start.elapsed() < Duration::from_secs(20), "the real-time run wrote no rows");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("stopped by signal"), "{}", text(&out.stdout));
+    let content = std::fs::read_to_string(&csv).unwrap();
+    assert!(content.ends_with('\n'), "the last row is complete");
+    let history = Csv::parse(&content);
+    assert!(history.rows.len() >= 14);
+    let reported = text(&out.stdout);
+    assert!(reported.contains(&format!("rt.csv ({} rows)", history.rows.len())), "{reported}");
+    // Rows are consecutive ticks on the 20 ms grid, with the ramp's value at each.
+    for (k, row) in history.rows.iter().enumerate() {
+        assert_eq!(row.len(), 2);
+        assert!((row[0] - k as f64 * 0.02).abs() < 1e-12, "row {k}: t = {}", row[0]);
+        assert!((row[1] - row[0]).abs() < 1e-12, "row {k}: ramp {} at t {}", row[1], row[0]);
+    }
+}
