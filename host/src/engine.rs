@@ -199,6 +199,14 @@ impl Engine {
         report
     }
 
+    /// Run the next due tick at once, whatever the clock (for tests and benchmarks): returns
+    /// the loop index and the tick's nominal time.
+    pub fn step_next(&mut self) -> Option<(usize, f64)> {
+        let (li, due_ns) = self.next_due()?;
+        self.run_tick(li);
+        Some((li, due_ns as f64 / 1e9))
+    }
+
     /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
     fn next_due(&self) -> Option<(usize, u128)> {
         self.loops
