@@ -8,6 +8,8 @@ use crate::diag::Source;
 use crate::duration::parse_duration;
 use crate::engine::{Engine, RunOptions, RunReport};
 use crate::ffi::plugin::{PluginLibrary, PluginRegistry, default_search_path, env_search_path};
+use crate::recorder::RerunRecorder;
+use crate::recorder::settings::RerunSettings;
 use crate::wiring::{self, BuildOptions, ClockKind, System};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
@@ -40,12 +42,32 @@ enum Command {
         #[command(flatten)]
         path: PluginPathArgs,
     },
+    /// Open-loop frequency response and margins of a loop: the product of transfer-function
+    /// variables (e.g. plugins' `model` outputs) after the system has run up to --at.
+    Analyze {
+        config: PathBuf,
+        /// Transfer-function variables whose series product is the open loop, e.g.
+        /// plant_model,pi_model.
+        #[arg(long = "open-loop", value_delimiter = ',', required = true)]
+        open_loop: Vec<String>,
+        /// Simulated time to run before reading the models (default: one tick of every loop).
+        #[arg(long, value_parser = parse_duration)]
+        at: Option<Duration>,
+        /// Also print the frequency response at this many log-spaced frequencies.
+        #[arg(long)]
+        bode: Option<usize>,
+        #[command(flatten)]
+        path: PluginPathArgs,
+    },
     /// List the plugins on the plugin path, or show one plugin's ports.
     Plugins {
         name: Option<String>,
         #[command(flatten)]
         path: PluginPathArgs,
     },
+    /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
+    #[command(flatten)]
+    Operator(crate::net::operator::OperatorCommand),
 }
 
 #[derive(Args, Debug)]
@@ -65,6 +87,15 @@ struct RunArgs {
     /// variable of the first loop when the config has no historian).
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Stream the run to Rerun and save it in this .rrd file (as `[rerun] save` does).
+    #[arg(long, value_name = "PATH")]
+    rrd: Option<PathBuf>,
+    /// Start a Rerun viewer (`rerun` on PATH) and stream the run to it (as `[rerun] spawn`).
+    #[arg(long)]
+    spawn_viewer: bool,
+    /// Stream the run to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL")]
+    connect_viewer: Option<String>,
     #[command(flatten)]
     path: PluginPathArgs,
 }
@@ -88,7 +119,9 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Check { config, path } => check(&config, &path),
+        Command::Analyze { config, open_loop, at, bode, path } => analyze(&config, &open_loop, at, bode, &path),
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
+        Command::Operator(command) => crate::net::operator::run(command),
     }
 }
 
@@ -100,7 +133,8 @@ fn init_logging(verbose: u8, quiet: bool) {
         _ => "trace",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+        // Zenoh's own lines (sessions, link retries) are noise: the link logs what matters.
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("{level},zenoh=error")));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -146,6 +180,8 @@ fn run(args: RunArgs) -> ExitCode {
         let _ = signal_hook::flag::register(signal, stop.clone());
     }
     let name = system.name.clone();
+    let zenoh = system.zenoh.clone();
+    let rerun = rerun_settings(&args, &system.rerun);
     let summary = format!(
         "{} instance(s), {} loop(s), {} variable(s)",
         system.instance_count(),
@@ -156,13 +192,45 @@ fn run(args: RunArgs) -> ExitCode {
         Ok(e) => e,
         Err(e) => return fail(1, &format!("{e:#}")),
     };
+    if rerun.is_enabled() {
+        match RerunRecorder::open(&rerun, &name) {
+            Ok(recorder) => engine.add_observer(Box::new(recorder)),
+            Err(e) => return fail(1, &format!("rerun: {e:#}")),
+        }
+    }
     let clock_name = if clock == ClockKind::Simulated { "simulated" } else { "real" };
     tracing::info!("running '{name}' ({summary}) on {clock_name} time");
     let started = Instant::now();
     let options = RunOptions { clock, until, stop, progress: true };
-    let report = engine.run(&options);
+    let mut link = match zenoh.as_ref().map(|z| crate::net::link::Link::open(z, &engine)).transpose() {
+        Ok(link) => link,
+        Err(e) => return fail(1, &format!("zenoh: {e}")),
+    };
+    let report = match link.as_mut() {
+        Some(link) => engine.run_with(&options, &mut [link]),
+        None => engine.run(&options),
+    };
+    if let Some(link) = link {
+        link.close();
+    }
     print_report(&name, &report, clock, started.elapsed());
+    if let Some(path) = &rerun.save {
+        println!("rerun: {}", path.display());
+    }
     if report.loops.iter().any(|l| !l.faults.is_empty()) { ExitCode::from(3) } else { ExitCode::SUCCESS }
+}
+
+/// The config's `[rerun]` with the command line's sinks added (`--rrd` replaces `save`).
+fn rerun_settings(args: &RunArgs, config: &RerunSettings) -> RerunSettings {
+    let mut s = config.clone();
+    if let Some(path) = &args.rrd {
+        s.save = Some(path.clone());
+    }
+    s.spawn |= args.spawn_viewer;
+    if let Some(url) = &args.connect_viewer {
+        s.connect = Some(url.clone());
+    }
+    s
 }
 
 fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration) {
@@ -217,6 +285,51 @@ fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
         }
         Err(e) => fail(2, &e),
     }
+}
+
+fn analyze(
+    config: &Path,
+    factors: &[String],
+    at: Option<Duration>,
+    bode: Option<usize>,
+    path: &PluginPathArgs,
+) -> ExitCode {
+    let mut system = match load(Some(config), &path.dirs) {
+        Ok(s) => s,
+        Err(e) => return fail(2, &e),
+    };
+    // Analysis records nothing.
+    system.historians.clear();
+    let longest = system.loops.iter().map(|l| l.period).max().unwrap_or_default();
+    let until = at.unwrap_or_default().max(longest) + Duration::from_nanos(1);
+    let mut engine = match Engine::new(system, None) {
+        Ok(e) => e,
+        Err(e) => return fail(1, &format!("{e:#}")),
+    };
+    let options = RunOptions {
+        clock: ClockKind::Simulated,
+        until: Some(until),
+        stop: Arc::new(AtomicBool::new(false)),
+        progress: false,
+    };
+    engine.run(&options);
+    let analysis = match crate::analysis::analyze(&engine.pool, factors) {
+        Ok(a) => a,
+        Err(e) => return fail(2, &e),
+    };
+    print!("{}", analysis.report());
+    if let Some(points) = bode {
+        match analysis.bode(points) {
+            Ok(response) => {
+                println!("{:>14} {:>12} {:>12}", "omega (rad/s)", "mag (dB)", "phase (deg)");
+                for p in response {
+                    println!("{:>14.6e} {:>12.4} {:>12.4}", p.omega, p.mag_db, p.phase_deg);
+                }
+            }
+            Err(e) => return fail(1, &e),
+        }
+    }
+    ExitCode::SUCCESS
 }
 
 fn plugins(name: Option<&str>, path: &PluginPathArgs) -> ExitCode {

@@ -27,6 +27,12 @@
 //! file = "run.csv"
 //! loop = "main"
 //! variables = ["sp", "y", "u"]
+//!
+//! [rerun]                       # stream to Rerun (all optional; none: nothing is logged)
+//! save = "run.rrd"              # and/or spawn = true, connect = "rerun+http://127.0.0.1:9876/proxy"
+//!
+//! [zenoh]                       # share the pool over Zenoh (docs/zenoh.md); absent: no network
+//! listen = ["tcp/127.0.0.1:7447"]
 //! ```
 //!
 //! Structure (unknown keys, wrong TOML types) is checked here by serde; meaning (does the plugin
@@ -52,6 +58,10 @@ pub struct Config {
     pub variables: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
     #[serde(default, rename = "historian")]
     pub historians: Vec<HistorianSection>,
+    #[serde(default)]
+    pub rerun: RerunSection,
+    #[serde(default)]
+    pub zenoh: Option<ZenohSection>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -101,6 +111,52 @@ pub struct HistorianSection {
     /// Empty: every variable in the pool.
     #[serde(default)]
     pub variables: Vec<Spanned<String>>,
+}
+
+/// Streaming to Rerun (see `recorder`): any of `save`, `spawn`, `connect`; none logs nothing.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RerunSection {
+    /// Write a recording to this .rrd file (relative to the working directory).
+    pub save: Option<Spanned<String>>,
+    /// Start a Rerun viewer (the `rerun` executable on PATH) and stream to it.
+    pub spawn: Option<Spanned<bool>>,
+    /// Stream to a running viewer, e.g. "rerun+http://127.0.0.1:9876/proxy".
+    pub connect: Option<Spanned<String>>,
+    /// At most this many frequency-response and pole-zero updates per transfer function and
+    /// second of run time.
+    pub tf_rate: Option<Spanned<f64>>,
+    /// Points of each frequency response, log-spaced up to Nyquist.
+    pub bode_points: Option<Spanned<i64>>,
+    /// Decades below Nyquist the frequency responses cover.
+    pub bode_decades: Option<Spanned<f64>>,
+    /// Ticks the queue to the recorder thread holds.
+    pub queue: Option<Spanned<i64>>,
+    /// When the queue is full: "drop" the tick's sample (counted) or "wait" for room.
+    /// Default: wait on simulated time (every tick recorded), drop in real time.
+    pub when_full: Option<Spanned<String>>,
+}
+
+/// The data pool over Zenoh (see `net` and docs/zenoh.md). Only a config with this section
+/// opens a Zenoh session, so a run without it touches no network.
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSection {
+    /// False: the section is ignored (no session).
+    pub enabled: Option<Spanned<bool>>,
+    /// "peer" (default), "client" or "router".
+    pub mode: Option<Spanned<String>>,
+    /// Endpoints to listen on, e.g. "tcp/127.0.0.1:7447" (default in peer and router mode).
+    pub listen: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Endpoints to connect to.
+    #[serde(default)]
+    pub connect: Vec<Spanned<String>>,
+    /// First chunk of every key (default "multicon").
+    pub prefix: Option<Spanned<String>>,
+    /// This process's name for operator commands (default: the system's name).
+    pub host: Option<Spanned<String>>,
+    /// A remote value older than this many periods is stale (default 3).
+    pub stale_after: Option<Spanned<f64>>,
 }
 
 /// Parse a config's text; a syntax or structure error points at its place.

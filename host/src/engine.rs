@@ -13,7 +13,7 @@ use crate::ffi::clock;
 use crate::ffi::plugin::Tick;
 use crate::historian::Historian;
 use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
-use crate::pool::{Pool, VarId};
+use crate::pool::{Pool, Quality, VarId, Writer};
 use crate::wiring::{ClockKind, LoopPlan, System, Task};
 use multicon_sdk::Mode;
 use std::sync::Arc;
@@ -30,6 +30,26 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Show a progress bar (the caller decides whether stderr is a terminal).
     pub progress: bool,
+}
+
+/// Acts on a run between ticks: brings in values from outside (the network, process I/O) and
+/// applies operator commands. Drivers run on the control thread, at tick boundaries, so what
+/// they change is seen whole by the next tick.
+pub trait Driver {
+    /// Before each tick of loop `loop_index` at nominal `time`.
+    fn before_tick(&mut self, engine: &mut Engine, loop_index: usize, time: f64);
+    /// After each tick of loop `loop_index`.
+    fn after_tick(&mut self, _engine: &mut Engine, _loop_index: usize, _time: f64) {}
+    /// Between ticks: while waiting for a real-time deadline or while paused (every ~20 ms).
+    fn idle(&mut self, _engine: &mut Engine) {}
+}
+
+/// One parameter change of an atomic set: instance, parameter, new value.
+#[derive(Debug, Clone)]
+pub struct ParamChange {
+    pub instance: String,
+    pub param: String,
+    pub data: Vec<f64>,
 }
 
 /// Min, max and mean of a series of durations, in nanoseconds.
@@ -80,6 +100,9 @@ pub struct RunReport {
     pub historians: Vec<(std::path::PathBuf, u64)>,
 }
 
+/// How long the control thread sleeps at a time while waiting, so drivers are served promptly.
+const IDLE_SLICE_NS: u128 = 20_000_000;
+
 /// Where an input's data comes from in a tick.
 #[derive(Debug, Clone, Copy)]
 enum Source {
@@ -102,6 +125,8 @@ struct LoopRuntime {
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
+    /// Tasks not stepped because an input is stale or bad (outputs held).
+    held: Vec<bool>,
     /// Lateness of the last tick's start (real time).
     lateness_ns: u64,
     report: LoopReport,
@@ -113,6 +138,8 @@ pub struct Engine {
     historians: Vec<Historian>,
     observers: Vec<Box<dyn Observer>>,
     info: RunInfo,
+    paused: bool,
+    stop_requested: bool,
 }
 
 impl Engine {
@@ -145,7 +172,7 @@ impl Engine {
             simulated: true,
         };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
-        Ok(Engine { pool, loops, historians, observers: Vec::new(), info })
+        Ok(Engine { pool, loops, historians, observers: Vec::new(), info, paused: false, stop_requested: false })
     }
 
     /// Add an observer; it sees the run from its start.
@@ -160,6 +187,11 @@ impl Engine {
 
     /// Run until `until`, a stop request, or forever.
     pub fn run(&mut self, options: &RunOptions) -> RunReport {
+        self.run_with(options, &mut [])
+    }
+
+    /// Run with drivers acting between ticks.
+    pub fn run_with(&mut self, options: &RunOptions, drivers: &mut [&mut dyn Driver]) -> RunReport {
         let progress =
             crate::progress::Progress::new(options.progress && options.clock == ClockKind::Simulated, options.until);
         let until_ns = options.until.map(|d| d.as_nanos());
@@ -174,16 +206,34 @@ impl Engine {
             if until_ns.is_some_and(|u| due_ns >= u) {
                 break;
             }
-            if options.stop.load(Ordering::Relaxed) {
+            if self.paused {
+                if !self.wait_while_paused(options, start_ns, drivers) {
+                    stopped = true;
+                    break;
+                }
+                continue;
+            }
+            if options.stop.load(Ordering::Relaxed) || self.stop_requested {
                 stopped = true;
                 break;
             }
-            if options.clock == ClockKind::RealTime && !self.wait_for(li, start_ns, due_ns, &options.stop) {
-                stopped = true;
-                break;
+            if options.clock == ClockKind::RealTime {
+                if !self.wait_for(li, start_ns, due_ns, &options.stop, drivers) {
+                    stopped = true;
+                    break;
+                }
+                if self.paused {
+                    continue;
+                }
             }
             time = due_ns as f64 / 1e9;
+            for d in drivers.iter_mut() {
+                d.before_tick(self, li, time);
+            }
             self.run_tick(li);
+            for d in drivers.iter_mut() {
+                d.after_tick(self, li, time);
+            }
             progress.update(time);
         }
         progress.finish();
@@ -197,6 +247,141 @@ impl Engine {
             o.on_finish(&report);
         }
         report
+    }
+
+    /// Serve drivers while paused; false when a stop is requested. In real time the loops then
+    /// rejoin their grid: ticks that fell in the pause are skipped, not counted as overruns.
+    fn wait_while_paused(&mut self, options: &RunOptions, start_ns: u64, drivers: &mut [&mut dyn Driver]) -> bool {
+        tracing::info!("paused");
+        while self.paused {
+            if options.stop.load(Ordering::Relaxed) || self.stop_requested {
+                return false;
+            }
+            for d in drivers.iter_mut() {
+                d.idle(self);
+            }
+            std::thread::sleep(Duration::from_nanos(IDLE_SLICE_NS as u64));
+        }
+        if options.clock == ClockKind::RealTime {
+            let elapsed = clock::now_ns().saturating_sub(start_ns) as u128;
+            for l in &mut self.loops {
+                l.next_tick = l.next_tick.max(elapsed.div_ceil(l.period_ns as u128) as u64);
+            }
+        }
+        tracing::info!("resumed");
+        true
+    }
+
+    /// Hold every loop between ticks (operator `pause`); drivers keep being served.
+    pub fn pause(&mut self) {
+        self.paused = true;
+    }
+
+    pub fn resume(&mut self) {
+        self.paused = false;
+    }
+
+    pub fn is_paused(&self) -> bool {
+        self.paused
+    }
+
+    /// End the run after the current tick (operator `quit`); the historians are complete.
+    pub fn request_stop(&mut self) {
+        self.stop_requested = true;
+    }
+
+    /// The mode of loop `li`.
+    pub fn loop_mode(&self, li: usize) -> Mode {
+        self.loops[li].mode
+    }
+
+    /// Write a variable that no instance or the host writes (declared in `[variables]`, or an
+    /// input's default): what network links and process I/O bring in.
+    pub fn write_variable(&mut self, id: VarId, data: &[f64], quality: Quality) -> Result<(), String> {
+        let var = self.pool.get(id);
+        match var.writer {
+            Writer::Declared | Writer::Default { .. } => {}
+            ref w => {
+                return Err(format!("'{}' is written by {}; it cannot be set from outside", var.name, w.describe()));
+            }
+        }
+        if data.len() != var.data.len() {
+            return Err(format!(
+                "'{}' is a {} ({} numbers), got {} numbers",
+                var.name,
+                var.shape,
+                var.data.len(),
+                data.len()
+            ));
+        }
+        if let Some(bad) = data.iter().find(|v| !v.is_finite()) {
+            return Err(format!("'{}': {bad} is not a finite number", var.name));
+        }
+        self.pool.set(id, data);
+        self.pool.set_quality(id, quality);
+        Ok(())
+    }
+
+    /// Change several parameters at once, at this tick boundary: either every change is
+    /// accepted, or none is (changes already applied are undone) and the reason comes back.
+    /// Thesis Appendix 2B 3.4 warns of a half-entered set of weightings used part new, part old.
+    pub fn set_params(&mut self, changes: &[ParamChange]) -> Result<(), String> {
+        let mut targets = Vec::new();
+        for c in changes {
+            targets.push(self.locate_param(c)?);
+        }
+        let mut applied: Vec<(usize, usize, usize, VarId, Vec<f64>)> = Vec::new();
+        for (c, &(li, k, port, var)) in changes.iter().zip(&targets) {
+            let shape = self.pool.get(var).shape;
+            let old = self.pool.data(var).to_vec();
+            let result = self.loops[li].plan.tasks[k].instance.set_param(port, shape, &c.data);
+            match result {
+                Ok(()) => {
+                    self.pool.set(var, &c.data);
+                    applied.push((li, k, port, var, old));
+                }
+                Err(reason) => {
+                    for (li, k, port, var, old) in applied.into_iter().rev() {
+                        let _ = self.loops[li].plan.tasks[k].instance.set_param(port, shape_of(&self.pool, var), &old);
+                        self.pool.set(var, &old);
+                    }
+                    return Err(format!("{}.{}: {reason}", c.instance, c.param));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Loop, task and port of an instance's parameter, with its pool variable; checks the size.
+    fn locate_param(&self, c: &ParamChange) -> Result<(usize, usize, usize, VarId), String> {
+        for (li, l) in self.loops.iter().enumerate() {
+            for (k, task) in l.plan.tasks.iter().enumerate() {
+                if task.instance.name != c.instance {
+                    continue;
+                }
+                let lib = &task.instance.library;
+                let port = lib
+                    .port_index(&c.param)
+                    .filter(|&p| lib.ports[p].role == multicon_sdk::Role::Parameter)
+                    .ok_or_else(|| format!("instance '{}' has no parameter '{}'", c.instance, c.param))?;
+                if lib.ports[port].fixed {
+                    return Err(format!("{}.{} is fixed once the instance is created", c.instance, c.param));
+                }
+                let &(_, var) = task.params.iter().find(|(p, _)| *p == port).expect("every parameter has a variable");
+                let len = self.pool.data(var).len();
+                if c.data.len() != len {
+                    return Err(format!(
+                        "{}.{} is a {} ({len} numbers), got {} numbers",
+                        c.instance,
+                        c.param,
+                        self.pool.get(var).shape,
+                        c.data.len()
+                    ));
+                }
+                return Ok((li, k, port, var));
+            }
+        }
+        Err(format!("no running instance '{}'", c.instance))
     }
 
     /// Run the next due tick at once, whatever the clock (for tests and benchmarks): returns
@@ -219,19 +404,36 @@ impl Engine {
     /// Real time: sleep to the tick's absolute deadline; count it late if it starts a period or
     /// more after it, and skip (counted as overruns) the ticks that were missed. Returns false
     /// when a stop was requested while waiting.
-    fn wait_for(&mut self, li: usize, start_ns: u64, due_ns: u128, stop: &AtomicBool) -> bool {
+    fn wait_for(
+        &mut self,
+        li: usize,
+        start_ns: u64,
+        due_ns: u128,
+        stop: &AtomicBool,
+        drivers: &mut [&mut dyn Driver],
+    ) -> bool {
         let deadline = start_ns as u128 + due_ns;
-        // Sleep in slices so a stop request is seen promptly even with long periods.
-        const SLICE_NS: u128 = 50_000_000;
+        // Sleep in slices so stop requests and drivers (operator commands) are served promptly
+        // even with long periods.
         loop {
-            if stop.load(Ordering::Relaxed) {
+            if stop.load(Ordering::Relaxed) || self.stop_requested {
                 return false;
             }
             let now = clock::now_ns() as u128;
             if now >= deadline {
                 break;
             }
-            clock::sleep_until_ns(deadline.min(now + SLICE_NS) as u64);
+            clock::sleep_until_ns(deadline.min(now + IDLE_SLICE_NS) as u64);
+            for d in drivers.iter_mut() {
+                d.idle(self);
+            }
+            if self.paused {
+                // The tick is not run now; the caller's pause handling takes over.
+                return true;
+            }
+        }
+        if self.paused {
+            return true;
         }
         let lateness = (clock::now_ns() as u128).saturating_sub(deadline) as u64;
         let l = &mut self.loops[li];
@@ -267,6 +469,7 @@ impl Engine {
             faulted,
             task_exec_ns,
             lateness_ns,
+            held,
             report,
         } = &mut self.loops[li];
         let pool = &mut self.pool;
@@ -280,6 +483,33 @@ impl Engine {
         for k in 0..plan.tasks.len() {
             if faulted[k].is_some() {
                 continue;
+            }
+            // A stale or bad input holds the task (its outputs keep their values) and puts the
+            // loop in manual; what brought the input in decides when to return to auto.
+            let untrusted =
+                sources[k].iter().map(|&src| source_var(snapshots, src)).find(|&v| pool.quality(v) != Quality::Good);
+            if let Some(var) = untrusted {
+                if !held[k] {
+                    held[k] = true;
+                    tracing::warn!(
+                        "instance '{}' (loop '{}') holds its outputs: input '{}' is {}",
+                        plan.tasks[k].instance.name,
+                        plan.name,
+                        pool.get(var).name,
+                        pool.quality(var).name()
+                    );
+                    if *mode == Mode::Auto {
+                        *mode = Mode::Manual;
+                        pool.set_scalar(plan.mode_var, 0.0);
+                        let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
+                        tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
+                    }
+                }
+                continue;
+            }
+            if held[k] {
+                held[k] = false;
+                tracing::info!("instance '{}' (loop '{}'): inputs good again", plan.tasks[k].instance.name, plan.name);
             }
             let task_started = clock::now_ns();
             let task = &mut plan.tasks[k];
@@ -334,7 +564,8 @@ impl Engine {
             h.record(time, pool);
         }
         if !self.observers.is_empty() {
-            let wall_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+            let wall_ns =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
             let event = TickEvent {
                 loop_index: li,
                 time,
@@ -410,6 +641,7 @@ impl LoopRuntime {
         LoopRuntime {
             faulted: vec![None; plan.tasks.len()],
             task_exec_ns: vec![0; plan.tasks.len()],
+            held: vec![false; plan.tasks.len()],
             lateness_ns: 0,
             plan,
             period_ns,
@@ -421,6 +653,10 @@ impl LoopRuntime {
             report,
         }
     }
+}
+
+fn shape_of(pool: &Pool, var: VarId) -> multicon_sdk::Shape {
+    pool.get(var).shape
 }
 
 fn loop_info(plan: &LoopPlan) -> LoopInfo {
@@ -443,10 +679,29 @@ fn loop_info(plan: &LoopPlan) -> LoopInfo {
                     Some((p.name.clone(), p.role, var))
                 })
                 .collect();
-            TaskInfo { instance: t.instance.name.clone(), plugin: lib.name.clone(), plugin_version: lib.version.clone(), ports }
+            TaskInfo {
+                instance: t.instance.name.clone(),
+                plugin: lib.name.clone(),
+                plugin_version: lib.version.clone(),
+                ports,
+            }
         })
         .collect();
-    LoopInfo { name: plan.name.clone(), period: plan.period, tasks, mode_var: plan.mode_var, overruns_var: plan.overruns_var }
+    LoopInfo {
+        name: plan.name.clone(),
+        period: plan.period,
+        tasks,
+        mode_var: plan.mode_var,
+        overruns_var: plan.overruns_var,
+    }
+}
+
+/// The pool variable behind an input source.
+fn source_var(snapshots: &[(VarId, Vec<f64>)], source: Source) -> VarId {
+    match source {
+        Source::Pool(v) => v,
+        Source::Snapshot(s) => snapshots[s].0,
+    }
 }
 
 fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: Source) -> &'a [f64] {

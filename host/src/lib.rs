@@ -7,10 +7,14 @@
 //! - [`pool`]: named variables of any shape.
 //! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
 //! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs.
+//! - [`recorder`]: an observer streaming a run to Rerun, off the control path.
+//! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
+//! - [`analysis`]: open-loop frequency response and margins of a wired loop.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
 
+pub mod analysis;
 pub mod cli;
 pub mod config;
 pub mod diag;
@@ -19,9 +23,11 @@ pub mod engine;
 #[allow(unsafe_code)]
 pub mod ffi;
 pub mod historian;
+pub mod net;
 pub mod observe;
 pub mod pool;
 mod progress;
+pub mod recorder;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -46,9 +46,32 @@ pub struct Variable {
     pub writer: Writer,
 }
 
+/// How far a variable's value can be trusted. Values that come from outside the host (the
+/// network, process I/O) can go stale or bad; a task with such an input is not stepped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Quality {
+    #[default]
+    Good,
+    /// Not refreshed within its allowed age.
+    Stale,
+    /// The source reported an error (a failed read, a malformed value).
+    Bad,
+}
+
+impl Quality {
+    pub const fn name(self) -> &'static str {
+        match self {
+            Quality::Good => "good",
+            Quality::Stale => "stale",
+            Quality::Bad => "bad",
+        }
+    }
+}
+
 #[derive(Debug, Default)]
 pub struct Pool {
     vars: Vec<Variable>,
+    quality: Vec<Quality>,
     by_name: HashMap<String, VarId>,
 }
 
@@ -61,6 +84,7 @@ impl Pool {
         let id = self.vars.len();
         self.by_name.insert(var.name.clone(), id);
         self.vars.push(var);
+        self.quality.push(Quality::Good);
         Ok(id)
     }
 
@@ -79,6 +103,14 @@ impl Pool {
     /// Overwrite a variable's value (same length: shapes are fixed).
     pub fn set(&mut self, id: VarId, data: &[f64]) {
         self.vars[id].data.copy_from_slice(data);
+    }
+
+    pub fn quality(&self, id: VarId) -> Quality {
+        self.quality[id]
+    }
+
+    pub fn set_quality(&mut self, id: VarId, quality: Quality) {
+        self.quality[id] = quality;
     }
 
     pub fn set_scalar(&mut self, id: VarId, value: f64) {

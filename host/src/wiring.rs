@@ -73,6 +73,10 @@ pub struct System {
     pub historians: Vec<HistorianPlan>,
     pub clock: Option<ClockKind>,
     pub duration: Option<Duration>,
+    /// What to stream to Rerun (`[rerun]`); nothing unless it names a sink.
+    pub rerun: crate::recorder::settings::RerunSettings,
+    /// The pool over Zenoh (`[zenoh]`); `None` without the section: no network.
+    pub zenoh: Option<crate::net::settings::ZenohSettings>,
     /// Instances in no loop (created and checked, never stepped).
     pub idle: Vec<Instance>,
 }
@@ -127,6 +131,9 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let name = config.system.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| "multicon".into());
     let clock = run_clock(&config, &mut r);
     let run_duration = config.run.duration.as_ref().and_then(|d| duration_value(d, "run.duration", &mut r));
+    let rerun = crate::recorder::settings::from_config(&config.rerun, &mut r);
+    let zenoh =
+        config.zenoh.as_ref().and_then(|z| crate::net::settings::from_config(z, config.system.name.as_ref(), &mut r));
 
     let duplicates = check_unique_names(&config, &mut r);
     let mut prepared: Vec<Prepared> = Vec::new();
@@ -155,7 +162,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
     }
     r.finish(())?;
-    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, idle })
+    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, rerun, zenoh, idle })
 }
 
 fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
@@ -584,7 +591,7 @@ fn bind_inputs(
                 }
             };
             let var = pool.get(id);
-            if var.shape != shape {
+            if !compatible(var.shape, shape) {
                 r.error(
                     name.span.clone(),
                     format!(
@@ -601,6 +608,14 @@ fn bind_inputs(
         all.push(bindings);
     }
     all
+}
+
+/// Whether a reader of `reader` shape can read a variable of `var` shape: the same shape, or a
+/// scalar and a one-element vector (the same single number), so vector plugins such as
+/// `filter` with n = 1 can process scalar signals.
+fn compatible(var: Shape, reader: Shape) -> bool {
+    let single = |s: Shape| s == Shape::scalar() || s == Shape::vector(1);
+    var == reader || (single(var) && single(reader))
 }
 
 /// Put instances into their loops in task order; check read-before-write within a loop.

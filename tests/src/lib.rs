@@ -1,6 +1,8 @@
 //! Helpers for the end-to-end tests: write configs, build C plugins with the system compiler,
 //! run systems, read historian files back.
 
+pub mod hosts;
+
 use multicon::diag::{Diagnostics, Source};
 use multicon::engine::{Engine, RunOptions, RunReport};
 use multicon::wiring::{self, BuildOptions, ClockKind, System};
@@ -141,3 +143,45 @@ static const McPluginDescriptor D = {
 };
 const McPluginDescriptor *multicon_plugin_descriptor(void) { return &D; }
 "#;
+
+/// Build and run a system with the Rerun recorder its `[rerun]` section asks for, as
+/// `multicon run` adds it.
+pub fn run_recorded(config: &str, dir: &Path, clock: ClockKind, until: Duration) -> RunReport {
+    let system = build(config, dir).unwrap_or_else(|e| panic!("config does not build:\n{e}"));
+    let settings = system.rerun.clone();
+    assert!(settings.is_enabled(), "the config has no [rerun] sink");
+    let mut engine = Engine::new(system, None).expect("engine");
+    let recorder = multicon::recorder::RerunRecorder::open(&settings, "test").expect("rerun recorder");
+    engine.add_observer(Box::new(recorder));
+    let options = RunOptions { clock, until: Some(until), stop: Arc::new(AtomicBool::new(false)), progress: false };
+    engine.run(&options)
+}
+
+/// What CI must install for the Rerun tests.
+pub const RERUN_PYTHON: &str = "pip install rerun-sdk==0.36.3 control";
+
+/// Run tests/python/rrd.py (Rerun's own reader) with `args`; its standard output. Panics with
+/// the install command when python3 or rerun-sdk 0.36.3 is missing: never skips.
+pub fn rrd_tool(args: &[&str]) -> String {
+    let script = workspace_root().join("tests/python/rrd.py");
+    let output = Command::new("python3")
+        .arg(&script)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run python3 ({e}); the Rerun tests need it: {RERUN_PYTHON}"));
+    assert!(
+        output.status.success(),
+        "{} {args:?} failed (the Rerun tests need: {RERUN_PYTHON}):\n{}",
+        script.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8(output.stdout).expect("utf-8")
+}
+
+/// Rerun's own command-line tool, `rerun` (installed by `pip install rerun-sdk==0.36.3`).
+pub fn rerun_cli(args: &[&str]) -> std::process::Output {
+    Command::new("rerun")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run `rerun` ({e}); the Rerun tests need: {RERUN_PYTHON}"))
+}

@@ -151,3 +151,33 @@ fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
         assert!((row[1] - row[0]).abs() < 1e-12, "row {k}: ramp {} at t {}", row[1], row[0]);
     }
 }
+
+#[test]
+fn overruns_in_real_time_are_counted_reported_and_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    // Every 3rd-ish tick is late: each step takes 15 ms of a 10 ms period.
+    let cfg = "[[instance]]\nname = \"slow\"\nplugin = \"probe\"\nparams = { work_ms = 15.0 }\n\
+               [[loop]]\nname = \"l\"\nperiod = \"10ms\"\ntasks = [\"slow\"]\n\
+               [[historian]]\nfile = \"o.csv\"\nloop = \"l\"\nvariables = [\"l.overruns\", \"slow.steps\"]\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let out = multicon(dir.path(), &["run", "c.toml", "--realtime", "--until", "300ms"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = Csv::read(&dir.path().join("o.csv"));
+    let (t, overruns) = (csv.column("t"), csv.column("l.overruns"));
+    // At most 300 ms / 15 ms = 20 ticks ran, so about 10 of the 30 deadlines were missed.
+    assert!(csv.rows.len() <= 21 && csv.rows.len() >= 5, "{} rows", csv.rows.len());
+    let last = *overruns.last().unwrap();
+    assert!(last >= csv.rows.len() as f64 / 2.0, "{last} overruns in {} ticks", csv.rows.len());
+    assert!(overruns.windows(2).all(|w| w[1] >= w[0]), "the count never goes down");
+    // Missed ticks are skipped, not run late in a burst: the recorded times stay on the grid and
+    // jump over the missed ones.
+    assert!(t.windows(2).any(|w| w[1] - w[0] > 0.015), "{t:?}");
+    for v in &t {
+        assert!(((v / 0.01).round() * 0.01 - v).abs() < 1e-9, "t = {v} is off the 10 ms grid");
+    }
+    let stdout = text(&out.stdout);
+    let line = stdout.lines().find(|l| l.starts_with("l ")).unwrap_or_else(|| panic!("{stdout}"));
+    let reported: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    assert_eq!(reported as f64, last, "the summary reports the same count: {line}");
+    assert!(text(&out.stderr).contains("late: skipping"), "missed ticks are logged");
+}

@@ -267,3 +267,30 @@ fn all_errors_are_reported_in_one_pass() {
     assert_eq!(e.0.len(), 2, "{e}");
     assert!(e.0[0].line < e.0[1].line, "errors come in file order: {e}");
 }
+
+#[test]
+fn a_scalar_feeds_a_one_element_vector_input_and_nothing_longer() {
+    let config = r#"
+[variables]
+s = 2.0
+
+[[instance]]
+name = "one"
+plugin = "probe"
+params = { n = 1 }
+alias = { x = "s" }
+
+[[loop]]
+name = "main"
+period = 1
+tasks = ["one"]
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    build(config, dir.path()).unwrap_or_else(|e| panic!("scalar into vector[1] must be accepted: {e}"));
+    expect_error(
+        &config
+            .replace("params = { n = 1 }", "params = { n = 2 }")
+            .replace("alias = { x = \"s\" }", "alias = { x = \"s\" } #!"),
+        "is a vector[2] but 's' is a scalar",
+    );
+}

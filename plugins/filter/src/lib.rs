@@ -1,1 +1,175 @@
-//! placeholder: being written
+//! `filter`: one rational filter applied elementwise to a vector of `n` signals,
+//!
+//! ```text
+//! y_i(t) = z^-d N(z^-1)/D(z^-1) u_i(t),   i.e.   D(z^-1) y_i(t) = N(z^-1) u_i(t - d),   i = 0..n-1
+//! ```
+//!
+//! so that one plugin serves as regressor filter (a vector) and as controller output filter
+//! (n = 1) in the same config, as thesis section 6.2 recommendation 3 asks.
+//!
+//! Each element starts at rest at its first input (output K u_i(0), K = N(1)/D(1); an
+//! integrating filter starts from zero), so a signal with an operating point does not start
+//! with a transient.
+//!
+//! Modes: by default the filter runs in manual as in auto (a regressor filter must keep
+//! filtering while an operator excites the plant). With `manual_hold` on (a filter whose output
+//! is the manipulated variable) the output is not written in manual, and each element is kept at
+//! rest at the held output (input y/K): back in auto, the output starts from the operator's value
+//! and moves to the filtered input with the filter's own dynamics.
+
+mod bank;
+#[cfg(test)]
+mod tests;
+
+use bank::FilterBank;
+use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+
+const IN_U: usize = 0;
+const OUT_Y: usize = 0;
+const OUT_MODEL: usize = 1;
+
+const PORT_U: usize = 0;
+const PORT_Y: usize = 1;
+const PORT_MODEL: usize = 2;
+const PORT_NUM: usize = 3;
+const PORT_DEN: usize = 4;
+const PORT_MANUAL_HOLD: usize = 7;
+
+pub struct FilterAct {
+    bank: FilterBank,
+    /// The coefficients as given (the filters keep them divided by den[0]).
+    num: Vec<f64>,
+    den: Vec<f64>,
+    manual_hold: bool,
+    /// The `model` output's value, built for the sample time `model_period` (NaN: rebuild).
+    model: Vec<f64>,
+    model_period: f64,
+}
+
+impl FilterAct {
+    /// z^-d N/D as a transfer-function value, the delay folded into the numerator.
+    fn model_value(&self, sample_time: f64) -> Vec<f64> {
+        let f = self.bank.prototype();
+        let mut num = vec![0.0; f.delay()];
+        num.extend_from_slice(f.num());
+        multicon_sdk::transfer_function_data(&num, f.den(), sample_time)
+    }
+}
+
+impl Act for FilterAct {
+    const INFO: PluginInfo = PluginInfo {
+        name: "filter",
+        version: env!("CARGO_PKG_VERSION"),
+        description: "Rational filter z^-d N(z^-1)/D(z^-1) applied elementwise to a vector of n signals",
+        ports: &[
+            PortSpec::input("u", Shape::vector(0)).describe("n signals to filter"),
+            PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
+            PortSpec::output("model", Shape::transfer_function(0, 0))
+                .describe("the filter z^-d N/D (delay folded into the numerator)"),
+            PortSpec::parameter("num", Shape::vector(0))
+                .default(&[1.0])
+                .describe("numerator N(z^-1), ascending powers of z^-1 (order fixed)"),
+            PortSpec::parameter("den", Shape::vector(0))
+                .default(&[1.0])
+                .describe("denominator D(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
+            PortSpec::parameter("delay", Shape::scalar())
+                .unit("samples")
+                .default(&[0.0])
+                .fixed()
+                .describe("pure delay d in samples"),
+            PortSpec::parameter("n", Shape::scalar()).default(&[1.0]).fixed().describe("number of signals, >= 1"),
+            PortSpec::parameter("manual_hold", Shape::flag())
+                .default(&[0.0])
+                .describe("in manual, hold y (the operator's) and resume from it in auto"),
+        ],
+    };
+
+    fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
+        let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
+        let n = params.count("n")?;
+        if n == 0 || n > u32::MAX as usize {
+            return Err(format!("n must be at least 1, got {n}"));
+        }
+        let bank = FilterBank::new(&num, &den, params.count("delay")?, n)?;
+        let manual_hold = params.flag("manual_hold")?;
+        Ok(FilterAct { bank, num, den, manual_hold, model: Vec::new(), model_period: f64::NAN })
+    }
+
+    fn port_shape(&self, port: usize) -> Option<Shape> {
+        match port {
+            PORT_U | PORT_Y => Some(Shape::vector(self.bank.len() as u32)),
+            PORT_MODEL => {
+                let f = self.bank.prototype();
+                Some(Shape::transfer_function((f.delay() + f.num().len()) as u32, f.den().len() as u32))
+            }
+            _ => None,
+        }
+    }
+
+    fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
+        let u = ctx.input(IN_U).data;
+        if u.len() != self.bank.len() {
+            return Err(format!("input u has {} elements, this filter has n = {}", u.len(), self.bank.len()));
+        }
+        if let Some(bad) = u.iter().find(|x| !x.is_finite()) {
+            return Err(format!("input u holds {bad}"));
+        }
+        if ctx.mode == Mode::Manual && self.manual_hold {
+            self.bank.hold_at(ctx.output(OUT_Y), u);
+        } else {
+            self.bank.step(u, ctx.output(OUT_Y));
+        }
+        if self.model_period != ctx.period {
+            self.model = self.model_value(ctx.period);
+            self.model_period = ctx.period;
+        }
+        ctx.output(OUT_MODEL).copy_from_slice(&self.model);
+        Ok(())
+    }
+
+    /// Back to auto with `manual_hold`: rest at the output as it is now, which the operator may
+    /// have changed since the last sample.
+    fn set_mode(&mut self, mode: Mode, ctx: &mut StepContext<'_>) -> Result<(), String> {
+        if mode == Mode::Auto && self.manual_hold {
+            let u = ctx.input(IN_U).data;
+            self.bank.hold_at(ctx.output(OUT_Y), u);
+        }
+        Ok(())
+    }
+
+    fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
+        match port {
+            PORT_NUM | PORT_DEN => {
+                let (num, den) = if port == PORT_NUM {
+                    (value.as_slice(), &self.den[..])
+                } else {
+                    (&self.num[..], value.as_slice())
+                };
+                self.bank.set_coefficients(num, den)?;
+                (self.num, self.den) = (num.to_vec(), den.to_vec());
+                self.model_period = f64::NAN;
+                Ok(())
+            }
+            PORT_MANUAL_HOLD => {
+                self.manual_hold = value.flag();
+                Ok(())
+            }
+            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+        }
+    }
+
+    /// State: the bank's numbers (see [`FilterBank::state`]) as little-endian f64.
+    fn save_state(&self) -> Vec<u8> {
+        self.bank.state().iter().flat_map(|v| v.to_le_bytes()).collect()
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        if !bytes.len().is_multiple_of(8) {
+            return Err(format!("filter state is a whole number of f64s, got {} bytes", bytes.len()));
+        }
+        let s: Vec<f64> = bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        self.bank.set_state(&s)
+    }
+}
+
+multicon_sdk::export_act!(FilterAct);

@@ -1,1 +1,138 @@
-//! placeholder: being written
+//! `smith`: Smith predictor with an exponential residual filter (thesis sections 2.2-2.3,
+//! Appendix 2A eq. 4), for a model B̂(z^-1)/Â(z^-1) z^-d̂ of any order.
+//!
+//! ```text
+//! r(t)          = y(t) - B̂/Â z^-d̂ u(t)                          residual (model with delay)
+//! ŷ(t+d̂ | t)   = B̂/Â u(t) + G_f(z^-1) r(t)                      prediction, the controller's feedback
+//! G_f(z^-1)     = (1 - kf)/(1 - kf z^-1),  0 <= kf < 1          eq. 2.3.1, unit steady-state gain
+//! ```
+//!
+//! Eqs. 2.2.1 and Appendix 2A eq. 4 print the residual as Y(t) - B̂/Â z^-d̂ without its input
+//! U(t); the residual is the measurement minus the model's response to u (docs/thesis-notes.md).
+//!
+//! With a perfect model the residual is zero and ŷ is the delay-free model output, so the delay
+//! leaves the characteristic equation (eq. 2.2.3). kf trades speed of disturbance rejection
+//! (small kf) for robustness to model mismatch (kf near 1). Feed `u` exactly as the plant
+//! receives it (same alias delay), so that model and plant see the same input sequence.
+//!
+//! The model starts at rest at the first sample (output K̂ u(0), K̂ = B̂(1)/Â(1); an integrating
+//! model starts at y(0)) and the residual filter at the first residual, so ŷ(0) = y(0). The
+//! predictor runs in manual too: the model must follow the operator's moves for the return to
+//! auto. With `enabled` off, ŷ = y (ordinary feedback); the model and filter keep running, so
+//! switching on in a steady state is bumpless.
+
+mod predictor;
+#[cfg(test)]
+mod tests;
+
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use predictor::SmithPredictor;
+
+const IN_U: usize = 0;
+const IN_Y: usize = 1;
+const OUT_Y_PRED: usize = 0;
+const OUT_RESIDUAL: usize = 1;
+const OUT_GF: usize = 2;
+
+const PORT_NUM: usize = 5;
+const PORT_DEN: usize = 6;
+const PORT_KF: usize = 8;
+const PORT_ENABLED: usize = 9;
+
+pub struct Smith {
+    predictor: SmithPredictor,
+    /// The model as given (the filter keeps it divided by den[0]); for changing one of the two.
+    num: Vec<f64>,
+    den: Vec<f64>,
+    enabled: bool,
+}
+
+impl Act for Smith {
+    const INFO: PluginInfo = PluginInfo {
+        name: "smith",
+        version: env!("CARGO_PKG_VERSION"),
+        description: "Smith predictor B/A z^-d with exponential residual filter (1-kf)/(1-kf z^-1)",
+        ports: &[
+            PortSpec::input("u", Shape::scalar())
+                .describe("process input (controller output) as the plant receives it"),
+            PortSpec::input("y", Shape::scalar()).describe("measured process output"),
+            PortSpec::output("y_pred", Shape::scalar())
+                .describe("prediction B/A u + G_f residual: the controller's feedback (y when disabled)"),
+            PortSpec::output("residual", Shape::scalar())
+                .describe("y - B/A z^-d u: measurement minus model with delay"),
+            PortSpec::output("gf", Shape::transfer_function(1, 2))
+                .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),
+            PortSpec::parameter("num", Shape::vector(0))
+                .default(&[1.0])
+                .describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
+            PortSpec::parameter("den", Shape::vector(0))
+                .default(&[1.0])
+                .describe("model denominator A(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
+            PortSpec::parameter("delay", Shape::scalar())
+                .unit("samples")
+                .default(&[0.0])
+                .fixed()
+                .describe("model delay d in samples"),
+            PortSpec::parameter("kf", Shape::scalar())
+                .default(&[0.0])
+                .describe("residual filter constant, 0 <= kf < 1"),
+            PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("off: y_pred = y"),
+        ],
+    };
+
+    fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
+        let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
+        let predictor = SmithPredictor::new(&num, &den, params.count("delay")?, params.scalar("kf")?)?;
+        Ok(Smith { predictor, num, den, enabled: params.flag("enabled")? })
+    }
+
+    fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
+        let (u, y) = (ctx.scalar(IN_U), ctx.scalar(IN_Y));
+        if !(u.is_finite() && y.is_finite()) {
+            return Err(format!("input u = {u} or y = {y} is not finite"));
+        }
+        let p = self.predictor.step(u, y);
+        ctx.set(OUT_Y_PRED, if self.enabled { p.y_pred } else { y });
+        ctx.set(OUT_RESIDUAL, p.residual);
+        let (num, den) = predictor::residual_filter_coefficients(self.predictor.kf());
+        let gf = [num[0], den[0], den[1], ctx.period];
+        ctx.output(OUT_GF).copy_from_slice(&gf);
+        Ok(())
+    }
+
+    fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
+        match port {
+            PORT_NUM | PORT_DEN => {
+                let (num, den) = if port == PORT_NUM {
+                    (value.as_slice(), &self.den[..])
+                } else {
+                    (&self.num[..], value.as_slice())
+                };
+                self.predictor.set_model(num, den)?;
+                (self.num, self.den) = (num.to_vec(), den.to_vec());
+                Ok(())
+            }
+            PORT_KF => self.predictor.set_kf(value.scalar()),
+            PORT_ENABLED => {
+                self.enabled = value.flag();
+                Ok(())
+            }
+            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+        }
+    }
+
+    /// State: the predictor's numbers (see [`SmithPredictor::state`]) as little-endian f64.
+    fn save_state(&self) -> Vec<u8> {
+        self.predictor.state().iter().flat_map(|v| v.to_le_bytes()).collect()
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        if !bytes.len().is_multiple_of(8) {
+            return Err(format!("smith state is a whole number of f64s, got {} bytes", bytes.len()));
+        }
+        let s: Vec<f64> = bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        self.predictor.set_state(&s)
+    }
+}
+
+multicon_sdk::export_act!(Smith);

@@ -23,6 +23,7 @@ pub struct Probe {
     gain: f64,
     fault: Fault,
     fault_at: u64,
+    work: std::time::Duration,
     steps: u64,
     /// Mode changes seen through set_mode, kept in the state.
     mode_changes: u64,
@@ -44,6 +45,10 @@ impl Act for Probe {
                 .default(&[0.0])
                 .describe("0 none, 1 error, 2 panic, 3 NaN output"),
             PortSpec::parameter("fault_at", Shape::scalar()).default(&[1e9]).describe("tick of the fault"),
+            PortSpec::parameter("work_ms", Shape::scalar())
+                .unit("ms")
+                .default(&[0.0])
+                .describe("time each step takes (sleeps), to provoke overruns"),
         ],
     };
 
@@ -65,6 +70,8 @@ impl Act for Probe {
             gain: params.scalar("gain")?,
             fault,
             fault_at: params.count("fault_at")? as u64,
+            work: std::time::Duration::try_from_secs_f64(params.scalar("work_ms")? / 1e3)
+                .map_err(|e| format!("work_ms: {e}"))?,
             steps: 0,
             mode_changes: 0,
         })
@@ -80,6 +87,9 @@ impl Act for Probe {
             Fault::Error if failing => return Err(format!("probe error at tick {}", ctx.tick)),
             Fault::Panic if failing => panic!("probe panic at tick {}", ctx.tick),
             _ => {}
+        }
+        if !self.work.is_zero() {
+            std::thread::sleep(self.work);
         }
         let x = ctx.input(IN_X).as_slice().to_vec();
         let nan = self.fault == Fault::NotANumber && failing;

@@ -1,0 +1,83 @@
+//! What streaming to Rerun costs a control step: a 1 kHz simulated loop whose 50 scalar
+//! signals (a `signal` source and 49 chained first-order `tf` filters) are logged, timed per
+//! tick (1) without a recorder, (2) with one that drops samples when its queue is full (the
+//! real-time policy: the control path only copies into the queue), and (3) with one that waits
+//! for room (the simulated-time policy: a tick then costs what the recorder thread needs).
+//! Besides the 50 signals, each tick logs the loop's timing (tick, lateness, 50 step times),
+//! mode and overruns; the 49 constant transfer-function models and the parameters once.
+//!
+//! `cargo bench -p multicon --bench rerun_logging`; the ratio (2)/(1) is the overhead on the
+//! control path. Drop counts are printed after (2).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use multicon::diag::Source;
+use multicon::engine::Engine;
+use multicon::observe::Observer;
+use multicon::recorder::RerunRecorder;
+use multicon::recorder::settings::{RerunSettings, WhenFull};
+use multicon::wiring::{BuildOptions, build};
+use std::hint::black_box;
+use std::path::Path;
+
+const SIGNALS: usize = 50;
+
+fn config() -> String {
+    let mut config = String::from(
+        "[[instance]]\nname = \"s0\"\nplugin = \"signal\"\nparams = { prbs_amplitude = 1.0 }\nalias = { y = \"y0\" }\n",
+    );
+    for i in 1..SIGNALS {
+        config += &format!(
+            "[[instance]]\nname = \"s{i}\"\nplugin = \"tf\"\nparams = {{ num = [0.0, 0.1], den = [1.0, -0.9] }}\n\
+             alias = {{ u = \"y{}\", y = \"y{i}\" }}\n",
+            i - 1
+        );
+    }
+    let tasks: Vec<String> = (0..SIGNALS).map(|i| format!("\"s{i}\"")).collect();
+    config + &format!("[[loop]]\nname = \"fast\"\nperiod = \"1ms\"\ntasks = [{}]\n", tasks.join(", "))
+}
+
+fn engine() -> Engine {
+    let system = build(Source::new("bench.toml", config()), Path::new("."), &BuildOptions::default()).unwrap();
+    Engine::new(system, None).unwrap()
+}
+
+/// An engine with a started recorder writing to `dir`.
+fn recorded(dir: &Path, when_full: WhenFull) -> Engine {
+    let mut engine = engine();
+    let settings =
+        RerunSettings { save: Some(dir.join("bench.rrd")), when_full: Some(when_full), ..RerunSettings::default() };
+    let mut recorder = RerunRecorder::open(&settings, "bench").unwrap();
+    // Engine::run would call this; step_next runs single ticks.
+    recorder.on_start(engine.info(), &engine.pool);
+    engine.add_observer(Box::new(recorder));
+    engine
+}
+
+fn ticks(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut group = c.benchmark_group("1 kHz loop, 50 logged signals: one tick");
+
+    let mut plain = engine();
+    group.bench_function("no recorder", |b| b.iter(|| black_box(plain.step_next())));
+
+    let mut dropping = recorded(dir.path(), WhenFull::Drop);
+    let mut count = 0u64;
+    group.bench_function("Rerun, drop when full", |b| {
+        b.iter(|| {
+            count += 1;
+            black_box(dropping.step_next())
+        })
+    });
+    drop(group);
+    drop(dropping); // joins the recorder thread; it warns with the drop count
+    eprintln!("(drop when full: {count} ticks stepped)");
+
+    let mut group = c.benchmark_group("1 kHz loop, 50 logged signals: one tick");
+    group.sample_size(10);
+    let mut waiting = recorded(dir.path(), WhenFull::Wait);
+    group.bench_function("Rerun, wait for the recorder", |b| b.iter(|| black_box(waiting.step_next())));
+    group.finish();
+}
+
+criterion_group!(benches, ticks);
+criterion_main!(benches);

@@ -1,0 +1,83 @@
+//! The host's overhead per instance step: the same `tf` code (a second-order filter) stepped
+//! (1) directly through its Rust trait, (2) through the C ABI from the loaded shared library,
+//! and (3) as one of ten instances of a loop run by the engine (pool reads, output copies,
+//! NaN checks, timing). Compare the three side by side: the ratios are what matters on a
+//! shared machine.
+//!
+//! `cargo bench -p multicon --bench step_overhead`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use multicon::diag::Source;
+use multicon::engine::Engine;
+use multicon::ffi::plugin::{Instance, PluginRegistry, Tick, default_search_path};
+use multicon::wiring::{BuildOptions, build};
+use multicon_act_tf::Tf;
+use multicon_sdk::harness::Harness;
+use multicon_sdk::{Mode, Params, Shape};
+use std::hint::black_box;
+use std::path::Path;
+use std::sync::Arc;
+
+const NUM: [f64; 3] = [0.0, 0.2, 0.1];
+const DEN: [f64; 3] = [1.0, -1.2, 0.35];
+const CHAIN: usize = 10;
+
+fn direct(c: &mut Criterion) {
+    let params = Params::defaults(&<Tf as multicon_sdk::Act>::INFO).with("num", Shape::vector(3), &NUM).with(
+        "den",
+        Shape::vector(3),
+        &DEN,
+    );
+    let mut h: Harness<Tf> = Harness::new(&params, 1.0).unwrap();
+    h.set_input(0, &[1.0]);
+    c.bench_function("tf step, direct Rust call", |b| {
+        b.iter(|| {
+            h.step().unwrap();
+            black_box(h.output(0)[0])
+        })
+    });
+}
+
+fn through_abi(c: &mut Criterion) {
+    let mut registry = PluginRegistry::new(default_search_path());
+    let lib = registry.get("tf", Path::new(".")).expect("libmulticon_act_tf.so next to the bench");
+    let params = vec![
+        (Shape::vector(3), NUM.to_vec()),
+        (Shape::vector(3), DEN.to_vec()),
+        (Shape::scalar(), vec![0.0]),
+        (Shape::scalar(), vec![0.0]),
+        (Shape::scalar(), vec![0.0]),
+    ];
+    let mut instance = Instance::create(Arc::clone(&lib), "bench", &params).unwrap();
+    let mut outputs = vec![vec![0.0], vec![0.0; 7]];
+    let input = [1.0];
+    let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
+    c.bench_function("tf step, through the C ABI", |b| {
+        b.iter(|| {
+            instance.step(tick, |_| &input[..], &mut outputs).unwrap();
+            tick.tick += 1;
+            black_box(outputs[0][0])
+        })
+    });
+}
+
+fn in_engine(c: &mut Criterion) {
+    let mut config = String::from("[variables]\nu0 = 1.0\n");
+    for i in 0..CHAIN {
+        let input = if i == 0 { "u0".to_string() } else { format!("y{}", i - 1) };
+        config += &format!(
+            "[[instance]]\nname = \"f{i}\"\nplugin = \"tf\"\nparams = {{ num = {NUM:?}, den = {DEN:?} }}\n\
+             alias = {{ u = \"{input}\", y = \"y{i}\" }}\n"
+        );
+    }
+    let tasks: Vec<String> = (0..CHAIN).map(|i| format!("\"f{i}\"")).collect();
+    config += &format!("[[loop]]\nname = \"l\"\nperiod = \"1ms\"\ntasks = [{}]\n", tasks.join(", "));
+    let system = build(Source::new("bench.toml", config), Path::new("."), &BuildOptions::default()).unwrap();
+    let mut engine = Engine::new(system, None).unwrap();
+    c.bench_function("loop tick of 10 tf instances, engine (divide by 10)", |b| {
+        b.iter(|| black_box(engine.step_next()))
+    });
+}
+
+criterion_group!(benches, direct, through_abi, in_engine);
+criterion_main!(benches);

@@ -1,0 +1,336 @@
+//! The link: a [`Driver`] that shares the pool over Zenoh.
+//!
+//! - After each tick of a loop, every variable the loop writes (its tasks' outputs and
+//!   parameters, its mode and overrun count) is published on its key. Within the process the
+//!   loop's fast path is unchanged: later tasks of a tick read the pool directly.
+//! - Variables declared in `[variables]` (the ones no local instance writes) are subscribed;
+//!   received values enter the pool between ticks through [`Engine::write_variable`].
+//! - A received value that is older than `stale_after` periods is flagged stale: the engine then
+//!   holds the tasks reading it and puts their loop in manual. When every remote input of a loop
+//!   this link put in manual is fresh again, the link puts it back in auto (a loop the operator
+//!   put in manual stays there).
+//! - Between ticks the link answers `get` queries on `<prefix>/<system>/**` with the current
+//!   values, and operator commands on `<prefix>/<system>/@cmd/<host>` (see [`super::commands`]).
+//!
+//! Bad input never stops the loops: a malformed payload, a value of the wrong shape or a
+//! non-finite number is logged with its key and dropped; the variable keeps its last value and
+//! goes stale if nothing good follows.
+
+use super::keys;
+use super::settings::ZenohSettings;
+use super::wire;
+use crate::engine::{Driver, Engine};
+use crate::pool::{Quality, VarId, Writer};
+use multicon_sdk::{Mode, Role};
+use std::collections::BTreeSet;
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::key_expr::KeyExpr;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::Sample;
+
+/// A subscribed variable.
+struct Remote {
+    var: VarId,
+    key: String,
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    /// Shortest period of the loops that read it (seconds): its age is measured in these.
+    consumer_period: f64,
+    /// The last value taken: the writer's time and period.
+    last: Option<(i64, f64)>,
+}
+
+pub struct Link {
+    session: zenoh::Session,
+    settings: ZenohSettings,
+    /// Per loop: the variables its ticks write, with their publishers.
+    published: Vec<Vec<(VarId, Publisher<'static>)>>,
+    periods: Vec<f64>,
+    remote: Vec<Remote>,
+    /// Per loop: indices into `remote` of the variables its tasks read.
+    remote_inputs: Vec<Vec<usize>>,
+    /// Per variable: its key, and when it was last written with the writer's period.
+    keys: Vec<KeyExpr<'static>>,
+    written: Vec<(i64, f64)>,
+    values: Queryable<FifoChannelHandler<Query>>,
+    commands: Queryable<FifoChannelHandler<Query>>,
+    command_key: String,
+    /// Loops this link saw go to manual because a remote input was not good.
+    held: Vec<bool>,
+    /// Whether each loop was in auto before its current tick.
+    was_auto: Vec<bool>,
+    buf: Vec<u8>,
+    scratch: Vec<f64>,
+}
+
+impl Link {
+    /// Open the Zenoh session and declare every publisher, subscriber and queryable.
+    pub fn open(settings: &ZenohSettings, engine: &Engine) -> Result<Link, String> {
+        let pool = &engine.pool;
+        let bad: Vec<String> = pool.iter().filter_map(|(_, v)| keys::check_variable(&v.name).err()).collect();
+        if !bad.is_empty() {
+            return Err(bad.join("; "));
+        }
+        let config = settings.session_config()?;
+        let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
+        let key_of = |id: VarId| settings.keys.variable(&pool.get(id).name);
+        let declare_error = |what: &str, key: &str, e: zenoh::Error| format!("cannot declare the {what} of {key}: {e}");
+
+        let info = engine.info();
+        let mut published = Vec::new();
+        for l in &info.loops {
+            let mut written = BTreeSet::from([l.mode_var, l.overruns_var]);
+            for t in &l.tasks {
+                written.extend(t.ports.iter().filter(|p| p.1 != Role::Input).map(|p| p.2));
+            }
+            let mut publishers = Vec::new();
+            for var in written {
+                let key = key_of(var);
+                let publisher = session
+                    .declare_publisher(key.clone())
+                    .congestion_control(zenoh::qos::CongestionControl::Drop)
+                    .express(true)
+                    .wait()
+                    .map_err(|e| declare_error("publisher", &key, e))?;
+                publishers.push((var, publisher));
+            }
+            published.push(publishers);
+        }
+        let periods: Vec<f64> = info.loops.iter().map(|l| l.period.as_secs_f64()).collect();
+
+        let mut remote = Vec::new();
+        let mut remote_inputs = vec![Vec::new(); info.loops.len()];
+        for (var, v) in pool.iter().filter(|(_, v)| v.writer == Writer::Declared) {
+            let readers: Vec<usize> = (0..info.loops.len())
+                .filter(|&li| {
+                    info.loops[li].tasks.iter().any(|t| t.ports.iter().any(|p| p.1 == Role::Input && p.2 == var))
+                })
+                .collect();
+            let consumer_period = readers
+                .iter()
+                .map(|&li| periods[li])
+                .chain(if readers.is_empty() { periods.clone() } else { Vec::new() })
+                .fold(f64::INFINITY, f64::min);
+            for &li in &readers {
+                remote_inputs[li].push(remote.len());
+            }
+            let key = settings.keys.variable(&v.name);
+            let subscriber =
+                session.declare_subscriber(key.clone()).wait().map_err(|e| declare_error("subscriber", &key, e))?;
+            let consumer_period = if consumer_period.is_finite() { consumer_period } else { 1.0 };
+            remote.push(Remote { var, key, subscriber, consumer_period, last: None });
+        }
+
+        let keys = (0..pool.len())
+            .map(|id| KeyExpr::try_from(key_of(id)).map_err(|e| format!("{}: {e}", key_of(id))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let all = settings.keys.all_variables();
+        let values = session.declare_queryable(all.clone()).wait().map_err(|e| declare_error("queryable", &all, e))?;
+        let command_key = settings.keys.commands(&settings.host);
+        let commands = session
+            .declare_queryable(command_key.clone())
+            .wait()
+            .map_err(|e| declare_error("queryable", &command_key, e))?;
+        let loops = info.loops.len();
+        tracing::info!(
+            "zenoh: {} on {:?}, connecting to {:?}; publishing {} key(s), subscribing {}, commands on {command_key}",
+            settings.mode.name(),
+            settings.listen,
+            settings.connect,
+            published.iter().map(Vec::len).sum::<usize>(),
+            remote.len()
+        );
+        Ok(Link {
+            session,
+            settings: settings.clone(),
+            published,
+            periods,
+            remote,
+            remote_inputs,
+            keys,
+            written: vec![(now_ns(), 0.0); pool.len()],
+            values,
+            commands,
+            command_key,
+            held: vec![false; loops],
+            was_auto: vec![true; loops],
+            buf: Vec::new(),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Take every value received since the last call into the pool; returns how many were
+    /// taken. Called before each tick and while idle.
+    pub fn receive(&mut self, engine: &mut Engine) -> usize {
+        let mut taken = 0;
+        for r in 0..self.remote.len() {
+            while let Ok(Some(sample)) = self.remote[r].subscriber.try_recv() {
+                let bytes = sample.payload().to_bytes();
+                taken += usize::from(self.take(engine, r, &bytes));
+            }
+        }
+        taken
+    }
+
+    /// One received payload: decoded, checked against the variable's shape, written with its
+    /// quality (stale already if it is too old). False when it was refused (and logged).
+    fn take(&mut self, engine: &mut Engine, r: usize, bytes: &[u8]) -> bool {
+        let remote = &self.remote[r];
+        let value = match wire::decode(bytes) {
+            Ok(v) => v,
+            Err(e) => {
+                tracing::warn!("{}: malformed value ignored: {e}", remote.key);
+                return false;
+            }
+        };
+        let var = engine.pool.get(remote.var);
+        if value.shape != var.shape {
+            tracing::warn!("{}: '{}' is a {}, got a {}; ignored", remote.key, var.name, var.shape, value.shape);
+            return false;
+        }
+        let was = engine.pool.quality(remote.var);
+        let quality =
+            if self.too_old(r, value.time_ns, value.period, now_ns()) { Quality::Stale } else { value.quality };
+        if let Err(e) = engine.write_variable(remote.var, &value.data, quality) {
+            tracing::warn!("{}: {e}; ignored", remote.key);
+            return false;
+        }
+        if was != Quality::Good && quality == Quality::Good {
+            tracing::info!("{}: fresh value again", remote.key);
+        }
+        let remote = &mut self.remote[r];
+        remote.last = Some((value.time_ns, value.period));
+        self.written[remote.var] = (value.time_ns, value.period);
+        true
+    }
+
+    /// A periodic value is too old past `stale_after` of the longer of its writer's and its
+    /// readers' periods; a held value (period 0) never is.
+    fn too_old(&self, r: usize, time_ns: i64, period: f64, now: i64) -> bool {
+        period > 0.0 && (now - time_ns) as f64 / 1e9 > self.allowed_age(r, period)
+    }
+
+    fn allowed_age(&self, r: usize, period: f64) -> f64 {
+        self.settings.stale_after * period.max(self.remote[r].consumer_period)
+    }
+
+    /// Flag stale the remote values that have aged past their limit.
+    fn check_ages(&mut self, engine: &mut Engine) {
+        let now = now_ns();
+        for r in 0..self.remote.len() {
+            let Some((time, period)) = self.remote[r].last else { continue };
+            let var = self.remote[r].var;
+            if engine.pool.quality(var) != Quality::Good || !self.too_old(r, time, period, now) {
+                continue;
+            }
+            tracing::warn!(
+                "{}: no fresh value for {:.0} ms (allowed {:.0} ms): stale; tasks reading it hold their outputs",
+                self.remote[r].key,
+                (now - time) as f64 / 1e6,
+                self.allowed_age(r, period) * 1e3
+            );
+            self.scratch.clear();
+            self.scratch.extend_from_slice(engine.pool.data(var));
+            engine.write_variable(var, &self.scratch, Quality::Stale).expect("a declared variable, its own data");
+        }
+    }
+
+    fn inputs_good(&self, engine: &Engine, li: usize) -> bool {
+        self.remote_inputs[li].iter().all(|&r| engine.pool.quality(self.remote[r].var) == Quality::Good)
+    }
+
+    /// Publish what loop `li` writes.
+    fn publish(&mut self, engine: &Engine, li: usize) {
+        let now = now_ns();
+        let period = self.periods[li];
+        for (var, publisher) in &self.published[li] {
+            let v = engine.pool.get(*var);
+            wire::encode(v.shape, &v.data, engine.pool.quality(*var), now, period, &mut self.buf);
+            if let Err(e) = publisher.put(self.buf.as_slice()).wait() {
+                tracing::warn!("{}: not published: {e}", publisher.key_expr());
+            }
+            self.written[*var] = (now, period);
+        }
+    }
+
+    /// Answer pending `get` queries and operator commands.
+    fn serve(&mut self, engine: &mut Engine) {
+        while let Ok(Some(query)) = self.values.try_recv() {
+            for (id, key) in self.keys.iter().enumerate() {
+                if !key.intersects(query.key_expr()) {
+                    continue;
+                }
+                let v = engine.pool.get(id);
+                let (time, period) = self.written[id];
+                wire::encode(v.shape, &v.data, engine.pool.quality(id), time, period, &mut self.buf);
+                if let Err(e) = query.reply(key.clone(), self.buf.as_slice()).wait() {
+                    tracing::warn!("{key}: reply to a get not sent: {e}");
+                }
+            }
+        }
+        while let Ok(Some(query)) = self.commands.try_recv() {
+            let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+            let outcome = super::commands::handle(engine, &payload, &self.settings.keys, &self.settings.host);
+            if let Some(li) = outcome.mode_set {
+                self.held[li] = false;
+            }
+            let reply = &outcome.reply;
+            match (&reply.error, &reply.message) {
+                (Some(e), _) => tracing::warn!("operator command refused: {e}"),
+                (None, Some(m)) if m != "hello" && m != "variables" => tracing::info!("operator: {m}"),
+                _ => {}
+            }
+            let json = serde_json::to_vec(reply).expect("replies serialise");
+            if let Err(e) = query.reply(self.command_key.clone(), json).wait() {
+                tracing::warn!("{}: reply to the operator not sent: {e}", self.command_key);
+            }
+        }
+    }
+
+    /// Close the session, sending what is still queued (the reply to a `quit`).
+    pub fn close(self) {
+        let Link { session, .. } = self;
+        if let Err(e) = session.close().wait() {
+            tracing::warn!("zenoh: closing the session: {e}");
+        }
+    }
+}
+
+impl Driver for Link {
+    fn before_tick(&mut self, engine: &mut Engine, li: usize, _time: f64) {
+        self.receive(engine);
+        self.check_ages(engine);
+        if self.held[li] && self.inputs_good(engine, li) {
+            self.held[li] = false;
+            if engine.loop_mode(li) == Mode::Manual {
+                engine.set_loop_mode(li, Mode::Auto);
+                tracing::info!("loop '{}' back in auto: its remote inputs are fresh", engine.info().loops[li].name);
+            }
+        }
+        self.was_auto[li] = engine.loop_mode(li) == Mode::Auto;
+    }
+
+    fn after_tick(&mut self, engine: &mut Engine, li: usize, _time: f64) {
+        if self.was_auto[li] && engine.loop_mode(li) == Mode::Manual && !self.inputs_good(engine, li) {
+            self.held[li] = true;
+            tracing::warn!(
+                "loop '{}' in manual with outputs held until its remote inputs are fresh",
+                engine.info().loops[li].name
+            );
+        }
+        self.publish(engine, li);
+        self.serve(engine);
+    }
+
+    fn idle(&mut self, engine: &mut Engine) {
+        self.receive(engine);
+        self.check_ages(engine);
+        self.serve(engine);
+    }
+}
+
+/// Wall-clock time, ns since the Unix epoch: comparable between hosts whose clocks agree.
+pub fn now_ns() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as i64).unwrap_or(0)
+}

@@ -1,0 +1,17 @@
+//! The data pool over Zenoh (docs/zenoh.md): every variable is a key, loops in different
+//! processes are linked through them, and operators command a running host.
+//!
+//! - [`keys`]: the key space, `<prefix>/<system>/<variable>`.
+//! - [`wire`]: the versioned binary encoding of a value.
+//! - [`settings`]: the `[zenoh]` config section and the session it opens.
+//! - [`link`]: the run's driver: publishes, subscribes, flags stale values, serves commands.
+//! - [`protocol`], [`commands`]: operator requests and replies, and what a host does with them.
+//! - [`operator`]: the client side, `multicon ls|get|watch|set|mode|pause|resume|quit`.
+
+pub mod commands;
+pub mod keys;
+pub mod link;
+pub mod operator;
+pub mod protocol;
+pub mod settings;
+pub mod wire;

@@ -1,0 +1,202 @@
+//! The `[zenoh]` config section, checked, and the Zenoh session configuration it gives.
+//!
+//! Defaults keep a run on this machine: peer mode, listening on loopback only, multicast
+//! scouting off (so nothing is sent to a multicast group), connecting to nothing.
+
+use super::keys::{self, KeySpace};
+use crate::config::ZenohSection;
+use crate::diag::Reporter;
+use toml::Spanned;
+
+/// The port a host listens on by default, and the operator commands connect to by default.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+/// A remote value older than this many periods is stale, unless the config says otherwise.
+pub const DEFAULT_STALE_AFTER: f64 = 3.0;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionMode {
+    Peer,
+    Client,
+    Router,
+}
+
+impl SessionMode {
+    pub const fn name(self) -> &'static str {
+        match self {
+            SessionMode::Peer => "peer",
+            SessionMode::Client => "client",
+            SessionMode::Router => "router",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZenohSettings {
+    pub mode: SessionMode,
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    pub keys: KeySpace,
+    /// This process's name in the command key space.
+    pub host: String,
+    /// Allowed age of a remote value, in periods.
+    pub stale_after: f64,
+}
+
+impl ZenohSettings {
+    /// The Zenoh configuration: mode, endpoints, and no multicast scouting.
+    pub fn session_config(&self) -> Result<zenoh::Config, String> {
+        session_config(self.mode, &self.listen, &self.connect)
+    }
+}
+
+/// A Zenoh configuration with multicast scouting off, so only the given endpoints are used.
+pub fn session_config(mode: SessionMode, listen: &[String], connect: &[String]) -> Result<zenoh::Config, String> {
+    let mut config = zenoh::Config::default();
+    let json = |v: &[String]| serde_json::to_string(v).expect("strings serialise");
+    let settings = [
+        ("mode", format!("\"{}\"", mode.name())),
+        ("listen/endpoints", json(listen)),
+        ("connect/endpoints", json(connect)),
+        ("scouting/multicast/enabled", "false".into()),
+    ];
+    for (key, value) in settings {
+        config.insert_json5(key, &value).map_err(|e| format!("zenoh config {key} = {value}: {e}"))?;
+    }
+    Ok(config)
+}
+
+/// Check an endpoint's syntax, e.g. "tcp/127.0.0.1:7447".
+pub fn check_endpoint(text: &str) -> Result<(), String> {
+    text.parse::<zenoh::config::EndPoint>()
+        .map(|_| ())
+        .map_err(|e| format!("'{text}' is not a Zenoh endpoint like \"{DEFAULT_ENDPOINT}\": {e}"))
+}
+
+/// Check a `[zenoh]` section; `None` when it is disabled or has errors (reported at their place).
+pub fn from_config(
+    section: &ZenohSection,
+    system: Option<&Spanned<String>>,
+    r: &mut Reporter,
+) -> Option<ZenohSettings> {
+    if section.enabled.as_ref().is_some_and(|e| !*e.get_ref()) {
+        return None;
+    }
+    let errors_before = r.found.len();
+    let mode = match section.mode.as_ref() {
+        None => SessionMode::Peer,
+        Some(m) => match m.get_ref().as_str() {
+            "peer" => SessionMode::Peer,
+            "client" => SessionMode::Client,
+            "router" => SessionMode::Router,
+            other => {
+                r.error(m.span(), format!("zenoh.mode must be \"peer\", \"client\" or \"router\", not \"{other}\""));
+                SessionMode::Peer
+            }
+        },
+    };
+    let endpoints = |list: &[Spanned<String>], r: &mut Reporter| -> Vec<String> {
+        for e in list {
+            if let Err(message) = check_endpoint(e.get_ref()) {
+                r.error(e.span(), message);
+            }
+        }
+        list.iter().map(|e| e.get_ref().clone()).collect()
+    };
+    let listen = match &section.listen {
+        Some(list) => endpoints(list.get_ref(), r),
+        None if mode == SessionMode::Client => Vec::new(),
+        None => vec![DEFAULT_ENDPOINT.to_string()],
+    };
+    let connect = endpoints(&section.connect, r);
+    if mode == SessionMode::Client && connect.is_empty() {
+        let span = section.mode.as_ref().map(|m| m.span()).unwrap_or(0..0);
+        r.error(span, "zenoh.mode = \"client\" needs connect = [\"tcp/<router or peer>:<port>\"]");
+    }
+    let prefix = match &section.prefix {
+        Some(p) => keys::check_prefix(p.get_ref())
+            .map(|()| p.get_ref().clone())
+            .map_err(|e| r.error(p.span(), format!("zenoh.prefix: {e}")))
+            .ok(),
+        None => Some(keys::DEFAULT_PREFIX.to_string()),
+    };
+    let system_name = system.map(|s| s.get_ref().clone()).unwrap_or_else(|| "multicon".into());
+    if let Err(e) = keys::check_chunk(&system_name) {
+        r.error(system.map(|s| s.span()).unwrap_or(0..0), format!("system.name is the Zenoh key's second part: {e}"));
+    }
+    let host = match &section.host {
+        Some(h) => {
+            if let Err(e) = keys::check_chunk(h.get_ref()) {
+                r.error(h.span(), format!("zenoh.host: {e}"));
+            }
+            h.get_ref().clone()
+        }
+        None => system_name.clone(),
+    };
+    let stale_after = match &section.stale_after {
+        None => DEFAULT_STALE_AFTER,
+        Some(s) => match *s.get_ref() {
+            v if v > 0.0 && v.is_finite() => v,
+            v => {
+                r.error(s.span(), format!("zenoh.stale_after must be a positive number of periods, got {v}"));
+                DEFAULT_STALE_AFTER
+            }
+        },
+    };
+    if r.found.len() > errors_before {
+        return None;
+    }
+    Some(ZenohSettings {
+        mode,
+        listen,
+        connect,
+        keys: KeySpace::new(prefix.expect("checked"), system_name),
+        host,
+        stale_after,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::Source;
+
+    fn settings(text: &str) -> Result<Option<ZenohSettings>, String> {
+        let source = Source::new("c.toml", text);
+        let config = crate::config::parse(&source).map_err(|e| e.to_string())?;
+        let mut r = Reporter::new(&source);
+        let s = config.zenoh.as_ref().and_then(|z| from_config(z, config.system.name.as_ref(), &mut r));
+        r.finish(s).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn no_section_or_disabled_means_no_session() {
+        assert_eq!(settings("").unwrap(), None);
+        assert_eq!(settings("[zenoh]\nenabled = false\nmode = \"peer\"\n").unwrap(), None);
+    }
+
+    #[test]
+    fn an_empty_section_is_a_loopback_peer() {
+        let s = settings("[system]\nname = \"demo\"\n[zenoh]\n").unwrap().unwrap();
+        assert_eq!(s.mode, SessionMode::Peer);
+        assert_eq!(s.listen, [DEFAULT_ENDPOINT]);
+        assert!(s.connect.is_empty());
+        assert_eq!((s.host.as_str(), s.stale_after), ("demo", DEFAULT_STALE_AFTER));
+        assert_eq!(s.keys.variable("y"), "multicon/demo/y");
+        let config = s.session_config().unwrap();
+        let text = format!("{config}");
+        assert!(text.contains("127.0.0.1:7447"), "{text}");
+    }
+
+    #[test]
+    fn bad_values_are_reported_at_their_line() {
+        let err = settings("[zenoh]\nmode = \"broker\"\nlisten = [\"127.0.0.1\"]\nprefix = \"a/*\"\nstale_after = 0\n")
+            .unwrap_err();
+        for (line, what) in
+            [(2, "\"peer\", \"client\" or \"router\""), (3, "not a Zenoh endpoint"), (4, "prefix"), (5, "stale_after")]
+        {
+            assert!(err.contains(&format!("c.toml:{line}")) && err.contains(what), "{what}: {err}");
+        }
+        let err = settings("[zenoh]\nmode = \"client\"\n").unwrap_err();
+        assert!(err.contains("needs connect"), "{err}");
+    }
+}

@@ -1,0 +1,154 @@
+//! What to stream to Rerun and how: the `[rerun]` config section, checked, plus the command
+//! line's `--rrd` and `--spawn-viewer`.
+
+use crate::config::RerunSection;
+use crate::diag::Reporter;
+use std::path::PathBuf;
+
+/// What the recorder does when its queue is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WhenFull {
+    /// Drop the tick's sample and count it: the control path never waits.
+    Drop,
+    /// Wait for the recorder thread to make room: every tick is recorded.
+    Wait,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RerunSettings {
+    /// Write a recording to this file.
+    pub save: Option<PathBuf>,
+    /// Start a viewer and stream to it.
+    pub spawn: bool,
+    /// Stream to a running viewer at this URL.
+    pub connect: Option<String>,
+    /// Most frequency-response/pole-zero updates per transfer function per second of run time.
+    pub tf_rate: f64,
+    pub bode_points: usize,
+    pub bode_decades: f64,
+    /// Samples (one per tick) the queue to the recorder thread holds.
+    pub queue: usize,
+    /// `None`: wait on simulated time, drop in real time.
+    pub when_full: Option<WhenFull>,
+}
+
+impl Default for RerunSettings {
+    fn default() -> Self {
+        RerunSettings {
+            save: None,
+            spawn: false,
+            connect: None,
+            tf_rate: 10.0,
+            bode_points: 200,
+            bode_decades: 3.0,
+            queue: 4096,
+            when_full: None,
+        }
+    }
+}
+
+impl RerunSettings {
+    /// True when there is somewhere to send the data.
+    pub fn is_enabled(&self) -> bool {
+        self.save.is_some() || self.spawn || self.connect.is_some()
+    }
+
+    /// The policy for a run on the simulated (`true`) or real-time clock.
+    pub fn when_full_for(&self, simulated: bool) -> WhenFull {
+        self.when_full.unwrap_or(if simulated { WhenFull::Wait } else { WhenFull::Drop })
+    }
+}
+
+/// Check a `[rerun]` section, reporting each bad value at its place.
+pub fn from_config(section: &RerunSection, r: &mut Reporter) -> RerunSettings {
+    let mut s = RerunSettings {
+        save: section.save.as_ref().map(|p| PathBuf::from(p.get_ref())),
+        spawn: section.spawn.as_ref().is_some_and(|b| *b.get_ref()),
+        connect: section.connect.as_ref().map(|c| c.get_ref().clone()),
+        ..RerunSettings::default()
+    };
+    if let Some(rate) = &section.tf_rate {
+        match *rate.get_ref() {
+            v if v > 0.0 && v.is_finite() => s.tf_rate = v,
+            v => r.error(rate.span(), format!("rerun.tf_rate must be a positive number per second, got {v}")),
+        }
+    }
+    if let Some(points) = &section.bode_points {
+        match *points.get_ref() {
+            n @ 2..=100_000 => s.bode_points = n as usize,
+            n => r.error(points.span(), format!("rerun.bode_points must be 2 to 100000, got {n}")),
+        }
+    }
+    if let Some(decades) = &section.bode_decades {
+        match *decades.get_ref() {
+            v if v > 0.0 && v <= 12.0 => s.bode_decades = v,
+            v => r.error(decades.span(), format!("rerun.bode_decades must be above 0 and at most 12, got {v}")),
+        }
+    }
+    if let Some(queue) = &section.queue {
+        match *queue.get_ref() {
+            n @ 1..=1_000_000 => s.queue = n as usize,
+            n => r.error(queue.span(), format!("rerun.queue must be 1 to 1000000 ticks, got {n}")),
+        }
+    }
+    if let Some(policy) = &section.when_full {
+        match policy.get_ref().as_str() {
+            "drop" => s.when_full = Some(WhenFull::Drop),
+            "wait" => s.when_full = Some(WhenFull::Wait),
+            other => r.error(policy.span(), format!("rerun.when_full must be \"drop\" or \"wait\", not \"{other}\"")),
+        }
+    }
+    if let Some(url) = &section.connect
+        && !url.get_ref().starts_with("rerun+http")
+    {
+        r.error(
+            url.span(),
+            format!("rerun.connect must be a URL like rerun+http://127.0.0.1:9876/proxy, not \"{}\"", url.get_ref()),
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::Source;
+
+    fn settings(text: &str) -> Result<RerunSettings, String> {
+        let source = Source::new("c.toml", text);
+        let config = crate::config::parse(&source).map_err(|e| e.to_string())?;
+        let mut r = Reporter::new(&source);
+        let s = from_config(&config.rerun, &mut r);
+        r.finish(s).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn no_section_logs_nothing() {
+        let s = settings("").unwrap();
+        assert!(!s.is_enabled());
+        assert_eq!(s, RerunSettings::default());
+    }
+
+    #[test]
+    fn sinks_and_knobs_are_read() {
+        let s = settings(
+            "[rerun]\nsave = \"a.rrd\"\nspawn = true\ntf_rate = 2.5\nbode_points = 50\nqueue = 8\nwhen_full = \"drop\"\n",
+        )
+        .unwrap();
+        assert_eq!(s.save, Some(PathBuf::from("a.rrd")));
+        assert!(s.spawn && s.is_enabled());
+        assert_eq!((s.tf_rate, s.bode_points, s.queue), (2.5, 50, 8));
+        assert_eq!(s.when_full_for(true), WhenFull::Drop);
+        assert_eq!(RerunSettings::default().when_full_for(true), WhenFull::Wait);
+        assert_eq!(RerunSettings::default().when_full_for(false), WhenFull::Drop);
+    }
+
+    #[test]
+    fn bad_values_are_reported_at_their_line() {
+        let err = settings("[rerun]\nsave = \"a.rrd\"\nbode_points = 1\nwhen_full = \"block\"\n").unwrap_err();
+        assert!(err.contains("c.toml:3") && err.contains("bode_points"), "{err}");
+        assert!(err.contains("c.toml:4") && err.contains("\"drop\" or \"wait\""), "{err}");
+        let err = settings("[rerun]\nconnect = \"localhost:9876\"\n").unwrap_err();
+        assert!(err.contains("rerun+http"), "{err}");
+    }
+}

@@ -1,0 +1,263 @@
+//! The recorder thread: turns samples into Rerun log calls, off the control path.
+//!
+//! Timelines: `time` (the tick's nominal time: simulated or process seconds), `tick` (the
+//! loop's tick number) and, in real-time runs, `wall_time` (when the tick ended). Rerun's own
+//! `log_time`/`log_tick` are off: they would say when this thread logged, not when it happened.
+
+use super::frequency::{TfAnalysis, analyse};
+use super::metadata::numbers;
+use super::paths::{self, Layout, TfSeries};
+use super::plot::{self, Drawing};
+use super::queue::{Consumer, Sample};
+use super::settings::RerunSettings;
+use rerun::components::Radius;
+use rerun::{AnyValues, Color, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
+
+/// A transfer function's last logged value and when it was logged.
+#[derive(Default)]
+struct TfState {
+    logged: Option<Vec<f64>>,
+    at: f64,
+}
+
+pub struct Worker {
+    rec: RecordingStream,
+    layout: Layout,
+    settings: RerunSettings,
+    simulated: bool,
+    tf_state: Vec<Vec<TfState>>,
+    /// Per loop, per series logged on change: the value last logged.
+    held: Vec<Vec<Option<Vec<f64>>>>,
+    /// Per loop: its last sample's time, tick and values, for what is logged at the end.
+    last: Vec<Option<(f64, u64, Vec<f64>)>>,
+    dropped_logged: u64,
+    errors: u64,
+}
+
+impl Worker {
+    pub fn new(rec: RecordingStream, layout: Layout, settings: RerunSettings, simulated: bool) -> Worker {
+        rec.set_log_time_enabled(false);
+        rec.set_log_tick_enabled(false);
+        let tf_state =
+            layout.loops.iter().map(|l| l.transfer_functions.iter().map(|_| TfState::default()).collect()).collect();
+        let held = layout.loops.iter().map(|l| vec![None; l.series.len()]).collect();
+        let last = layout.loops.iter().map(|_| None).collect();
+        Worker { rec, layout, settings, simulated, tf_state, held, last, dropped_logged: 0, errors: 0 }
+    }
+
+    /// Log samples until the control path hangs up, then the final transfer functions and the
+    /// drop count, and flush.
+    pub fn run(mut self, consumer: Consumer) {
+        self.set_time(0.0, 0, None);
+        self.note(self.rec.log(paths::DROPPED, &Scalars::single(0.0)));
+        while let Ok(sample) = consumer.filled.recv() {
+            self.log_sample(&sample, consumer.dropped());
+            consumer.recycle(sample);
+        }
+        self.finish(consumer.dropped());
+    }
+
+    fn set_time(&self, time: f64, tick: u64, wall_ns: Option<u128>) {
+        self.rec.set_duration_secs("time", time);
+        self.rec.set_time_sequence("tick", tick as i64);
+        if let Some(ns) = wall_ns {
+            self.rec.set_timestamp_nanos_since_epoch("wall_time", ns as i64);
+        }
+    }
+
+    fn note(&mut self, result: RecordingStreamResult<()>) {
+        count_error(&mut self.errors, result);
+    }
+
+    fn log_sample(&mut self, s: &Sample, dropped: u64) {
+        self.set_time(s.time, s.tick, (!self.simulated).then_some(s.wall_ns));
+        let (rec, errors) = (&self.rec, &mut self.errors);
+        let l = &self.layout.loops[s.loop_index];
+        for (series, held) in l.series.iter().zip(&mut self.held[s.loop_index]) {
+            let values = &s.values[series.range.clone()];
+            if series.on_change {
+                if held.as_deref() == Some(values) {
+                    continue;
+                }
+                *held = Some(values.to_vec());
+            }
+            count_error(errors, rec.log(series.path.as_str(), &Scalars::new(values.iter().copied())));
+        }
+        count_error(errors, rec.log(l.timing("exec"), &Scalars::single(s.exec_ns as f64 / 1e3)));
+        count_error(errors, rec.log(l.timing("jitter"), &Scalars::single(s.lateness_ns as f64 / 1e3)));
+        for (task, ns) in l.tasks.iter().zip(&s.task_exec_ns) {
+            count_error(errors, rec.log(l.step_time(task), &Scalars::single(*ns as f64 / 1e3)));
+        }
+        if dropped != self.dropped_logged {
+            count_error(errors, rec.log(paths::DROPPED, &Scalars::single(dropped as f64)));
+            self.dropped_logged = dropped;
+        }
+        self.log_changed_transfer_functions(s.loop_index, s.time, &s.values, false);
+        match &mut self.last[s.loop_index] {
+            Some((time, tick, values)) => {
+                (*time, *tick) = (s.time, s.tick);
+                values.clear();
+                values.extend_from_slice(&s.values);
+            }
+            slot => *slot = Some((s.time, s.tick, s.values.clone())),
+        }
+    }
+
+    /// Log each transfer function whose value differs from the one last logged, at most
+    /// `tf_rate` times per second of run time; `force` ignores the rate (the run's last value).
+    fn log_changed_transfer_functions(&mut self, li: usize, time: f64, values: &[f64], force: bool) {
+        let Worker { rec, layout, settings, tf_state, errors, .. } = self;
+        let l = &layout.loops[li];
+        let min_interval = 1.0 / settings.tf_rate;
+        for (tf, state) in l.transfer_functions.iter().zip(&mut tf_state[li]) {
+            let value = &values[tf.range.clone()];
+            if state.logged.as_deref() == Some(value) {
+                continue;
+            }
+            if state.logged.is_some() && !force && time - state.at < min_interval {
+                continue;
+            }
+            match analyse(value, tf.num_len, tf.den_len, l.period_s, settings.bode_points, settings.bode_decades) {
+                Ok(a) => count_error(errors, log_transfer_function(rec, tf, &a)),
+                Err(e) => tracing::warn!("rerun: {} at t = {time} s: not a usable transfer function: {e}", tf.path),
+            }
+            state.logged = Some(value.to_vec());
+            state.at = time;
+        }
+    }
+
+    fn finish(&mut self, dropped: u64) {
+        for li in 0..self.layout.loops.len() {
+            if let Some((time, tick, values)) = self.last[li].take() {
+                self.set_time(time, tick, None);
+                self.log_changed_transfer_functions(li, time, &values, true);
+                // Values logged on change once more, so their steps reach the end of the run.
+                for (series, held) in self.layout.loops[li].series.iter().zip(&self.held[li]) {
+                    if let Some(v) = held {
+                        count_error(
+                            &mut self.errors,
+                            self.rec.log(series.path.as_str(), &Scalars::new(v.iter().copied())),
+                        );
+                    }
+                }
+            }
+        }
+        let result = self.rec.log(paths::DROPPED, &Scalars::single(dropped as f64));
+        self.note(result);
+        if dropped > 0 {
+            tracing::warn!(
+                "rerun: {dropped} tick sample(s) dropped: the recorder could not keep up (see {})",
+                paths::DROPPED
+            );
+        }
+        if let Err(e) = self.rec.flush_blocking() {
+            tracing::error!("rerun: flushing the recording failed: {e}");
+        }
+        if self.errors > 0 {
+            tracing::error!("rerun: {} log call(s) failed", self.errors);
+        }
+    }
+}
+
+/// Count a failed log call; the first failure is reported, the total at the end.
+fn count_error(errors: &mut u64, result: RecordingStreamResult<()>) {
+    if let Err(e) = result {
+        if *errors == 0 {
+            tracing::error!("rerun: logging failed: {e}");
+        }
+        *errors += 1;
+    }
+}
+
+const CURVE: [u8; 3] = [80, 160, 255];
+const GRID: [u8; 3] = [110, 110, 110];
+const POLE: [u8; 3] = [255, 90, 80];
+const ZERO: [u8; 3] = [90, 220, 120];
+const LABEL: [u8; 3] = [70, 70, 70];
+
+fn color([r, g, b]: [u8; 3]) -> Color {
+    Color::from_rgb(r, g, b)
+}
+
+/// One transfer function's coefficients, frequency response and pole-zero map: exact values
+/// (f64, for tools) and drawings (for the viewer).
+fn log_transfer_function(rec: &RecordingStream, tf: &TfSeries, a: &TfAnalysis) -> RecordingStreamResult<()> {
+    let path = tf.path.as_str();
+    rec.log(
+        path,
+        &AnyValues::default()
+            .with_component_from_data("num", numbers(a.num.iter().copied()))
+            .with_component_from_data("den", numbers(a.den.iter().copied()))
+            .with_component_from_data("sample_time", numbers([a.ts])),
+    )?;
+    rec.log(
+        format!("{path}/bode"),
+        &AnyValues::default()
+            .with_component_from_data("frequency_rad_s", numbers(a.response.iter().map(|p| p.omega)))
+            .with_component_from_data("magnitude_db", numbers(a.response.iter().map(|p| p.mag_db)))
+            .with_component_from_data("phase_deg", numbers(a.response.iter().map(|p| p.phase_deg))),
+    )?;
+    log_drawing(rec, &format!("{path}/bode/magnitude"), &plot::magnitude(&a.response))?;
+    log_drawing(rec, &format!("{path}/bode/phase"), &plot::phase(&a.response))?;
+
+    rec.log(
+        format!("{path}/pole_zero"),
+        &AnyValues::default()
+            .with_component_from_data("poles_re", numbers(a.poles.iter().map(|z| z.re)))
+            .with_component_from_data("poles_im", numbers(a.poles.iter().map(|z| z.im)))
+            .with_component_from_data("zeros_re", numbers(a.zeros.iter().map(|z| z.re)))
+            .with_component_from_data("zeros_im", numbers(a.zeros.iter().map(|z| z.im))),
+    )?;
+    let pz = plot::pole_zero(&a.poles, &a.zeros);
+    log_drawing(rec, &format!("{path}/pole_zero/frame"), &pz.frame)?;
+    // Poles as crosses and zeros as rings, the usual marks, sized to the plot's reach.
+    let size = pz.frame.grid[1][1][0] * 0.035;
+    let crosses: Vec<Vec<[f32; 2]>> = pz
+        .poles
+        .iter()
+        .flat_map(|&[x, y]| {
+            [vec![[x - size, y - size], [x + size, y + size]], vec![[x - size, y + size], [x + size, y - size]]]
+        })
+        .collect();
+    let rings: Vec<Vec<[f32; 2]>> = pz
+        .zeros
+        .iter()
+        .map(|&[x, y]| {
+            (0..=24)
+                .map(|i| {
+                    let t = i as f32 / 24.0 * std::f32::consts::TAU;
+                    [x + size * t.cos(), y + size * t.sin()]
+                })
+                .collect()
+        })
+        .collect();
+    rec.log(
+        format!("{path}/pole_zero/poles"),
+        &LineStrips2D::new(crosses).with_colors([color(POLE)]).with_radii([Radius::new_ui_points(1.5)]),
+    )?;
+    rec.log(
+        format!("{path}/pole_zero/zeros"),
+        &LineStrips2D::new(rings).with_colors([color(ZERO)]).with_radii([Radius::new_ui_points(1.5)]),
+    )?;
+    Ok(())
+}
+
+fn log_drawing(rec: &RecordingStream, path: &str, d: &Drawing) -> RecordingStreamResult<()> {
+    rec.log(
+        path,
+        &LineStrips2D::new(d.curves.clone()).with_colors([color(CURVE)]).with_radii([Radius::new_ui_points(1.5)]),
+    )?;
+    rec.log(
+        format!("{path}/grid"),
+        &LineStrips2D::new(d.grid.clone()).with_colors([color(GRID)]).with_radii([Radius::new_ui_points(0.5)]),
+    )?;
+    rec.log(
+        format!("{path}/labels"),
+        &Points2D::new(d.labels.iter().map(|(at, _)| *at))
+            .with_labels(d.labels.iter().map(|(_, l)| l.as_str()))
+            .with_radii([Radius::new_ui_points(0.0)])
+            .with_colors([color(LABEL)])
+            .with_show_labels(true),
+    )?;
+    Ok(())
+}

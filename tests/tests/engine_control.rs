@@ -1,0 +1,104 @@
+//! What drivers (network links, operator commands, process I/O) do to a running engine:
+//! atomic parameter sets, writes of outside variables, and inputs of bad quality.
+
+use multicon::engine::{Engine, ParamChange};
+use multicon::pool::Quality;
+use multicon_sdk::Mode;
+use multicon_tests::build;
+
+const CONFIG: &str = r#"
+[variables]
+a = 1.0
+x = [1.0, 2.0]
+
+[[instance]]
+name = "s"
+plugin = "sum"
+alias = { a = "a", y = "out" }
+
+[[instance]]
+name = "p"
+plugin = "probe"
+alias = { x = "x", steps = "steps" }
+
+[[loop]]
+name = "l"
+period = 1
+tasks = ["s", "p"]
+"#;
+
+fn engine() -> (Engine, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(CONFIG, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    (Engine::new(system, None).unwrap(), dir)
+}
+
+fn value(engine: &Engine, name: &str) -> f64 {
+    engine.pool.data(engine.pool.id(name).unwrap())[0]
+}
+
+fn change(instance: &str, param: &str, v: f64) -> ParamChange {
+    ParamChange { instance: instance.into(), param: param.into(), data: vec![v] }
+}
+
+#[test]
+fn a_set_of_parameters_applies_whole_or_not_at_all() {
+    let (mut e, _dir) = engine();
+    e.step_next();
+    assert_eq!(value(&e, "out"), 1.0);
+    e.set_params(&[change("s", "ka", 3.0), change("s", "bias", 0.5)]).unwrap();
+    assert_eq!(value(&e, "s.ka"), 3.0, "the parameter's pool variable follows");
+    e.step_next();
+    assert_eq!(value(&e, "out"), 3.5);
+    // The third change is refused by the plugin (lo above hi): the first two are undone.
+    let err = e.set_params(&[change("s", "ka", 10.0), change("s", "lo", 5.0), change("s", "hi", 1.0)]).unwrap_err();
+    assert!(err.starts_with("s.hi: limits must satisfy lo <= hi"), "{err}");
+    assert_eq!((value(&e, "s.ka"), value(&e, "s.lo")), (3.0, f64::NEG_INFINITY));
+    e.step_next();
+    assert_eq!(value(&e, "out"), 3.5, "old parameters still in force");
+    // Unknown instance, unknown or fixed parameter, wrong size: refused before anything changes.
+    assert!(e.set_params(&[change("nope", "ka", 1.0)]).unwrap_err().contains("no running instance 'nope'"));
+    assert!(e.set_params(&[change("s", "gain", 1.0)]).unwrap_err().contains("has no parameter 'gain'"));
+    assert!(e.set_params(&[change("p", "n", 3.0)]).unwrap_err().contains("fixed"));
+    let wide = ParamChange { instance: "s".into(), param: "ka".into(), data: vec![1.0, 2.0] };
+    assert!(e.set_params(&[change("s", "ka", 7.0), wide]).unwrap_err().contains("got 2 numbers"));
+    assert_eq!(value(&e, "s.ka"), 3.0);
+}
+
+#[test]
+fn only_variables_nothing_local_writes_can_be_written_from_outside() {
+    let (mut e, _dir) = engine();
+    let a = e.pool.id("a").unwrap();
+    e.write_variable(a, &[4.0], Quality::Good).unwrap();
+    e.step_next();
+    assert_eq!(value(&e, "out"), 4.0);
+    let out = e.pool.id("out").unwrap();
+    assert!(e.write_variable(out, &[1.0], Quality::Good).unwrap_err().contains("written by output s.y"));
+    assert!(e.write_variable(a, &[1.0, 2.0], Quality::Good).unwrap_err().contains("got 2 numbers"));
+    assert!(e.write_variable(a, &[f64::NAN], Quality::Good).unwrap_err().contains("not a finite number"));
+}
+
+#[test]
+fn a_stale_input_holds_its_task_and_puts_the_loop_in_manual() {
+    let (mut e, _dir) = engine();
+    for _ in 0..3 {
+        e.step_next();
+    }
+    assert_eq!(value(&e, "steps"), 3.0);
+    let x = e.pool.id("x").unwrap();
+    e.write_variable(x, &[1.0, 2.0], Quality::Stale).unwrap();
+    for _ in 0..4 {
+        e.step_next();
+    }
+    assert_eq!(value(&e, "steps"), 3.0, "the task reading the stale input is held");
+    assert_eq!(e.loop_mode(0), Mode::Manual);
+    assert_eq!(value(&e, "l.mode"), 0.0);
+    assert_eq!(value(&e, "out"), 1.0, "tasks with good inputs go on");
+    // Fresh data: the task runs again; auto comes back when the driver says so.
+    e.write_variable(x, &[1.0, 2.0], Quality::Good).unwrap();
+    e.step_next();
+    assert_eq!(value(&e, "steps"), 4.0);
+    assert_eq!(e.loop_mode(0), Mode::Manual);
+    e.set_loop_mode(0, Mode::Auto);
+    assert_eq!(value(&e, "l.mode"), 1.0);
+}
