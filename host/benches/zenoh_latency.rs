@@ -2,13 +2,16 @@
 //! process, in one run. Each sample is a round trip to a child process (this bench binary run
 //! again as an echo): one-way latency is half of it.
 //!
-//! - raw: `put` of a 40-byte payload (the size of a scalar value) → the child's subscriber
-//!   callback `put`s it back → received.
+//! - raw: `put` of a 40-byte payload (the size of a scalar value) → the child takes it from its
+//!   subscriber and `put`s it back → received.
 //! - link: host A ticks (a `signal` writes `ping`), its link publishes every variable the loop
 //!   wrote → host B's link takes `ping` into its pool, B ticks (a `sum` copies it to `pong`), B's
 //!   link publishes → A's link takes `pong` into A's pool. Both hosts poll their links without
-//!   sleeping, so this is the link's cost; a running host picks up a value at its next tick or
-//!   idle slice (at most ~20 ms later).
+//!   sleeping (yielding between polls), so this is the link's cost; a running host picks up a
+//!   value at its next tick or idle slice (at most ~20 ms later).
+//!
+//! Both use the link's QoS (congestion control drop, no express). Each host publishes every
+//! variable its loop writes (A: 13 keys, B: 9), as a running host does.
 //!
 //! `cargo bench -p multicon --bench zenoh_latency`
 
@@ -59,7 +62,12 @@ fn peer(listen: &[String], connect: &[String]) -> zenoh::Session {
 fn raw(c: &mut Criterion) {
     let endpoint = free_endpoint();
     let session = peer(std::slice::from_ref(&endpoint), &[]);
-    let ping = session.declare_publisher("bench/raw/ping").express(true).wait().unwrap();
+    // The link's publishers' QoS: congestion control drop, no express.
+    let ping = session
+        .declare_publisher("bench/raw/ping")
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .wait()
+        .unwrap();
     let pong = session.declare_subscriber("bench/raw/pong").wait().unwrap();
     let _echo = Echo::spawn("raw", &endpoint);
     // Until the child is connected and subscribed, pings are lost.
@@ -77,7 +85,12 @@ fn raw(c: &mut Criterion) {
             let start = Instant::now();
             for _ in 0..iters {
                 ping.put(&PAYLOAD[..]).wait().unwrap();
-                pong.recv_timeout(Duration::from_secs(5)).unwrap().expect("a pong");
+                // Polled as the link polls its subscribers, so both wait the same way.
+                let sent = Instant::now();
+                while pong.try_recv().unwrap().is_none() {
+                    assert!(sent.elapsed() < Duration::from_secs(5), "a pong");
+                    std::thread::yield_now();
+                }
             }
             start.elapsed()
         })
@@ -86,16 +99,18 @@ fn raw(c: &mut Criterion) {
 
 fn raw_echo(endpoint: &str) {
     let session = peer(&[], &[endpoint.to_string()]);
-    let pong = session.declare_publisher("bench/raw/pong").express(true).wait().unwrap();
-    let _ping = session
-        .declare_subscriber("bench/raw/ping")
-        .callback(move |sample| {
-            let _ = pong.put(sample.payload().clone()).wait();
-        })
+    let pong = session
+        .declare_publisher("bench/raw/pong")
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
         .wait()
         .unwrap();
+    // Polled and answered from this thread, as the link's echo host does.
+    let ping = session.declare_subscriber("bench/raw/ping").wait().unwrap();
     loop {
-        std::thread::park();
+        match ping.try_recv().unwrap() {
+            Some(sample) => pong.put(sample.payload().clone()).wait().unwrap(),
+            None => std::thread::yield_now(),
+        }
     }
 }
 
@@ -139,7 +154,8 @@ struct Host {
 
 impl Host {
     fn new(config: &str, zenoh: &str) -> Host {
-        let text = format!("{config}\n[zenoh]\n{zenoh}\n");
+        // Between measurements nothing is published for a while: staleness must not hold a loop.
+        let text = format!("{config}\n[zenoh]\n{zenoh}\nstale_after = 1e9\n");
         let system = build(Source::new("bench.toml", text), Path::new("."), &BuildOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
         let settings = system.zenoh.clone().expect("a [zenoh] section");
@@ -170,7 +186,10 @@ fn link(c: &mut Criterion) {
         let want = a.value("ping");
         let start = Instant::now();
         while a.value("pong") != want {
-            a.link.receive(&mut a.engine);
+            if a.link.receive(&mut a.engine) == 0 {
+                // Spinning would starve Zenoh's own threads on a small machine.
+                std::thread::yield_now();
+            }
             if start.elapsed() > limit {
                 return false;
             }
@@ -181,15 +200,26 @@ fn link(c: &mut Criterion) {
     while !round_trip(&mut a, Duration::from_millis(100)) {
         assert!(start.elapsed() < Duration::from_secs(20), "the link echo process never answered");
     }
+    // A value dropped on the way (congestion control drop, on a busy machine) is counted and
+    // its round trip measured again.
+    let mut lost = 0;
     c.bench_function("multicon link round trip between two hosts, tick to pool", |b| {
         b.iter_custom(|iters| {
-            let start = Instant::now();
+            let mut total = Duration::ZERO;
             for _ in 0..iters {
-                assert!(round_trip(&mut a, Duration::from_secs(5)), "a pong");
+                loop {
+                    let start = Instant::now();
+                    if round_trip(&mut a, Duration::from_millis(200)) {
+                        total += start.elapsed();
+                        break;
+                    }
+                    lost += 1;
+                }
             }
-            start.elapsed()
+            total
         })
     });
+    eprintln!("link round trips lost and measured again: {lost}");
 }
 
 fn link_echo(endpoint: &str) {
@@ -198,7 +228,7 @@ fn link_echo(endpoint: &str) {
         if b.link.receive(&mut b.engine) > 0 {
             b.tick();
         } else {
-            std::hint::spin_loop();
+            std::thread::yield_now();
         }
     }
 }

@@ -1,4 +1,6 @@
-//! The `multicon` command: `run`, `check`, `plugins`.
+//! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
+//! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
+//! and `emulate csth`, a process I/O device on a serial line (see `io::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -68,6 +70,10 @@ enum Command {
     /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
     #[command(flatten)]
     Operator(crate::net::operator::OperatorCommand),
+    /// Emulate a process I/O device: a Modbus RTU slave on a serial port or pseudo-terminal
+    /// (docs/serial.md).
+    #[command(subcommand)]
+    Emulate(crate::io::command::EmulateCommand),
 }
 
 #[derive(Args, Debug)]
@@ -122,6 +128,7 @@ pub fn main() -> ExitCode {
         Command::Analyze { config, open_loop, at, bode, path } => analyze(&config, &open_loop, at, bode, &path),
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
+        Command::Emulate(command) => crate::io::command::run(command),
     }
 }
 
@@ -158,7 +165,7 @@ pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, St
 }
 
 fn run(args: RunArgs) -> ExitCode {
-    let system = match load(args.config.as_deref(), &args.path.dirs) {
+    let mut system = match load(args.config.as_deref(), &args.path.dirs) {
         Ok(s) => s,
         Err(e) => return fail(2, &e),
     };
@@ -181,6 +188,10 @@ fn run(args: RunArgs) -> ExitCode {
     }
     let name = system.name.clone();
     let zenoh = system.zenoh.clone();
+    let mut serial = crate::io::driver::SerialDriver::new(std::mem::take(&mut system.serial));
+    if !serial.is_empty() && clock == ClockKind::Simulated {
+        tracing::warn!("serial devices run in real time: on simulated time the loops will not wait for them");
+    }
     let rerun = rerun_settings(&args, &system.rerun);
     let summary = format!(
         "{} instance(s), {} loop(s), {} variable(s)",
@@ -206,10 +217,14 @@ fn run(args: RunArgs) -> ExitCode {
         Ok(link) => link,
         Err(e) => return fail(1, &format!("zenoh: {e}")),
     };
-    let report = match link.as_mut() {
-        Some(link) => engine.run_with(&options, &mut [link]),
-        None => engine.run(&options),
-    };
+    let mut drivers: Vec<&mut dyn crate::engine::Driver> = Vec::new();
+    if let Some(link) = link.as_mut() {
+        drivers.push(link);
+    }
+    if !serial.is_empty() {
+        drivers.push(&mut serial);
+    }
+    let report = engine.run_with(&options, &mut drivers);
     if let Some(link) = link {
         link.close();
     }

@@ -33,6 +33,16 @@
 //!
 //! [zenoh]                       # share the pool over Zenoh (docs/zenoh.md); absent: no network
 //! listen = ["tcp/127.0.0.1:7447"]
+//!
+//! [[serial]]                    # a Modbus RTU device (docs/serial.md); absent: no serial I/O
+//! name = "csth"
+//! port = "/dev/ttyUSB0"
+//! baud = 115200
+//! [[serial.input]]
+//! var = "y"
+//! register = 0
+//! raw = [0, 4095]
+//! eng = [0.0, 100.0]
 //! ```
 //!
 //! Structure (unknown keys, wrong TOML types) is checked here by serde; meaning (does the plugin
@@ -62,6 +72,9 @@ pub struct Config {
     pub rerun: RerunSection,
     #[serde(default)]
     pub zenoh: Option<ZenohSection>,
+    /// Process I/O devices on serial lines (`[[serial]]`, see `io` and docs/serial.md).
+    #[serde(default)]
+    pub serial: Vec<SerialSection>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -157,6 +170,73 @@ pub struct ZenohSection {
     pub host: Option<Spanned<String>>,
     /// A remote value older than this many periods is stale (default 3).
     pub stale_after: Option<Spanned<f64>>,
+}
+
+/// A Modbus RTU device on a serial line (see `io` and docs/serial.md): read before, written
+/// after each tick of the loops that use its variables.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialSection {
+    /// Names the device's status variables, `<name>.alarm` and `<name>.fault`.
+    pub name: Spanned<String>,
+    /// The serial device, e.g. "/dev/ttyUSB0" (relative to the working directory).
+    pub port: Spanned<String>,
+    /// Default 19200 (the Modbus serial-line default, as are even parity and 1 stop bit).
+    pub baud: Option<Spanned<i64>>,
+    /// "none", "even" (default) or "odd".
+    pub parity: Option<Spanned<String>>,
+    /// 7 or 8 (default).
+    pub data_bits: Option<Spanned<i64>>,
+    /// 1 (default) or 2.
+    pub stop_bits: Option<Spanned<i64>>,
+    /// The device's unit address, 1-247 (default 1).
+    pub slave: Option<Spanned<i64>>,
+    /// How long to wait for a reply (default "100ms").
+    pub timeout: Option<Spanned<toml::Value>>,
+    /// First wait before reopening a lost port (default "100ms"); doubled after each failure.
+    pub reconnect: Option<Spanned<toml::Value>>,
+    /// Longest wait between reopening attempts (default "5s").
+    pub reconnect_max: Option<Spanned<toml::Value>>,
+    /// After a fault: "operator" (default) leaves the loops in manual until told; "auto" returns
+    /// them to auto once the device is healthy again.
+    pub resume: Option<Spanned<String>>,
+    /// Good read cycles in a row after which a faulted device is healthy again (default 3).
+    pub resume_after: Option<Spanned<i64>>,
+    #[serde(default, rename = "input")]
+    pub inputs: Vec<SerialInputSection>,
+    #[serde(default, rename = "output")]
+    pub outputs: Vec<SerialOutputSection>,
+}
+
+/// A register read into a pool variable (which the device then writes).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialInputSection {
+    pub var: Spanned<String>,
+    pub register: Spanned<i64>,
+    /// "input" (function 4, default) or "holding" (function 3).
+    pub table: Option<Spanned<String>>,
+    /// Raw counts [lo, hi], e.g. [0, 4095], mapped linearly to `eng`.
+    pub raw: Spanned<Vec<f64>>,
+    /// Engineering range [lo, hi], e.g. [0.0, 100.0].
+    pub eng: Spanned<Vec<f64>>,
+    /// Value before the first good read (default 0).
+    pub initial: Option<Spanned<f64>>,
+    pub unit: Option<Spanned<String>>,
+}
+
+/// A pool variable written to a holding register after each tick.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialOutputSection {
+    pub var: Spanned<String>,
+    pub register: Spanned<i64>,
+    pub raw: Spanned<Vec<f64>>,
+    pub eng: Spanned<Vec<f64>>,
+    /// [lo, hi] in engineering units, applied before every write (default: the `eng` range).
+    pub limits: Option<Spanned<Vec<f64>>>,
+    /// Written while the device is faulted instead of the last good value.
+    pub safe: Option<Spanned<f64>>,
 }
 
 /// Parse a config's text; a syntax or structure error points at its place.

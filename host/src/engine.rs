@@ -295,12 +295,12 @@ impl Engine {
         self.loops[li].mode
     }
 
-    /// Write a variable that no instance or the host writes (declared in `[variables]`, or an
-    /// input's default): what network links and process I/O bring in.
+    /// Write a variable that no instance or the host writes (declared in `[variables]`, an
+    /// input's default, or a `[[serial]]` input): what network links and process I/O bring in.
     pub fn write_variable(&mut self, id: VarId, data: &[f64], quality: Quality) -> Result<(), String> {
         let var = self.pool.get(id);
         match var.writer {
-            Writer::Declared | Writer::Default { .. } => {}
+            Writer::Declared | Writer::Default { .. } | Writer::Driver { .. } => {}
             ref w => {
                 return Err(format!("'{}' is written by {}; it cannot be set from outside", var.name, w.describe()));
             }

@@ -4,8 +4,12 @@
 //! [`column_names`]). Every row is flushed as it is written, so a run stopped by Ctrl-C or
 //! SIGTERM, or one that dies, leaves a complete file up to its last tick. Numbers are written
 //! in Rust's shortest round-trip form: reading them back gives the same bits.
+//!
+//! A variable read from a process I/O device (`[[serial]]`) is followed by `<name>.quality`:
+//! 0 good, 1 stale, 2 bad, as it was when the row was written. Other variables have no quality
+//! column, so files of runs without devices keep their columns.
 
-use crate::pool::{Pool, VarId, column_names};
+use crate::pool::{Pool, Quality, VarId, Writer, column_names};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -14,6 +18,8 @@ pub struct Historian {
     pub path: PathBuf,
     pub loop_index: usize,
     variables: Vec<VarId>,
+    /// Per variable: whether a quality column follows its values.
+    with_quality: Vec<bool>,
     out: Option<BufWriter<File>>,
     line: String,
     pub rows: u64,
@@ -27,13 +33,26 @@ impl Historian {
         }
         let mut out = BufWriter::new(File::create(path)?);
         let mut header = vec!["t".to_string()];
-        for &id in &variables {
+        let with_quality: Vec<bool> =
+            variables.iter().map(|&id| matches!(pool.get(id).writer, Writer::Driver { .. })).collect();
+        for (&id, &quality) in variables.iter().zip(&with_quality) {
             let var = pool.get(id);
             header.extend(column_names(&var.name, var.shape));
+            if quality {
+                header.push(format!("{}.quality", var.name));
+            }
         }
         writeln!(out, "{}", header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(","))?;
         out.flush()?;
-        Ok(Historian { path: path.to_path_buf(), loop_index, variables, out: Some(out), line: String::new(), rows: 0 })
+        Ok(Historian {
+            path: path.to_path_buf(),
+            loop_index,
+            variables,
+            with_quality,
+            out: Some(out),
+            line: String::new(),
+            rows: 0,
+        })
     }
 
     /// Append the row for time `t`. A write error is logged once and the historian stops; the
@@ -43,9 +62,12 @@ impl Historian {
         use std::fmt::Write as _;
         self.line.clear();
         let _ = write!(self.line, "{t:?}");
-        for &id in &self.variables {
+        for (&id, &quality) in self.variables.iter().zip(&self.with_quality) {
             for v in pool.data(id) {
                 let _ = write!(self.line, ",{v:?}");
+            }
+            if quality {
+                let _ = write!(self.line, ",{}", quality_code(pool.quality(id)));
             }
         }
         self.line.push('\n');
@@ -61,6 +83,15 @@ impl Historian {
                 self.out = None;
             }
         }
+    }
+}
+
+/// A quality as a number a plot or a spreadsheet can use.
+const fn quality_code(quality: Quality) -> u8 {
+    match quality {
+        Quality::Good => 0,
+        Quality::Stale => 1,
+        Quality::Bad => 2,
     }
 }
 

@@ -9,6 +9,7 @@
 //! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs.
 //! - [`recorder`]: an observer streaming a run to Rerun, off the control path.
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
+//! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
 //! - [`cli`]: the `multicon` command.
 
@@ -23,6 +24,7 @@ pub mod engine;
 #[allow(unsafe_code)]
 pub mod ffi;
 pub mod historian;
+pub mod io;
 pub mod net;
 pub mod observe;
 pub mod pool;

@@ -18,8 +18,10 @@ pub enum Writer {
     Parameter { instance: String, port: String },
     /// Declared in `[variables]`: set by the operator (or from outside, later).
     Declared,
-    /// Kept by the host (a loop's mode, its overrun count).
+    /// Kept by the host (a loop's mode, its overrun count, a device's alarm).
     Host,
+    /// Read from process I/O device `device` (`[[serial]]`), with a quality.
+    Driver { device: String },
     /// An input nothing writes: it keeps the port's default.
     Default { instance: String, port: String },
 }
@@ -31,6 +33,7 @@ impl Writer {
             Writer::Parameter { instance, port } => format!("parameter {instance}.{port}"),
             Writer::Declared => "[variables]".into(),
             Writer::Host => "the host".into(),
+            Writer::Driver { device } => format!("I/O device {device}"),
             Writer::Default { instance, port } => format!("the default of {instance}.{port}"),
         }
     }

@@ -77,6 +77,8 @@ pub struct System {
     pub rerun: crate::recorder::settings::RerunSettings,
     /// The pool over Zenoh (`[zenoh]`); `None` without the section: no network.
     pub zenoh: Option<crate::net::settings::ZenohSettings>,
+    /// Process I/O devices on serial lines (`[[serial]]`); empty: none.
+    pub serial: Vec<crate::io::settings::DeviceSettings>,
     /// Instances in no loop (created and checked, never stepped).
     pub idle: Vec<Instance>,
 }
@@ -153,16 +155,18 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let mut pool = Pool::default();
     register_writers(&prepared, &mut pool, &mut r);
     register_declared(&config, &mut pool, &mut r);
+    crate::io::settings::declare_variables(&config.serial, &mut pool, &mut r);
     let bindings = bind_inputs(&prepared, &mut pool, &maybe_written, &mut r);
 
     let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
     let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
+    let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
     for i in &idle {
         tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
     }
     r.finish(())?;
-    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, rerun, zenoh, idle })
+    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, rerun, zenoh, serial, idle })
 }
 
 fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
@@ -347,7 +351,7 @@ fn alias_target(value: &Spanned<toml::Value>, role: Role) -> Result<(String, boo
     }
 }
 
-fn valid_variable_name(name: &str) -> bool {
+pub(crate) fn valid_variable_name(name: &str) -> bool {
     !name.is_empty()
         && !name.starts_with('/')
         && !name.ends_with('/')
@@ -355,7 +359,7 @@ fn valid_variable_name(name: &str) -> bool {
 }
 
 /// The default value of a port, shaped.
-fn default_value(port: &PortMeta) -> (Shape, Vec<f64>) {
+pub(crate) fn default_value(port: &PortMeta) -> (Shape, Vec<f64>) {
     let mut shape = port.shape;
     match shape.kind {
         Kind::Vector if shape.dim0 == 0 => shape.dim0 = port.default.len() as u32,

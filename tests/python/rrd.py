@@ -78,8 +78,11 @@ def dump(path):
 
 
 def python_control(path, entity):
-    import control
-    import numpy as np
+    try:
+        import control
+        import numpy as np
+    except ImportError:
+        sys.exit("python-control is missing: pip install control")
 
     rows = entities(rx.RrdReader(path), None)
 

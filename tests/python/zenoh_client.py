@@ -89,16 +89,16 @@ def main():
 
         # Live values: every published key decodes.
         sub = session.declare_subscriber(f"{base}/**")
+        wanted = {f"{base}/{key}" for key in ["y", "sp_copy", "main.mode", "plant.model"]}
         seen = {}
-        deadline = time.time() + 2.0
-        while time.time() < deadline and len(seen) < 4:
+        deadline = time.time() + 5.0
+        while time.time() < deadline and not wanted <= seen.keys():
             sample = sub.try_recv()
             if sample is None:
                 time.sleep(0.01)
                 continue
             seen[str(sample.key_expr)] = wire.decode(sample.payload.to_bytes())
-        for key in ["y", "sp_copy", "main.mode", "plant.model"]:
-            assert f"{base}/{key}" in seen, (key, sorted(seen))
+        assert wanted <= seen.keys(), sorted(seen)
         sub.undeclare()
         checks += 1
 

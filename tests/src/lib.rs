@@ -2,6 +2,7 @@
 //! run systems, read historian files back.
 
 pub mod hosts;
+pub mod serial;
 
 use multicon::diag::{Diagnostics, Source};
 use multicon::engine::{Engine, RunOptions, RunReport};

@@ -20,6 +20,7 @@ use super::keys;
 use super::settings::ZenohSettings;
 use super::wire;
 use crate::engine::{Driver, Engine};
+use crate::observe::LoopInfo;
 use crate::pool::{Quality, VarId, Writer};
 use multicon_sdk::{Mode, Role};
 use std::collections::BTreeSet;
@@ -75,63 +76,20 @@ impl Link {
         let config = settings.session_config()?;
         let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
         let key_of = |id: VarId| settings.keys.variable(&pool.get(id).name);
-        let declare_error = |what: &str, key: &str, e: zenoh::Error| format!("cannot declare the {what} of {key}: {e}");
-
         let info = engine.info();
-        let mut published = Vec::new();
-        for l in &info.loops {
-            let mut written = BTreeSet::from([l.mode_var, l.overruns_var]);
-            for t in &l.tasks {
-                written.extend(t.ports.iter().filter(|p| p.1 != Role::Input).map(|p| p.2));
-            }
-            let mut publishers = Vec::new();
-            for var in written {
-                let key = key_of(var);
-                let publisher = session
-                    .declare_publisher(key.clone())
-                    .congestion_control(zenoh::qos::CongestionControl::Drop)
-                    .express(true)
-                    .wait()
-                    .map_err(|e| declare_error("publisher", &key, e))?;
-                publishers.push((var, publisher));
-            }
-            published.push(publishers);
-        }
+        let published = declare_publishers(&session, settings, engine)?;
         let periods: Vec<f64> = info.loops.iter().map(|l| l.period.as_secs_f64()).collect();
-
-        let mut remote = Vec::new();
-        let mut remote_inputs = vec![Vec::new(); info.loops.len()];
-        for (var, v) in pool.iter().filter(|(_, v)| v.writer == Writer::Declared) {
-            let readers: Vec<usize> = (0..info.loops.len())
-                .filter(|&li| {
-                    info.loops[li].tasks.iter().any(|t| t.ports.iter().any(|p| p.1 == Role::Input && p.2 == var))
-                })
-                .collect();
-            let consumer_period = readers
-                .iter()
-                .map(|&li| periods[li])
-                .chain(if readers.is_empty() { periods.clone() } else { Vec::new() })
-                .fold(f64::INFINITY, f64::min);
-            for &li in &readers {
-                remote_inputs[li].push(remote.len());
-            }
-            let key = settings.keys.variable(&v.name);
-            let subscriber =
-                session.declare_subscriber(key.clone()).wait().map_err(|e| declare_error("subscriber", &key, e))?;
-            let consumer_period = if consumer_period.is_finite() { consumer_period } else { 1.0 };
-            remote.push(Remote { var, key, subscriber, consumer_period, last: None });
-        }
-
+        let (remote, remote_inputs) = declare_subscribers(&session, settings, engine, &periods)?;
         let keys = (0..pool.len())
             .map(|id| KeyExpr::try_from(key_of(id)).map_err(|e| format!("{}: {e}", key_of(id))))
             .collect::<Result<Vec<_>, _>>()?;
         let all = settings.keys.all_variables();
-        let values = session.declare_queryable(all.clone()).wait().map_err(|e| declare_error("queryable", &all, e))?;
+        let values = session.declare_queryable(all.clone()).wait().map_err(|e| declare_error("queryable", &all, &e))?;
         let command_key = settings.keys.commands(&settings.host);
         let commands = session
             .declare_queryable(command_key.clone())
             .wait()
-            .map_err(|e| declare_error("queryable", &command_key, e))?;
+            .map_err(|e| declare_error("queryable", &command_key, &e))?;
         let loops = info.loops.len();
         tracing::info!(
             "zenoh: {} on {:?}, connecting to {:?}; publishing {} key(s), subscribing {}, commands on {command_key}",
@@ -328,6 +286,73 @@ impl Driver for Link {
         self.check_ages(engine);
         self.serve(engine);
     }
+}
+
+/// Per loop, a publisher for every variable its ticks write: its tasks' outputs and parameters,
+/// its mode and overrun count.
+fn declare_publishers(
+    session: &zenoh::Session,
+    settings: &ZenohSettings,
+    engine: &Engine,
+) -> Result<Vec<Vec<(VarId, Publisher<'static>)>>, String> {
+    let mut published = Vec::new();
+    for l in &engine.info().loops {
+        let mut written = BTreeSet::from([l.mode_var, l.overruns_var]);
+        for t in &l.tasks {
+            written.extend(t.ports.iter().filter(|p| p.1 != Role::Input).map(|p| p.2));
+        }
+        let mut publishers = Vec::new();
+        for var in written {
+            let key = settings.keys.variable(&engine.pool.get(var).name);
+            let publisher = session
+                .declare_publisher(key.clone())
+                // Never block the control thread; the values of one tick share a batch (express
+                // would give each its own, and overflow the two-batch queue on a busy machine).
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
+                .wait()
+                .map_err(|e| declare_error("publisher", &key, &e))?;
+            publishers.push((var, publisher));
+        }
+        published.push(publishers);
+    }
+    Ok(published)
+}
+
+/// A subscriber for every variable declared in `[variables]`, and per loop the indices of those
+/// its tasks read.
+fn declare_subscribers(
+    session: &zenoh::Session,
+    settings: &ZenohSettings,
+    engine: &Engine,
+    periods: &[f64],
+) -> Result<(Vec<Remote>, Vec<Vec<usize>>), String> {
+    let loops = &engine.info().loops;
+    let mut remote = Vec::new();
+    let mut remote_inputs = vec![Vec::new(); loops.len()];
+    for (var, v) in engine.pool.iter().filter(|(_, v)| v.writer == Writer::Declared) {
+        let reads = |l: &LoopInfo| l.tasks.iter().any(|t| t.ports.iter().any(|p| p.1 == Role::Input && p.2 == var));
+        let readers: Vec<usize> = (0..loops.len()).filter(|&li| reads(&loops[li])).collect();
+        for &li in &readers {
+            remote_inputs[li].push(remote.len());
+        }
+        let key = settings.keys.variable(&v.name);
+        let subscriber =
+            session.declare_subscriber(key.clone()).wait().map_err(|e| declare_error("subscriber", &key, &e))?;
+        remote.push(Remote { var, key, subscriber, consumer_period: shortest_period(&readers, periods), last: None });
+    }
+    Ok((remote, remote_inputs))
+}
+
+fn declare_error(what: &str, key: &str, e: &zenoh::Error) -> String {
+    format!("cannot declare the {what} of {key}: {e}")
+}
+
+/// The shortest period of the loops `readers`; of all loops when none reads (1 s without loops).
+fn shortest_period(readers: &[usize], periods: &[f64]) -> f64 {
+    let candidates: Vec<f64> =
+        if readers.is_empty() { periods.to_vec() } else { readers.iter().map(|&li| periods[li]).collect() };
+    let shortest = candidates.into_iter().fold(f64::INFINITY, f64::min);
+    if shortest.is_finite() { shortest } else { 1.0 }
 }
 
 /// Wall-clock time, ns since the Unix epoch: comparable between hosts whose clocks agree.

@@ -54,7 +54,8 @@ impl RerunRecorder {
             sinks.push(Box::new(sink));
         }
         if settings.spawn {
-            let spawned = rerun::spawn(&rerun::SpawnOptions::default())
+            // A viewer of its own (on a free port if 9876 is taken), not whatever listens there.
+            let spawned = rerun::spawn(&rerun::SpawnOptions { new: true, ..Default::default() })
                 .context("cannot start the Rerun viewer (is `rerun` on PATH? pip install rerun-sdk==0.36.3)")?;
             sinks.push(grpc_sink(&format!("rerun+http://127.0.0.1:{}/proxy", spawned.port))?);
         }

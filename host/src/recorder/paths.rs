@@ -195,11 +195,11 @@ fn owners(info: &RunInfo, pool: &Pool) -> HashMap<VarId, (usize, String, Panel)>
             Writer::Parameter { instance, port } | Writer::Default { instance, port } => {
                 task_loop.get(instance.as_str()).map(|&li| (li, port_path(info, li, instance, port), Panel::Settings))
             }
-            Writer::Declared if !info.loops.is_empty() => {
+            Writer::Declared | Writer::Driver { .. } if !info.loops.is_empty() => {
                 let li = first_reader.get(&var).copied().unwrap_or(0);
                 Some((li, format!("{POOL}/{}", variable.name), computed))
             }
-            Writer::Declared | Writer::Host => None,
+            Writer::Declared | Writer::Driver { .. } | Writer::Host => None,
         };
         if let Some(owner) = owner {
             owners.entry(var).or_insert(owner);

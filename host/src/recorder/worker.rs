@@ -6,12 +6,12 @@
 
 use super::frequency::{TfAnalysis, analyse};
 use super::metadata::numbers;
-use super::paths::{self, Layout, TfSeries};
+use super::paths::{self, Layout, LoopLayout, TfSeries};
 use super::plot::{self, Drawing};
 use super::queue::{Consumer, Sample};
 use super::settings::RerunSettings;
 use rerun::components::Radius;
-use rerun::{AnyValues, Color, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
+use rerun::{AnyValues, Color, EntityPath, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
 
 /// A transfer function's last logged value and when it was logged.
 #[derive(Default)]
@@ -20,9 +20,31 @@ struct TfState {
     at: f64,
 }
 
+/// A loop's per-tick entity paths, parsed once (`log` with a string parses it at every call).
+struct LoopPaths {
+    series: Vec<EntityPath>,
+    exec: EntityPath,
+    jitter: EntityPath,
+    steps: Vec<EntityPath>,
+    dropped: EntityPath,
+}
+
+impl LoopPaths {
+    fn new(l: &LoopLayout) -> LoopPaths {
+        LoopPaths {
+            series: l.series.iter().map(|s| EntityPath::from(s.path.as_str())).collect(),
+            exec: l.timing("exec").into(),
+            jitter: l.timing("jitter").into(),
+            steps: l.tasks.iter().map(|t| l.step_time(t).into()).collect(),
+            dropped: paths::DROPPED.into(),
+        }
+    }
+}
+
 pub struct Worker {
     rec: RecordingStream,
     layout: Layout,
+    paths: Vec<LoopPaths>,
     settings: RerunSettings,
     simulated: bool,
     tf_state: Vec<Vec<TfState>>,
@@ -42,7 +64,8 @@ impl Worker {
             layout.loops.iter().map(|l| l.transfer_functions.iter().map(|_| TfState::default()).collect()).collect();
         let held = layout.loops.iter().map(|l| vec![None; l.series.len()]).collect();
         let last = layout.loops.iter().map(|_| None).collect();
-        Worker { rec, layout, settings, simulated, tf_state, held, last, dropped_logged: 0, errors: 0 }
+        let paths = layout.loops.iter().map(LoopPaths::new).collect();
+        Worker { rec, layout, paths, settings, simulated, tf_state, held, last, dropped_logged: 0, errors: 0 }
     }
 
     /// Log samples until the control path hangs up, then the final transfer functions and the
@@ -72,8 +95,8 @@ impl Worker {
     fn log_sample(&mut self, s: &Sample, dropped: u64) {
         self.set_time(s.time, s.tick, (!self.simulated).then_some(s.wall_ns));
         let (rec, errors) = (&self.rec, &mut self.errors);
-        let l = &self.layout.loops[s.loop_index];
-        for (series, held) in l.series.iter().zip(&mut self.held[s.loop_index]) {
+        let (l, p) = (&self.layout.loops[s.loop_index], &self.paths[s.loop_index]);
+        for ((series, path), held) in l.series.iter().zip(&p.series).zip(&mut self.held[s.loop_index]) {
             let values = &s.values[series.range.clone()];
             if series.on_change {
                 if held.as_deref() == Some(values) {
@@ -81,15 +104,15 @@ impl Worker {
                 }
                 *held = Some(values.to_vec());
             }
-            count_error(errors, rec.log(series.path.as_str(), &Scalars::new(values.iter().copied())));
+            count_error(errors, rec.log(path.clone(), &Scalars::new(values.iter().copied())));
         }
-        count_error(errors, rec.log(l.timing("exec"), &Scalars::single(s.exec_ns as f64 / 1e3)));
-        count_error(errors, rec.log(l.timing("jitter"), &Scalars::single(s.lateness_ns as f64 / 1e3)));
-        for (task, ns) in l.tasks.iter().zip(&s.task_exec_ns) {
-            count_error(errors, rec.log(l.step_time(task), &Scalars::single(*ns as f64 / 1e3)));
+        count_error(errors, rec.log(p.exec.clone(), &Scalars::single(s.exec_ns as f64 / 1e3)));
+        count_error(errors, rec.log(p.jitter.clone(), &Scalars::single(s.lateness_ns as f64 / 1e3)));
+        for (path, ns) in p.steps.iter().zip(&s.task_exec_ns) {
+            count_error(errors, rec.log(path.clone(), &Scalars::single(*ns as f64 / 1e3)));
         }
         if dropped != self.dropped_logged {
-            count_error(errors, rec.log(paths::DROPPED, &Scalars::single(dropped as f64)));
+            count_error(errors, rec.log(p.dropped.clone(), &Scalars::single(dropped as f64)));
             self.dropped_logged = dropped;
         }
         self.log_changed_transfer_functions(s.loop_index, s.time, &s.values, false);

@@ -240,6 +240,8 @@ impl Act for Csth {
             self.models = self.model_values_at(ctx.period)?;
             self.models_period = ctx.period;
         }
+        // The first step's inputs describe the time before the start, when the heater rested at
+        // the nominal point: nothing to advance.
         if self.started {
             // Water cannot flow backwards; the valve stops at its ends.
             self.applied = (valve.clamp(VALVE_MIN, VALVE_MAX), flow.max(0.0));
@@ -257,10 +259,15 @@ impl Act for Csth {
     fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
         let v = value.scalar();
         match port {
-            PORT_INLET_TEMPERATURE if v.is_finite() => self.line.tank.inlet_temperature = v,
+            // A disturbance: the tank's balance changes, the steam characteristic stays.
+            PORT_INLET_TEMPERATURE => {
+                if !v.is_finite() {
+                    return Err(format!("inlet_temperature must be finite, got {v}"));
+                }
+                self.line.tank.inlet_temperature = v;
+            }
             PORT_NOISE => self.temperature_noise.set_std(v)?,
             PORT_FLOW_NOISE => self.flow_noise.set_std(v)?,
-            PORT_INLET_TEMPERATURE => return Err(format!("inlet_temperature must be finite, got {v}")),
             _ => return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
         }
         Ok(())
@@ -285,7 +292,7 @@ impl Act for Csth {
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         const POSITIONS: usize = 32;
         const HEADER: usize = 5;
-        if bytes.len() < POSITIONS + 8 * HEADER || (bytes.len() - POSITIONS - 8 * HEADER) % 32 != 0 {
+        if bytes.len() < POSITIONS + 8 * HEADER || !(bytes.len() - POSITIONS - 8 * HEADER).is_multiple_of(32) {
             return Err(format!("not a csth state: {} bytes", bytes.len()));
         }
         let position = |i: usize| u128::from_le_bytes(bytes[i..i + 16].try_into().expect("16 bytes"));

@@ -50,7 +50,7 @@ pub struct OperatingPoint {
 impl Tank {
     pub fn identified(op: &OperatingPoint) -> Result<Tank, String> {
         let positive = [("gain", op.gain), ("time_constant", op.time_constant), ("nominal_flow", op.flow)];
-        if let Some((name, v)) = positive.iter().find(|(_, v)| !(*v > 0.0)) {
+        if let Some((name, v)) = positive.iter().find(|(_, v)| v.is_nan() || *v <= 0.0) {
             return Err(format!("{name} must be > 0, got {v}"));
         }
         if op.temperature <= op.inlet_temperature {

@@ -203,10 +203,14 @@ impl Act for Ctf {
             self.resample(ctx.period)?;
         }
         let sampled = self.sampled.as_mut().expect("sampled at this period above");
-        let y = if first { 0.0 } else { sampled.advance(u) };
-        if !first {
+        // The first input describes the time before the start, when the plant rested at (u0, y0).
+        let y = if first {
+            0.0
+        } else {
+            let y = sampled.advance(u);
             self.last = (u, y);
-        }
+            y
+        };
         ctx.set(OUT_Y, self.y0 + y + self.noise.sample());
         ctx.output(OUT_MODEL).copy_from_slice(&self.model);
         Ok(())
@@ -252,7 +256,7 @@ impl Act for Ctf {
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         const HEADER: usize = 8 + 16 + 16;
-        if bytes.len() < HEADER || (bytes.len() - HEADER) % 8 != 0 {
+        if bytes.len() < HEADER || !(bytes.len() - HEADER).is_multiple_of(8) {
             return Err(format!("not a ctf state: {} bytes", bytes.len()));
         }
         let f64_at = |i: usize| f64::from_le_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));

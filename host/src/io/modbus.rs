@@ -1,0 +1,205 @@
+//! Modbus RTU on the master's side: the frame of one request and the meaning of its reply, as
+//! `rmodbus` builds and checks them (CRC, unit, function, exception). No I/O here.
+
+use rmodbus::client::ModbusRequest;
+use rmodbus::{ErrorKind, ModbusProto};
+
+/// The register table a point lives in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Table {
+    /// Read-only measurements (function 4).
+    Input,
+    /// Read-write registers (function 3 to read, 6 and 16 to write).
+    Holding,
+}
+
+impl Table {
+    pub const fn name(self) -> &'static str {
+        match self {
+            Table::Input => "input",
+            Table::Holding => "holding",
+        }
+    }
+}
+
+/// Why a transaction failed. Each has a code, shown in the device's `<name>.fault` variable.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Fault {
+    /// No reply within the time-out.
+    Timeout,
+    /// A reply whose CRC does not match its bytes.
+    Crc,
+    /// Bytes that are no reply to the request: line noise, another unit's frame, a cut frame.
+    Malformed(String),
+    /// The device refused the request with this Modbus exception code.
+    Exception(u8),
+    /// The port could not be opened, or failed (the device went away).
+    PortLost(String),
+}
+
+impl Fault {
+    /// The alarm code: 1 time-out, 2 CRC error, 3 malformed reply, 4 exception, 5 port lost.
+    pub const fn code(&self) -> f64 {
+        match self {
+            Fault::Timeout => 1.0,
+            Fault::Crc => 2.0,
+            Fault::Malformed(_) => 3.0,
+            Fault::Exception(_) => 4.0,
+            Fault::PortLost(_) => 5.0,
+        }
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Timeout => write!(f, "no reply within the time-out"),
+            Fault::Crc => write!(f, "reply with a bad CRC"),
+            Fault::Malformed(why) => write!(f, "malformed reply: {why}"),
+            Fault::Exception(code) => write!(f, "exception response, code {code}"),
+            Fault::PortLost(why) => write!(f, "port lost: {why}"),
+        }
+    }
+}
+
+/// One request on the wire and what its reply must look like.
+pub struct Transaction {
+    request: ModbusRequest,
+    frame: Vec<u8>,
+    unit: u8,
+    function: u8,
+    /// Registers read (0 for writes).
+    count: u16,
+}
+
+impl Transaction {
+    /// Read `count` registers of `table` from `start`.
+    pub fn read(unit: u8, table: Table, start: u16, count: u16) -> Transaction {
+        let mut request = ModbusRequest::new(unit, ModbusProto::Rtu);
+        let mut frame = Vec::new();
+        let built = match table {
+            Table::Input => request.generate_get_inputs(start, count, &mut frame),
+            Table::Holding => request.generate_get_holdings(start, count, &mut frame),
+        };
+        built.expect("a read of at most 125 registers always frames");
+        let function = request.func.byte();
+        Transaction { request, frame, unit, function, count }
+    }
+
+    /// Write holding registers from `start`: one (function 6) or several (function 16).
+    pub fn write(unit: u8, start: u16, values: &[u16]) -> Transaction {
+        let mut request = ModbusRequest::new(unit, ModbusProto::Rtu);
+        let mut frame = Vec::new();
+        let built = match values {
+            [one] => request.generate_set_holding(start, *one, &mut frame),
+            many => request.generate_set_holdings_bulk(start, many, &mut frame),
+        };
+        built.expect("a write of at most 123 registers always frames");
+        let function = request.func.byte();
+        Transaction { request, frame, unit, function, count: 0 }
+    }
+
+    /// The request's bytes, CRC included.
+    pub fn frame(&self) -> &[u8] {
+        &self.frame
+    }
+
+    /// The reply's length once its first bytes are in; `Ok(None)` while more are needed. Bytes
+    /// that cannot start this request's reply are refused at once, without waiting for more.
+    pub fn reply_len(&self, received: &[u8]) -> Result<Option<usize>, Fault> {
+        if let Some(&unit) = received.first()
+            && unit != self.unit
+        {
+            return Err(Fault::Malformed(format!("starts with unit {unit}, expected {}", self.unit)));
+        }
+        if let Some(&function) = received.get(1)
+            && function & 0x7f != self.function
+        {
+            return Err(Fault::Malformed(format!(
+                "function {function:#04x} answers no function {:#04x}",
+                self.function
+            )));
+        }
+        match rmodbus::guess_response_frame_len(received, ModbusProto::Rtu) {
+            Ok(len) => Ok(Some(usize::from(len))),
+            Err(ErrorKind::OOB) => Ok(None),
+            Err(e) => Err(Fault::Malformed(e.to_string())),
+        }
+    }
+
+    /// The registers a complete read reply carries.
+    pub fn parse_read(&self, reply: &[u8]) -> Result<Vec<u16>, Fault> {
+        let mut values = Vec::with_capacity(usize::from(self.count));
+        self.request.parse_u16(reply, &mut values).map_err(classify)?;
+        let announced = reply.get(2).copied().map(usize::from);
+        if values.len() != usize::from(self.count) || announced != Some(2 * usize::from(self.count)) {
+            return Err(Fault::Malformed(format!("{} registers where {} were asked for", values.len(), self.count)));
+        }
+        Ok(values)
+    }
+
+    /// Check a complete write reply (an echo of the request's address and count).
+    pub fn check_write(&self, reply: &[u8]) -> Result<(), Fault> {
+        self.request.parse_ok(reply).map_err(classify)?;
+        if reply.len() < 6 || reply[2..6] != self.frame[2..6] {
+            return Err(Fault::Malformed("the write reply does not echo the request".into()));
+        }
+        Ok(())
+    }
+}
+
+fn classify(e: ErrorKind) -> Fault {
+    match e {
+        ErrorKind::FrameCRCError => Fault::Crc,
+        e if e.is_modbus_error() => Fault::Exception(e.to_modbus_error().map(|c| c.byte()).unwrap_or(0)),
+        e => Fault::Malformed(e.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_read_reply_gives_its_registers_and_its_length_from_three_bytes() {
+        let t = Transaction::read(1, Table::Input, 0, 2);
+        // The Modbus specification's own example frames (unit 1, function 4, 2 registers from 0).
+        assert_eq!(t.frame(), [0x01, 0x04, 0x00, 0x00, 0x00, 0x02, 0x71, 0xCB]);
+        let reply = [0x01, 0x04, 0x04, 0x00, 0x06, 0x00, 0x05, 0xDB, 0x86];
+        assert_eq!(t.reply_len(&reply[..2]), Ok(None));
+        assert_eq!(t.reply_len(&reply[..3]), Ok(Some(reply.len())));
+        assert_eq!(t.parse_read(&reply), Ok(vec![6, 5]));
+        let mut corrupt = reply;
+        corrupt[4] ^= 0x01;
+        assert_eq!(t.parse_read(&corrupt), Err(Fault::Crc));
+    }
+
+    #[test]
+    fn bytes_that_cannot_start_the_reply_are_refused_at_once() {
+        let t = Transaction::read(1, Table::Holding, 10, 1);
+        assert!(matches!(t.reply_len(&[0x07]), Err(Fault::Malformed(_))), "another unit");
+        assert!(matches!(t.reply_len(&[0x01, 0x10]), Err(Fault::Malformed(_))), "another function");
+        assert_eq!(t.reply_len(&[0x01, 0x83]), Ok(Some(5)), "an exception reply is 5 bytes");
+        let codes: Vec<f64> = [
+            Fault::Timeout,
+            Fault::Crc,
+            Fault::Malformed(String::new()),
+            Fault::Exception(4),
+            Fault::PortLost(String::new()),
+        ]
+        .iter()
+        .map(Fault::code)
+        .collect();
+        assert_eq!(codes, [1.0, 2.0, 3.0, 4.0, 5.0]);
+    }
+
+    #[test]
+    fn writes_use_function_6_for_one_register_and_16_for_several() {
+        let one = Transaction::write(17, 1, &[3]);
+        assert_eq!(one.frame(), [0x11, 0x06, 0x00, 0x01, 0x00, 0x03, 0x9A, 0x9B]);
+        assert_eq!(one.check_write(one.frame()), Ok(()), "function 6 echoes the request");
+        let many = Transaction::write(17, 1, &[0x000A, 0x0102]);
+        assert_eq!(many.frame()[1], 0x10);
+        assert_eq!(many.check_write(&[0x11, 0x10, 0x00, 0x01, 0x00, 0x02, 0x12, 0x98]), Ok(()));
+    }
+}

@@ -1,0 +1,310 @@
+//! The shipped scenario configs (configs/*.toml), run on simulated time, against what the thesis
+//! concludes from the experiments they reproduce. Measured values are printed (`--nocapture`)
+//! and quoted in the comments; each threshold says why it sits where it does.
+
+use multicon::engine::{Engine, RunOptions};
+use multicon::wiring::ClockKind;
+use multicon_tests::{Csv, build, workspace_root};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Run configs/`name`.toml, after `edit` on its text, for its own duration; its historian is
+/// written to a temporary file and read back.
+fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
+    let path = workspace_root().join("configs").join(format!("{name}.toml"));
+    let text = edit(std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())));
+    let dir = tempfile::tempdir().expect("temp dir");
+    let system = build(&text, dir.path()).unwrap_or_else(|e| panic!("{name}.toml does not build:\n{e}"));
+    let until = system.duration.unwrap_or_else(|| panic!("{name}.toml sets no run.duration"));
+    let csv = dir.path().join("run.csv");
+    let mut engine = Engine::new(system, Some(&csv)).expect("engine");
+    let options = RunOptions {
+        clock: ClockKind::Simulated,
+        until: Some(until),
+        stop: Arc::new(AtomicBool::new(false)),
+        progress: false,
+    };
+    let report = engine.run(&options);
+    assert!(report.loops.iter().all(|l| l.faults.is_empty()), "{name}: a task faulted: {:?}", report.loops);
+    Csv::read(&csv)
+}
+
+fn as_is(text: String) -> String {
+    text
+}
+
+/// `measured - setpoint`, sample by sample.
+fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
+    csv.column(measured).iter().zip(csv.column(setpoint)).map(|(y, sp)| y - sp).collect()
+}
+
+fn rms(x: &[f64]) -> f64 {
+    (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+}
+
+fn iae(x: &[f64]) -> f64 {
+    x.iter().map(|v| v.abs()).sum()
+}
+
+/// The extreme of each half-cycle of `e`: runs of one sign whose extreme reaches `min` in
+/// magnitude, neighbouring runs of the same sign merged (noise splits a run near zero).
+fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
+    let mut extremes: Vec<f64> = Vec::new();
+    let mut run_extreme = 0.0f64;
+    let mut close = |run_extreme: f64, extremes: &mut Vec<f64>| {
+        if run_extreme.abs() < min {
+            return;
+        }
+        match extremes.last_mut() {
+            Some(last) if last.signum() == run_extreme.signum() => {
+                if run_extreme.abs() > last.abs() {
+                    *last = run_extreme;
+                }
+            }
+            _ => extremes.push(run_extreme),
+        }
+    };
+    for &v in e {
+        if v.signum() != run_extreme.signum() && run_extreme != 0.0 {
+            close(run_extreme, &mut extremes);
+            run_extreme = 0.0;
+        }
+        if v.abs() > run_extreme.abs() {
+            run_extreme = v;
+        }
+    }
+    close(run_extreme, &mut extremes);
+    extremes
+}
+
+/// Step response of a loop: the error right after a setpoint step (the step itself is the first
+/// extreme). Decay ratio: the second overshoot over the first (one period apart), 0 if the
+/// response does not swing back a second time.
+struct StepResponse {
+    overshoot: f64,
+    decay_ratio: f64,
+}
+
+fn step_response(e_after_step: &[f64], step: f64, min: f64) -> StepResponse {
+    let x = half_cycle_extremes(e_after_step, min);
+    // x[0] is the step (e = -step), x[1] the first overshoot, x[3] the second.
+    let overshoot = x.get(1).map_or(0.0, |v| v / step);
+    let decay_ratio = match (x.get(1), x.get(3)) {
+        (Some(first), Some(second)) => second / first,
+        _ => 0.0,
+    };
+    StepResponse { overshoot, decay_ratio }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fig. 2.8: PI + Smith predictor, thermocouple 1 -> 2 -> 3, model fixed at #1.
+
+/// Sample indices (T = 8 s) of the fig2_8 schedule: thermocouple k from SEGMENT*(k-1); in each
+/// segment the setpoint is up (+2 degC) from +10 to +80 periods.
+const SEGMENT: usize = 150;
+const UP: usize = 10;
+const DOWN: usize = 80;
+
+struct Fig28 {
+    /// IAE of each thermocouple's segment, from its first setpoint step on.
+    iae: [f64; 3],
+    /// Each segment's response to its up-step.
+    response: Vec<StepResponse>,
+    /// RMS error over the last 10 periods before the setpoint comes back down, per segment.
+    settled_rms: [f64; 3],
+}
+
+fn fig2_8(name: &str) -> Fig28 {
+    let csv = run_shipped(name, as_is);
+    let e = error(&csv, "y", "sp");
+    let tc = csv.column("tc");
+    assert_eq!((tc[SEGMENT - 1], tc[SEGMENT], tc[2 * SEGMENT], tc[3 * SEGMENT - 1]), (1.0, 2.0, 3.0, 3.0));
+    let segment = |k: usize| &e[k * SEGMENT..(k + 1) * SEGMENT];
+    let fig = Fig28 {
+        iae: [0, 1, 2].map(|k| iae(&segment(k)[UP..])),
+        // Half-cycles below 0.1 degC (5 % of the step, 5 noise standard deviations) are noise.
+        response: (0..3).map(|k| step_response(&segment(k)[UP..DOWN], 2.0, 0.1)).collect(),
+        settled_rms: [0, 1, 2].map(|k| rms(&segment(k)[DOWN - 10..DOWN])),
+    };
+    for (k, r) in fig.response.iter().enumerate() {
+        eprintln!(
+            "{name}: thermocouple {}: IAE {:.1} degC·samples, overshoot {:.0} %, decay ratio {:.2}, settled RMS {:.3} degC",
+            k + 1,
+            fig.iae[k],
+            100.0 * r.overshoot,
+            r.decay_ratio,
+            fig.settled_rms[k]
+        );
+    }
+    fig
+}
+
+#[test]
+fn fig2_8_without_residual_filter_the_loop_degrades_to_marginal_stability_at_thermocouple_3() {
+    let fig = fig2_8("fig2_8");
+    // Tuned for #1 (no mismatch): a well damped response. Measured: no overshoot above the 0.1 degC
+    // noise threshold, no second swing.
+    assert!(fig.response[0].overshoot < 0.1 && fig.response[0].decay_ratio < 0.25, "thermocouple 1");
+    // "The performance of the servo control worsens" as the delay grows. Measured IAE 35.9, 66.2, 116.7.
+    assert!(fig.iae[0] < fig.iae[1] && fig.iae[1] < fig.iae[2], "IAE {:?}", fig.iae);
+    // "For thermocouple #3 ... only marginally stable": the oscillation does not decay. A quarter-
+    // decay tuning has a decay ratio of 0.25; 0.8 and above is an oscillation that barely decays or
+    // grows. Measured 1.17 (+1.75, then +2.05 degC one period later), overshoot 88 %.
+    let tc3 = &fig.response[2];
+    assert!(tc3.decay_ratio > 0.8, "decay ratio {:.2}", tc3.decay_ratio);
+    assert!(tc3.overshoot > 0.5, "overshoot {:.2}", tc3.overshoot);
+    // Still swinging when the setpoint comes back: RMS 1.1 degC over those 10 periods.
+    assert!(fig.settled_rms[2] > 0.5, "{}", fig.settled_rms[2]);
+}
+
+#[test]
+fn fig2_8_with_kf_095_the_thermocouple_3_response_settles() {
+    let fig = fig2_8("fig2_8_kf095");
+    let tc3 = &fig.response[2];
+    // "Marked improvement for the thermocouple #3 case": measured overshoot 13 %, no second swing
+    // above the noise (decay ratio 0), against 88 % and 1.17 with kf = 0.
+    assert!(tc3.overshoot < 0.25, "overshoot {:.2}", tc3.overshoot);
+    assert!(tc3.decay_ratio < 0.25, "decay ratio {:.2}", tc3.decay_ratio);
+    // Within a 0.1 degC band (5 % of the step) 60 periods after the step; the measurement noise
+    // alone is 0.02 degC RMS. Measured 0.057 degC (1.1 with kf = 0).
+    assert!(fig.settled_rms[2] < 0.1, "settled RMS {:.3}", fig.settled_rms[2]);
+    // Filtering costs nothing with the right model: thermocouple 1 as good as without the filter
+    // (IAE within 10 % of kf = 0's 35.9; measured 36.3).
+    assert!(fig.iae[0] < 1.1 * 35.9, "IAE {:.1}", fig.iae[0]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Section 2.4: setpoint on PID, on PI, on I only.
+
+#[test]
+fn pid_forms_rank_from_most_to_least_aggressive_on_a_setpoint_step() {
+    let csv = run_shipped("pid_forms", as_is);
+    let sp = csv.column("sp");
+    let step = sp.iter().position(|&s| s > sp[0]).expect("a setpoint step");
+    let rise = sp[step] - sp[0];
+    let (kc, ki, kd, ts) = (2.08, 0.0219, 38.4, 8.0);
+    // The valve's move at the step, from the differenced eqs. 2.4.2-2.4.4: all three plants are at
+    // rest at 35 degC until then, so the move is the setpoint's term alone, exactly.
+    let expected_kick = [(kc + ki * ts + kd / ts), (kc + ki * ts), (ki * ts)].map(|g| g * rise);
+    let mut overshoot = Vec::new();
+    let mut rise_time = Vec::new();
+    for (form, kick) in ["pid", "pi", "i"].into_iter().zip(expected_kick) {
+        let valve = csv.column(&format!("valve_{form}"));
+        let y = csv.column(&format!("y_{form}"));
+        let moved = valve[step] - valve[step - 1];
+        assert!((moved - kick).abs() < 1e-9, "{form}: valve moved {moved} %, expected {kick} %");
+        overshoot.push((y.iter().cloned().fold(f64::MIN, f64::max) - sp[step]) / rise);
+        rise_time.push(y[step..].iter().position(|&v| v >= sp[0] + 0.9 * rise).expect("reaches 90 %"));
+        let end = y[y.len() - 10..].iter().map(|v| (v - sp[step]).abs()).fold(0.0, f64::max);
+        assert!(end < 0.01, "{form} settles at the setpoint: {end}");
+    }
+    eprintln!("pid_forms: kicks {expected_kick:?} %, overshoot {overshoot:?}, rise time {rise_time:?} samples");
+    // "Setpoint on PID is the most aggressive and setpoint on I only the least": measured overshoot
+    // 27 %, 23 %, 0 %; 90 % rise 10, 11, 33 samples. I only never overshoots (its setpoint path is a
+    // pure integrator, filtered by the loop): below 1 %.
+    assert!(overshoot[0] > overshoot[1] && overshoot[1] > overshoot[2] && overshoot[2] < 0.01, "{overshoot:?}");
+    assert!(rise_time[0] <= rise_time[1] && rise_time[1] < rise_time[2], "{rise_time:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Appendix 2A: feedforward on the inlet flow.
+
+#[test]
+fn feedforward_on_the_inlet_flow_cuts_the_deviation_to_one_samples_worth() {
+    let csv = run_shipped("feedforward", as_is);
+    let (e_ff, e_fb) = (error(&csv, "y_ff", "sp"), error(&csv, "y_fb", "sp"));
+    // The flow steps 50 -> 40 cm3/s at sample 50 (400 s) and back at 200 (1600 s).
+    let (before, during) = (10..50, 50..200);
+    let peak = |e: &[f64]| e.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let (peak_ff, peak_fb) = (peak(&e_ff[during.clone()]), peak(&e_fb[during.clone()]));
+    let (iae_ff, iae_fb) = (iae(&e_ff[during.clone()]), iae(&e_fb[during.clone()]));
+    eprintln!("feedforward: peak {peak_ff:.3} vs {peak_fb:.3} degC, IAE {iae_ff:.1} vs {iae_fb:.1} degC·samples");
+    assert!(rms(&e_ff[before.clone()]) < 0.05 && rms(&e_fb[before]) < 0.05, "both start at the setpoint");
+    // The flow is measured over the period it acts in, so the valve answers one period late. In
+    // that period the tank heads for 5 + 1500/40 = 42.5 degC with time constant 3500/40 = 87.5 s:
+    // 7.5 (1 - e^{-8/87.5}) = 0.655 degC, which the static gain (exact for this energy balance)
+    // then holds. Bound: that plus four noise standard deviations (0.08). Measured 0.654 degC.
+    let one_sample = 7.5 * (1.0 - (-8.0f64 / 87.5).exp());
+    assert!(peak_ff < one_sample + 0.08, "{peak_ff}");
+    // Feedback alone must first see the deviation through the 8 s dead time and then integrate it
+    // away: measured 1.83 degC peak, IAE 52 against 5.4. At least twice the peak, five times the IAE.
+    assert!(peak_fb > 2.0 * peak_ff && iae_fb > 5.0 * iae_ff, "peak {peak_fb}, IAE {iae_fb}");
+    // Both recover the setpoint before the flow comes back (integral action): RMS below 0.05 degC
+    // over the 20 samples before it (the noise alone is 0.02).
+    assert!(rms(&e_ff[180..200]) < 0.05 && rms(&e_fb[180..200]) < 0.05, "both settle");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fig. 2.1: tightly tuned PID, delay 4 -> 7 samples.
+
+#[test]
+fn fig2_1_tight_pid_is_fine_until_the_delay_grows_then_the_oscillation_grows() {
+    let csv = run_shipped("fig2_1", as_is);
+    let e = error(&csv, "y", "sp");
+    let tc = csv.column("tc");
+    assert_eq!((tc[129], tc[130]), (2.0, 3.0), "the switch is at period 130");
+    // Windows of 50 periods (about four oscillation periods) after the switch.
+    let windows: Vec<f64> = (0..5).map(|w| rms(&e[130 + 50 * w..180 + 50 * w])).collect();
+    eprintln!("fig2_1: RMS before the switch {:.3} degC, after: {windows:.3?}", rms(&e[100..130]));
+    // "Very good control up to period 130": settled within 0.25 degC RMS (a quarter of the 1 degC
+    // setpoint steps) over the 30 periods before the switch. Measured 0.15 (noise 0.02 included).
+    assert!(rms(&e[100..130]) < 0.25);
+    // "At that point, the control becomes unstable": the error grows window after window (measured
+    // 0.23, 0.46, 0.87, 1.68, 3.33 degC) with no disturbance after the switch but the switch itself.
+    assert!(windows.windows(2).all(|w| w[1] > 1.3 * w[0]), "{windows:?}");
+    assert!(windows[4] > 5.0 * windows[0], "{windows:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Eq. 3.6.1: the Rohrs process.
+
+/// Least squares for `rows · θ = rhs` by the normal equations (small, well conditioned here).
+fn least_squares(rows: &[Vec<f64>], rhs: &[f64]) -> Vec<f64> {
+    let n = rows[0].len();
+    let mut a = vec![vec![0.0; n + 1]; n];
+    for (row, &b) in rows.iter().zip(rhs) {
+        for i in 0..n {
+            for j in 0..n {
+                a[i][j] += row[i] * row[j];
+            }
+            a[i][n] += row[i] * b;
+        }
+    }
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).expect("rows");
+        a.swap(col, pivot);
+        for r in 0..n {
+            if r != col {
+                let f = a[r][col] / a[col][col];
+                for c in col..=n {
+                    a[r][c] -= f * a[col][c];
+                }
+            }
+        }
+    }
+    (0..n).map(|i| a[i][n] / a[i][i]).collect()
+}
+
+#[test]
+fn rohrs_process_seen_from_its_input_is_the_exact_zoh_model() {
+    // Noise off, the PRBS run identifies y(k) = b1 u(k-2) + b2 u(k-3) + b3 u(k-4)
+    // - a1 y(k-1) - a2 y(k-2) - a3 y(k-3) exactly: one sample for the hold, one for the 0.3 s dead
+    // time. Reference: python-control 0.10.2, c2d(tf([458], [1, 31, 259, 229]), 0.3, 'zoh').
+    let csv = run_shipped("rohrs", |t| t.replace("noise_std = 0.01", "noise_std = 0.0"));
+    let (u, y) = (csv.column("u"), csv.column("y"));
+    let rows: Vec<Vec<f64>> =
+        (4..y.len()).map(|k| vec![u[k - 2], u[k - 3], u[k - 4], -y[k - 1], -y[k - 2], -y[k - 3]]).collect();
+    let theta = least_squares(&rows, &y[4..]);
+    let reference = [0.31264597, 0.19335991, 0.00291626, -0.759155522, 0.0137080165, -0.0000914242315];
+    // 1e-6: the normal equations square the condition number (measured error 1.6e-8); a wrong
+    // delay or a misplaced fractional delay moves the coefficients by 1e-1.
+    for (i, (got, want)) in theta.iter().zip(reference).enumerate() {
+        assert!((got - want).abs() < 1e-6, "coefficient {i}: {got} vs {want}");
+    }
+    // Thesis eq. 3.6.2 prints the same polynomials to three significant digits, but with U(t-1):
+    // without the dead time's sample (docs/thesis-notes.md).
+    let printed = [0.313, 0.193, 0.00292, -0.759, 0.0137, -0.0000914];
+    for (got, want) in theta.iter().zip(printed) {
+        assert!((got - want).abs() <= 0.0005 * want.abs().max(1.0), "{got} vs printed {want}");
+    }
+}

@@ -1,0 +1,75 @@
+//! The PI + Smith loop closed over a serial line: `multicon emulate csth` on a pseudo-terminal
+//! pair, `multicon run` reading and writing its registers each tick, in real time (20 times the
+//! thesis' pace, so 8 s periods take 0.4 s).
+
+use multicon_tests::Csv;
+use multicon_tests::hosts::Host;
+use multicon_tests::serial::{Emulator, Setup, config};
+use std::time::Duration;
+
+const SPEED: f64 = 20.0;
+const PERIOD: f64 = 8.0 / SPEED;
+const TICKS: usize = 60;
+/// One count of a 0-4000 register over 0-100.
+const COUNT: f64 = 100.0 / 4000.0;
+
+#[test]
+fn the_loop_tracks_a_setpoint_through_the_emulated_heater() {
+    let dir = tempfile::tempdir().unwrap();
+    let emulator = Emulator::start(dir.path(), SPEED);
+    let setup =
+        Setup { link: &emulator.link, speed: SPEED, resume: "auto", safe: None, zenoh: None, ticks: TICKS as u32 };
+    let mut host = Host::start(dir.path(), "host", &config(&setup));
+    let status = host.wait(Duration::from_secs(60));
+    assert!(status.success(), "{}\n{}", host.stdout(), host.stderr());
+    assert!(host.stderr().contains("serial device 'csth': opened"), "{}", host.stderr());
+
+    let csv = Csv::read(&dir.path().join("run.csv"));
+    // Quality columns follow the device's inputs, and only theirs.
+    let expected = [
+        "t",
+        "sp",
+        "y",
+        "y.quality",
+        "y_pred",
+        "valve",
+        "valve_applied",
+        "valve_applied.quality",
+        "flow",
+        "flow.quality",
+        "main.mode",
+        "csth.alarm",
+        "csth.fault",
+    ];
+    assert_eq!(csv.header, expected);
+    assert_eq!(csv.rows.len(), TICKS, "one row per tick");
+    let t = csv.column("t");
+    assert!(t.iter().enumerate().all(|(i, t)| (t - i as f64 * PERIOD).abs() < 1e-9), "no tick skipped: {t:?}");
+    for column in ["y.quality", "valve_applied.quality", "flow.quality", "csth.alarm", "csth.fault"] {
+        assert!(csv.column(column).iter().all(|&v| v == 0.0), "{column} stays 0 on a healthy line");
+    }
+    assert!(csv.column("main.mode").iter().all(|&m| m == 1.0), "the loop stays in auto");
+
+    let (y, valve, applied, flow) =
+        (csv.column("y"), csv.column("valve"), csv.column("valve_applied"), csv.column("flow"));
+    // At rest at the nominal point, read through the register's 0.025 degC counts.
+    assert!((y[0] - 35.0).abs() <= COUNT, "y(0) = {}", y[0]);
+    assert!(flow.iter().all(|f| (f - 50.0).abs() <= 2.0 * COUNT), "the inlet flow stays nominal: {flow:?}");
+    // The valve the device reads back is the one written after the previous tick.
+    for k in 1..TICKS {
+        assert!(
+            (applied[k] - valve[k - 1]).abs() <= COUNT,
+            "tick {k}: read back {} after writing {}",
+            applied[k],
+            valve[k - 1]
+        );
+    }
+    // The setpoint steps to 37 degC at tick 10; 50 periods later the heater is nearly there
+    // (the thesis' PI tuning has a slow integral tail), and the valve near the steady state
+    // 50 + 2 / 0.76 %.
+    let last = TICKS - 1;
+    assert!((y[last] - 37.0).abs() < 0.15, "y = {} at the end:\n{y:?}", y[last]);
+    assert!((valve[last] - (50.0 + 2.0 / 0.76)).abs() < 0.3, "valve = {}", valve[last]);
+    assert!(y[..10].iter().all(|&v| (v - 35.0).abs() <= 2.0 * COUNT), "nothing moves before the step");
+    drop(emulator);
+}

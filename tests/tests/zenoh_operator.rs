@@ -1,0 +1,223 @@
+//! The operator's commands against a running host over Zenoh: ls, get, watch, set (checked and
+//! atomic), mode, pause, resume, quit, and clear errors when a command is refused or no host
+//! answers. The host's main loop ticks every 8 s: replies must not wait for ticks.
+
+use multicon_tests::Csv;
+use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn config(port: u16) -> String {
+    format!(
+        r#"
+[system]
+name = "optest"
+
+[run]
+clock = "realtime"
+
+[zenoh]
+host = "ophost"
+listen = ["{}"]
+
+[[instance]]
+name = "setpoint"
+plugin = "signal"
+params = {{ initial = 1.0 }}
+alias = {{ y = "sp" }}
+
+[[instance]]
+name = "plant"
+plugin = "tf"
+params = {{ num = [0.0, 0.1], den = [1.0, -0.9] }}
+alias = {{ u = {{ var = "u", delay = 1 }}, y = "y" }}
+
+[[instance]]
+name = "pi"
+plugin = "pid"
+params = {{ kc = 1.0, ki = 0.1, u_min = 0.0, u_max = 100.0 }}
+alias = {{ sp = "sp", y = "y", u = "u" }}
+
+[[loop]]
+name = "main"
+period = "8s"
+tasks = ["setpoint", "plant", "pi"]
+
+[[instance]]
+name = "ramp"
+plugin = "signal"
+params = {{ ramp_rate = 1.0 }}
+alias = {{ y = "clock" }}
+
+[[loop]]
+name = "fast"
+period = "100ms"
+tasks = ["ramp"]
+
+[[historian]]
+file = "op.csv"
+loop = "fast"
+variables = ["clock"]
+"#,
+        endpoint(port)
+    )
+}
+
+fn start(dir: &std::path::Path) -> (Host, String) {
+    let port = free_port();
+    let host = Host::start(dir, "ophost", &config(port));
+    host.wait_for_log("zenoh: peer", Duration::from_secs(20));
+    (host, endpoint(port))
+}
+
+/// `multicon <args> --connect <at>`, expected to succeed; its stdout.
+fn ok(args: &[&str], at: &str) -> String {
+    let out = run(args, at);
+    assert!(out.status.success(), "multicon {}: {}\n{}", args.join(" "), text(&out.stderr), text(&out.stdout));
+    text(&out.stdout)
+}
+
+/// `multicon <args> --connect <at>`, expected to fail with exit status 1; its stderr.
+fn refused(args: &[&str], at: &str) -> String {
+    let out = run(args, at);
+    assert_eq!(out.status.code(), Some(1), "multicon {} should fail:\n{}", args.join(" "), text(&out.stdout));
+    text(&out.stderr)
+}
+
+fn run(args: &[&str], at: &str) -> Output {
+    let mut all = args.to_vec();
+    all.extend(["--connect", at]);
+    operator(&all)
+}
+
+/// The value printed by `get` for one key.
+fn value(at: &str, name: &str) -> String {
+    let out = ok(&["get", name], at);
+    let line =
+        out.lines().find(|l| l.starts_with(&format!("multicon/optest/{name} = "))).unwrap_or_else(|| panic!("{out}"));
+    line.split_once(" = ").unwrap().1.split("    #").next().unwrap().to_string()
+}
+
+#[test]
+fn ls_get_and_watch_show_the_running_pool_promptly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_host, at) = start(dir.path());
+    let started = Instant::now();
+    let ls = ok(&["ls"], &at);
+    assert!(
+        ls.contains("host 'ophost' of system 'optest', running; loops: main (8 s, auto), fast (0.1 s, auto)"),
+        "{ls}"
+    );
+    let row = |name: &str| {
+        ls.lines().find(|l| l.split_whitespace().next() == Some(name)).unwrap_or_else(|| panic!("no {name} in\n{ls}"))
+    };
+    assert!(row("pi.kc").contains("scalar") && row("pi.kc").contains("parameter pi.kc"), "{ls}");
+    assert!(row("pi.kc").contains("proportional gain"), "{ls}");
+    assert!(row("pi.ki").contains("1/s"), "{ls}");
+    assert!(row("u").contains("output pi.u") && row("u").contains("good"), "{ls}");
+    assert!(row("plant.model").contains("transfer function[2/2]"), "{ls}");
+    assert!(row("main.mode").contains("flag") && row("main.mode").contains("the host"), "{ls}");
+    assert!(started.elapsed() < Duration::from_secs(3), "ls took {:?} with an 8 s period", started.elapsed());
+
+    assert_eq!(value(&at, "sp"), "1");
+    assert_eq!(value(&at, "plant.num"), "[0, 0.1]");
+    assert_eq!(value(&at, "plant.model"), "{ num = [0, 0.1], den = [1, -0.9], ts = 8 }");
+    let all_pi = ok(&["get", "multicon/optest/pi.$*"], &at);
+    for name in ["pi.kc", "pi.ki", "pi.u_min", "pi.model"] {
+        assert!(all_pi.contains(&format!("multicon/optest/{name} = ")), "{name}:\n{all_pi}");
+    }
+    assert!(all_pi.contains("# scalar, good, written"), "{all_pi}");
+
+    let watched = ok(&["watch", "clock", "--count", "3", "--system", "optest"], &at);
+    let values: Vec<f64> = watched
+        .lines()
+        .map(|l| l.strip_prefix("multicon/optest/clock = ").unwrap_or_else(|| panic!("{l}")))
+        .map(|v| v.split_whitespace().next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(values.len(), 3, "{watched}");
+    assert!(values.windows(2).all(|w| (w[1] - w[0] - 0.1).abs() < 1e-9), "one value per 100 ms tick: {values:?}");
+
+    let missing = refused(&["get", "nosuch"], &at);
+    assert!(missing.contains("no value for multicon/*/nosuch"), "{missing}");
+}
+
+#[test]
+fn set_is_checked_and_atomic_and_mode_pause_resume_quit_act_on_the_host() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut host, at) = start(dir.path());
+
+    assert!(ok(&["set", "pi.kc", "2.5"], &at).contains("set pi.kc = 2.5"));
+    assert_eq!(value(&at, "pi.kc"), "2.5");
+    ok(&["set", "pi.u_min", "-5"], &at);
+    assert_eq!(value(&at, "pi.u_min"), "-5");
+    // The plugin refuses u_min above u_max: the whole set is undone, kc included.
+    let err = refused(&["set", "pi.kc", "4", "pi.u_min", "200"], &at);
+    assert!(err.contains("host 'ophost' refused: pi.u_min: limits must satisfy u_min <= u_max"), "{err}");
+    assert!(err.contains("nothing was changed"), "{err}");
+    assert_eq!(value(&at, "pi.kc"), "2.5");
+    assert_eq!(value(&at, "pi.u_min"), "-5");
+    for (args, reason) in [
+        (vec!["set", "pi.nope", "1"], "instance 'pi' (pid) has no parameter 'nope' (parameters: kc, ki"),
+        (vec!["set", "pi.u", "1"], "pi.u is an output and read-only"),
+        (vec!["set", "nobody.kc", "1"], "no running instance 'nobody'"),
+        (vec!["set", "pi.kc", "[1, 2]"], "pi.kc: expected a number, got a array"),
+        (vec!["set", "pi.kc", "fast"], "'fast' is not a value"),
+        (vec!["set", "plant.seed", "3"], "plant.seed is fixed once the instance is created"),
+        (vec!["mode", "nosuch", "auto"], "host 'ophost' has no loop 'nosuch' (loops: main, fast)"),
+    ] {
+        let err = refused(&args, &at);
+        assert!(err.contains(reason), "{args:?}: expected {reason:?} in\n{err}");
+    }
+    assert_eq!(value(&at, "pi.kc"), "2.5", "refused sets change nothing");
+    assert!(ok(&["set", "pi.kc", "3", "plant.num", "[0, 0.2]"], &at).contains("plant.num = [0, 0.2]"));
+    assert_eq!((value(&at, "pi.kc"), value(&at, "plant.num")), ("3".into(), "[0, 0.2]".into()));
+    let log = host.stderr();
+    assert!(log.contains("operator command refused: pi.u_min: limits must satisfy"), "{log}");
+
+    assert!(ok(&["mode", "main", "manual"], &at).contains("loop 'main' in manual"));
+    assert_eq!(value(&at, "main.mode"), "false");
+    assert!(ok(&["ls"], &at).contains("main (8 s, manual)"));
+    ok(&["mode", "main", "auto"], &at);
+    assert_eq!(value(&at, "main.mode"), "true");
+
+    assert!(ok(&["pause"], &at).contains("host 'ophost' paused"));
+    assert!(ok(&["ls"], &at).contains("'optest', paused"));
+    let frozen = value(&at, "clock");
+    std::thread::sleep(Duration::from_millis(400));
+    assert_eq!(value(&at, "clock"), frozen, "no tick while paused");
+    ok(&["resume"], &at);
+    wait_until(Duration::from_secs(5), "ticks after resume", || value(&at, "clock") != frozen);
+
+    assert!(ok(&["quit"], &at).contains("stops after the current tick"));
+    let status = host.wait(Duration::from_secs(10));
+    assert!(status.success(), "{}", host.stderr());
+    let content = std::fs::read_to_string(dir.path().join("op.csv")).unwrap();
+    assert!(content.ends_with('\n'), "the historian's last row is complete");
+    let rows = Csv::parse(&content).rows.len();
+    assert!(host.stdout().contains(&format!("historian: op.csv ({rows} rows)")), "{}", host.stdout());
+}
+
+#[test]
+fn commands_to_a_host_that_does_not_answer_end_with_a_clear_message() {
+    let nobody = endpoint(free_port());
+    let err = refused(&["ls"], &nobody);
+    assert!(err.contains(&format!("cannot reach a host at {nobody} within 3s: nothing listens there")), "{err}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let (host, at) = start(dir.path());
+    let err = refused(&["pause", "--system", "other", "--timeout", "2s"], &at);
+    assert!(err.contains(&format!("no host answered within 2s (system other, host any, via {at})")), "{err}");
+
+    // A host that is stopped (SIGSTOP) keeps its socket, so the connection is accepted, but it
+    // answers nothing.
+    let pid = host.pid().to_string();
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    let started = Instant::now();
+    let out = run(&["ls", "--timeout", "1s"], &at);
+    let _ = Command::new("kill").args(["-CONT", &pid]).status();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
+    let expected = format!("cannot reach a host at {at} within 1s: nothing listens there, or the host does not answer");
+    assert!(text(&out.stderr).contains(&expected), "{}", text(&out.stderr));
+    assert!(started.elapsed() < Duration::from_secs(10), "the time-out must bound the wait");
+    assert!(ok(&["ls"], &at).contains("running"), "the host answers again once it runs");
+}

@@ -1,0 +1,222 @@
+//! The pool over Zenoh, seen from outside a running host: what it publishes each tick, that a
+//! run without `[zenoh]` opens no socket and one with it listens on loopback only, how bad
+//! input is refused, and a remote input that goes stale while its publisher is paused.
+
+use multicon::net::wire;
+use multicon::pool::Quality;
+use multicon_sdk::Shape;
+use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+const PUBLISHER: &str = r#"
+[system]
+name = "pool"
+
+[run]
+clock = "realtime"
+
+[zenoh]
+host = "source"
+listen = ["ENDPOINT"]
+
+[[instance]]
+name = "ramp"
+plugin = "signal"
+params = { ramp_rate = 1.0 }
+alias = { y = "level" }
+
+[[instance]]
+name = "scale"
+plugin = "sum"
+params = { ka = 2.0, kb = 0.0 }
+alias = { a = "level", y = "doubled" }
+
+[[loop]]
+name = "main"
+period = "20ms"
+tasks = ["ramp", "scale"]
+
+[variables]
+offset = 0.5
+"#;
+
+fn session(at: &str) -> zenoh::Session {
+    let config =
+        multicon::net::settings::session_config(multicon::net::settings::SessionMode::Client, &[], &[at.to_string()])
+            .unwrap();
+    zenoh::open(config).wait().expect("a client session to the host")
+}
+
+/// Sockets a process holds, as "tcp LOCAL_ADDRESS" or "udp ..." lines.
+fn sockets(pid: u32) -> Vec<String> {
+    let inodes: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+        .filter_map(|l| l.to_str()?.strip_prefix("socket:[")?.strip_suffix(']').map(str::to_string))
+        .collect();
+    let mut found = Vec::new();
+    for proto in ["tcp", "tcp6", "udp", "udp6"] {
+        let table = std::fs::read_to_string(format!("/proc/{pid}/net/{proto}")).unwrap_or_default();
+        for line in table.lines().skip(1) {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            if f.len() > 9 && inodes.iter().any(|i| i == f[9]) {
+                found.push(format!("{proto} {}", f[1]));
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn a_run_without_zenoh_opens_no_socket_and_one_with_it_stays_on_loopback() {
+    let dir = tempfile::tempdir().unwrap();
+    let without =
+        PUBLISHER.split("[zenoh]").next().unwrap().to_string() + &PUBLISHER[PUBLISHER.find("[[instance]]").unwrap()..];
+    let host = Host::start(dir.path(), "plain", &without);
+    host.wait_for_log("running 'pool'", Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(host.is_running(), "{}", host.stderr());
+    assert_eq!(sockets(host.pid()), Vec::<String>::new(), "no [zenoh]: no network at all");
+
+    let port = free_port();
+    let with = PUBLISHER.replace("ENDPOINT", &endpoint(port));
+    let host = Host::start(dir.path(), "zenoh", &with);
+    host.wait_for_log("zenoh: peer", Duration::from_secs(20));
+    let found = sockets(host.pid());
+    let listening = format!("tcp 0100007F:{port:04X}");
+    assert!(found.contains(&listening), "listens on 127.0.0.1:{port}: {found:?}");
+    for s in &found {
+        assert!(s.starts_with("tcp 0100007F:"), "every socket is TCP on 127.0.0.1 (no multicast scouting): {found:?}");
+    }
+}
+
+#[test]
+fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = endpoint(free_port());
+    let host = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
+    host.wait_for_log("zenoh: peer", Duration::from_secs(20));
+    let session = session(&at);
+    let subscriber = session.declare_subscriber("multicon/pool/**").wait().unwrap();
+    let mut seen: BTreeMap<String, Vec<wire::WireValue>> = BTreeMap::new();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(1) {
+        if let Ok(Some(sample)) = subscriber.recv_timeout(Duration::from_millis(50)) {
+            let value = wire::decode(&sample.payload().to_bytes()).expect("the host publishes valid values");
+            seen.entry(sample.key_expr().to_string()).or_default().push(value);
+        }
+    }
+    let keys: Vec<&str> = seen.keys().map(String::as_str).collect();
+    for key in ["level", "doubled", "ramp.ramp_rate", "scale.ka", "main.mode", "main.overruns"] {
+        assert!(keys.contains(&format!("multicon/pool/{key}").as_str()), "{key} not published: {keys:?}");
+    }
+    assert!(!keys.contains(&"multicon/pool/offset"), "declared variables are subscribed, not published");
+    // One value per 20 ms tick, in order, with the writer's period (a tick the machine was too
+    // busy to start in time is skipped, not published late).
+    let doubled = &seen["multicon/pool/doubled"];
+    assert!(doubled.len() >= 30, "{} values in 1 s", doubled.len());
+    let steps: Vec<f64> = doubled.windows(2).map(|w| (w[1].data[0] - w[0].data[0]) / 0.04).collect();
+    assert!(doubled.windows(2).all(|w| w[1].time_ns > w[0].time_ns), "in time order");
+    assert!(steps.iter().all(|s| s.round() >= 1.0 && (s - s.round()).abs() < 1e-6), "whole ticks: {steps:?}");
+    let single = steps.iter().filter(|s| s.round() == 1.0).count();
+    assert!(single * 10 >= steps.len() * 9, "nearly every tick is published: {steps:?}");
+    assert!(doubled.iter().all(|v| v.period == 0.02 && v.quality == Quality::Good && v.shape == Shape::scalar()));
+    let mode = &seen["multicon/pool/main.mode"][0];
+    assert_eq!((mode.shape, mode.data[0]), (Shape::flag(), 1.0));
+
+    // Bad input on a subscribed key: refused with the key and the reason, nothing changes.
+    let mut good = Vec::new();
+    wire::encode(Shape::scalar(), &[0.75], Quality::Good, multicon::net::link::now_ns(), 0.0, &mut good);
+    session.put("multicon/pool/offset", good).wait().unwrap();
+    let get = |name: &str| {
+        let out = operator(&["get", name, "--system", "pool", "--connect", &at]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        text(&out.stdout)
+    };
+    wait_until(Duration::from_secs(5), "offset = 0.75", || get("offset").contains("offset = 0.75"));
+    let mut vector = Vec::new();
+    wire::encode(Shape::vector(2), &[1.0, 2.0], Quality::Good, 0, 0.0, &mut vector);
+    let mut infinite = Vec::new();
+    wire::encode(Shape::scalar(), &[f64::INFINITY], Quality::Good, 0, 0.0, &mut infinite);
+    for bad in [b"0.9".to_vec(), vector, infinite] {
+        session.put("multicon/pool/offset", bad).wait().unwrap();
+    }
+    host.wait_for_log("multicon/pool/offset: 'offset': inf is not a finite number; ignored", Duration::from_secs(5));
+    let log = host.stderr();
+    assert!(
+        log.contains("multicon/pool/offset: malformed value ignored: 3 bytes is shorter than the 32-byte header"),
+        "{log}"
+    );
+    assert!(log.contains("multicon/pool/offset: 'offset' is a scalar, got a vector[2]; ignored"), "{log}");
+    assert!(get("offset").contains("offset = 0.75    # scalar, good"), "the last good value stays");
+    let ticks_before = get("level");
+    wait_until(Duration::from_secs(5), "the loop to go on", || get("level") != ticks_before);
+}
+
+const CONSUMER: &str = r#"
+[system]
+name = "pool"
+
+[run]
+clock = "realtime"
+
+[zenoh]
+host = "sink"
+listen = []
+connect = ["ENDPOINT"]
+stale_after = 5
+
+[[instance]]
+name = "follow"
+plugin = "sum"
+params = { kb = 0.0 }
+alias = { a = "level", y = "followed" }
+
+[[loop]]
+name = "follower"
+period = "20ms"
+tasks = ["follow"]
+
+[variables]
+level = 0.0
+
+[[historian]]
+file = "sink.csv"
+loop = "follower"
+variables = ["level", "followed", "follower.mode"]
+"#;
+
+#[test]
+fn a_remote_input_goes_stale_while_its_publisher_is_paused_and_its_loop_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = endpoint(free_port());
+    let _source = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
+    let sink = Host::start(dir.path(), "sink", &CONSUMER.replace("ENDPOINT", &at));
+    let csv = dir.path().join("sink.csv");
+    let last_row = || {
+        let text = std::fs::read_to_string(&csv).unwrap_or_default();
+        let complete: Vec<&str> = text.split_inclusive('\n').filter(|l| l.ends_with('\n')).skip(1).collect();
+        complete.last().map(|l| l.trim_end().split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
+    };
+    wait_until(Duration::from_secs(20), "the sink to follow the source", || {
+        last_row().is_some_and(|r| r[1] > 0.1 && r[2] == r[1] && r[3] == 1.0)
+    });
+    let command = |cmd: &str| {
+        let out = operator(&[cmd, "--host", "source", "--connect", &at]);
+        assert!(out.status.success(), "{cmd}: {}", text(&out.stderr));
+    };
+    command("pause");
+    wait_until(Duration::from_secs(5), "the follower to go to manual", || last_row().is_some_and(|r| r[3] == 0.0));
+    let held = last_row().unwrap()[2];
+    std::thread::sleep(Duration::from_millis(300));
+    let r = last_row().unwrap();
+    assert_eq!((r[2], r[3]), (held, 0.0), "the output is held while the input is stale");
+    assert!(sink.stderr().contains("multicon/pool/level: no fresh value for"), "{}", sink.stderr());
+    command("resume");
+    wait_until(Duration::from_secs(5), "the follower back in auto", || {
+        last_row().is_some_and(|r| r[3] == 1.0 && r[2] > held)
+    });
+    assert!(sink.stderr().contains("loop 'follower' back in auto"), "{}", sink.stderr());
+}
