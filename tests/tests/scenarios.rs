@@ -49,9 +49,7 @@ fn iae(x: &[f64]) -> f64 {
 /// The extreme of each half-cycle of `e`: runs of one sign whose extreme reaches `min` in
 /// magnitude, neighbouring runs of the same sign merged (noise splits a run near zero).
 fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
-    let mut extremes: Vec<f64> = Vec::new();
-    let mut run_extreme = 0.0f64;
-    let mut close = |run_extreme: f64, extremes: &mut Vec<f64>| {
+    fn close(run_extreme: f64, min: f64, extremes: &mut Vec<f64>) {
         if run_extreme.abs() < min {
             return;
         }
@@ -63,17 +61,19 @@ fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
             }
             _ => extremes.push(run_extreme),
         }
-    };
+    }
+    let mut extremes = Vec::new();
+    let mut run_extreme = 0.0f64;
     for &v in e {
         if v.signum() != run_extreme.signum() && run_extreme != 0.0 {
-            close(run_extreme, &mut extremes);
+            close(run_extreme, min, &mut extremes);
             run_extreme = 0.0;
         }
         if v.abs() > run_extreme.abs() {
             run_extreme = v;
         }
     }
-    close(run_extreme, &mut extremes);
+    close(run_extreme, min, &mut extremes);
     extremes
 }
 
@@ -273,11 +273,12 @@ fn least_squares(rows: &[Vec<f64>], rhs: &[f64]) -> Vec<f64> {
     for col in 0..n {
         let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).expect("rows");
         a.swap(col, pivot);
-        for r in 0..n {
+        let pivot_row = a[col].clone();
+        for (r, row) in a.iter_mut().enumerate() {
             if r != col {
-                let f = a[r][col] / a[col][col];
-                for c in col..=n {
-                    a[r][c] -= f * a[col][c];
+                let f = row[col] / pivot_row[col];
+                for (x, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= f * p;
                 }
             }
         }
