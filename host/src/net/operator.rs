@@ -151,7 +151,7 @@ fn execute(command: OperatorCommand) -> Result<(), String> {
 
 /// `INSTANCE.PARAM VALUE ...` as assignments.
 fn pairs(words: &[String]) -> Result<Vec<Assignment>, String> {
-    if words.len() % 2 != 0 {
+    if !words.len().is_multiple_of(2) {
         return Err(format!("set takes INSTANCE.PARAM VALUE pairs; '{}' has no value", words[words.len() - 1]));
     }
     Ok(words.chunks(2).map(|p| Assignment { param: p[0].clone(), value: p[1].clone() }).collect())
