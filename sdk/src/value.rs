@@ -197,3 +197,16 @@ impl Mode {
         }
     }
 }
+
+/// A plugin's numeric state as bytes for `save_state`: little-endian f64s.
+pub fn state_to_bytes(state: &[f64]) -> Vec<u8> {
+    state.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The inverse of [`state_to_bytes`]; `what` names the plugin in the error.
+pub fn state_from_bytes(bytes: &[u8], what: &str) -> Result<Vec<f64>, String> {
+    if !bytes.len().is_multiple_of(8) {
+        return Err(format!("{what} state is a whole number of f64s, got {} bytes", bytes.len()));
+    }
+    Ok(bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
+}

@@ -160,15 +160,11 @@ impl Act for FilterAct {
 
     /// State: the bank's numbers (see [`FilterBank::state`]) as little-endian f64.
     fn save_state(&self) -> Vec<u8> {
-        self.bank.state().iter().flat_map(|v| v.to_le_bytes()).collect()
+        multicon_sdk::state_to_bytes(&self.bank.state())
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        if !bytes.len().is_multiple_of(8) {
-            return Err(format!("filter state is a whole number of f64s, got {} bytes", bytes.len()));
-        }
-        let s: Vec<f64> = bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
-        self.bank.set_state(&s)
+        self.bank.set_state(&multicon_sdk::state_from_bytes(bytes, "filter")?)
     }
 }
 

@@ -123,15 +123,11 @@ impl Act for Smith {
 
     /// State: the predictor's numbers (see [`SmithPredictor::state`]) as little-endian f64.
     fn save_state(&self) -> Vec<u8> {
-        self.predictor.state().iter().flat_map(|v| v.to_le_bytes()).collect()
+        multicon_sdk::state_to_bytes(&self.predictor.state())
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        if !bytes.len().is_multiple_of(8) {
-            return Err(format!("smith state is a whole number of f64s, got {} bytes", bytes.len()));
-        }
-        let s: Vec<f64> = bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
-        self.predictor.set_state(&s)
+        self.predictor.set_state(&multicon_sdk::state_from_bytes(bytes, "smith")?)
     }
 }
 
