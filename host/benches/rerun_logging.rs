@@ -7,7 +7,8 @@
 //! mode and overruns; the 49 constant transfer-function models and the parameters once.
 //!
 //! `cargo bench -p multicon --bench rerun_logging`; the ratio (2)/(1) is the overhead on the
-//! control path. Drop counts are printed after (2).
+//! control path, (3) says how many ticks per second the recorder thread can log. Drop counts
+//! are printed after (2).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::diag::Source;
@@ -54,6 +55,8 @@ fn recorded(dir: &Path, when_full: WhenFull) -> Engine {
 }
 
 fn ticks(c: &mut Criterion) {
+    // The recorder reports its drop count as a warning when it ends.
+    tracing_subscriber::fmt().with_writer(std::io::stderr).without_time().init();
     let dir = tempfile::tempdir().unwrap();
     let mut group = c.benchmark_group("1 kHz loop, 50 logged signals: one tick");
 

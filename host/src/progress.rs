@@ -34,7 +34,7 @@ impl Progress {
         }
         let calls = self.calls.get().wrapping_add(1);
         self.calls.set(calls);
-        if calls % 256 != 0 {
+        if !calls.is_multiple_of(256) {
             return;
         }
         let mut bar = self.bar.borrow_mut();

@@ -680,7 +680,7 @@ fn place_in_loops(
                 .iter()
                 .zip(&p.names)
                 .filter(|(port, _)| port.role == Role::Output)
-                .filter_map(move |(_, n)| Some((n.var.clone(), place)))
+                .map(move |(_, n)| (n.var.clone(), place))
                 .collect::<Vec<_>>()
         })
         .filter_map(|(var, place)| pool.id(&var).map(|id| (id, place)))

@@ -10,6 +10,7 @@
 //! Entity paths: [`paths`]. Timelines: [`worker`]. Default layout: [`blueprint`].
 
 pub mod blueprint;
+pub mod columns;
 pub mod frequency;
 pub mod metadata;
 pub mod paths;

@@ -9,7 +9,7 @@
 use super::settings::WhenFull;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 /// One tick of one loop, as the recorder logs it.
 #[derive(Debug, Clone)]
@@ -74,10 +74,8 @@ impl Producer {
     /// Fill a free buffer with `fill` and send it; false when the sample was dropped.
     pub fn push(&self, fill: impl FnOnce(&mut Sample)) -> bool {
         let buffer = match self.when_full {
-            WhenFull::Drop => match self.free.try_recv() {
-                Ok(b) => Some(b),
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-            },
+            // Empty: no free buffer; disconnected: the recorder is gone. Either way, dropped.
+            WhenFull::Drop => self.free.try_recv().ok(),
             WhenFull::Wait => self.free.recv().ok(),
         };
         let Some(mut sample) = buffer else {

@@ -1,9 +1,15 @@
-//! The recorder thread: turns samples into Rerun log calls, off the control path.
+//! The recorder thread: turns samples into Rerun data, off the control path.
 //!
 //! Timelines: `time` (the tick's nominal time: simulated or process seconds), `tick` (the
 //! loop's tick number) and, in real-time runs, `wall_time` (when the tick ended). Rerun's own
 //! `log_time`/`log_tick` are off: they would say when this thread logged, not when it happened.
+//!
+//! Per-tick scalars (signals, step times) gather in [`ScalarColumn`]s, sent every
+//! [`FLUSH_ROWS`] rows or [`FLUSH_AFTER`] of wall time, whichever comes first, so a viewer
+//! watching a live run is at most that far behind. Transfer functions and the drop count are
+//! rare and logged as they come.
 
+use super::columns::{RowTime, ScalarColumn};
 use super::frequency::{TfAnalysis, analyse};
 use super::metadata::numbers;
 use super::paths::{self, Layout, LoopLayout, TfSeries};
@@ -11,7 +17,14 @@ use super::plot::{self, Drawing};
 use super::queue::{Consumer, Sample};
 use super::settings::RerunSettings;
 use rerun::components::Radius;
-use rerun::{AnyValues, Color, EntityPath, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
+use rerun::{AnyValues, Color, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
+
+/// Rows a column gathers before it is sent.
+pub const FLUSH_ROWS: usize = 1024;
+/// Longest a gathered row waits before it is sent.
+pub const FLUSH_AFTER: Duration = Duration::from_millis(100);
 
 /// A transfer function's last logged value and when it was logged.
 #[derive(Default)]
@@ -20,38 +33,43 @@ struct TfState {
     at: f64,
 }
 
-/// A loop's per-tick entity paths, parsed once (`log` with a string parses it at every call).
-struct LoopPaths {
-    series: Vec<EntityPath>,
-    exec: EntityPath,
-    jitter: EntityPath,
-    steps: Vec<EntityPath>,
-    dropped: EntityPath,
+/// A loop's per-tick columns: one per series, then its timing.
+struct LoopColumns {
+    series: Vec<ScalarColumn>,
+    exec: ScalarColumn,
+    jitter: ScalarColumn,
+    steps: Vec<ScalarColumn>,
 }
 
-impl LoopPaths {
-    fn new(l: &LoopLayout) -> LoopPaths {
-        LoopPaths {
-            series: l.series.iter().map(|s| EntityPath::from(s.path.as_str())).collect(),
-            exec: l.timing("exec").into(),
-            jitter: l.timing("jitter").into(),
-            steps: l.tasks.iter().map(|t| l.step_time(t).into()).collect(),
-            dropped: paths::DROPPED.into(),
+impl LoopColumns {
+    fn new(l: &LoopLayout) -> LoopColumns {
+        LoopColumns {
+            series: l.series.iter().map(|s| ScalarColumn::new(s.path.as_str().into(), s.range.len())).collect(),
+            exec: ScalarColumn::new(l.timing("exec").into(), 1),
+            jitter: ScalarColumn::new(l.timing("jitter").into(), 1),
+            steps: l.tasks.iter().map(|t| ScalarColumn::new(l.step_time(t).into(), 1)).collect(),
         }
+    }
+
+    fn all(&mut self) -> impl Iterator<Item = &mut ScalarColumn> {
+        self.series.iter_mut().chain([&mut self.exec, &mut self.jitter]).chain(self.steps.iter_mut())
     }
 }
 
 pub struct Worker {
     rec: RecordingStream,
     layout: Layout,
-    paths: Vec<LoopPaths>,
+    columns: Vec<LoopColumns>,
+    /// Rows gathered in the columns and not yet sent, and when they last were.
+    unsent: usize,
+    sent_at: Instant,
     settings: RerunSettings,
     simulated: bool,
     tf_state: Vec<Vec<TfState>>,
     /// Per loop, per series logged on change: the value last logged.
     held: Vec<Vec<Option<Vec<f64>>>>,
-    /// Per loop: its last sample's time, tick and values, for what is logged at the end.
-    last: Vec<Option<(f64, u64, Vec<f64>)>>,
+    /// Per loop: its last sample's timelines and values, for what is logged at the end.
+    last: Vec<Option<(RowTime, Vec<f64>)>>,
     dropped_logged: u64,
     errors: u64,
 }
@@ -64,8 +82,21 @@ impl Worker {
             layout.loops.iter().map(|l| l.transfer_functions.iter().map(|_| TfState::default()).collect()).collect();
         let held = layout.loops.iter().map(|l| vec![None; l.series.len()]).collect();
         let last = layout.loops.iter().map(|_| None).collect();
-        let paths = layout.loops.iter().map(LoopPaths::new).collect();
-        Worker { rec, layout, paths, settings, simulated, tf_state, held, last, dropped_logged: 0, errors: 0 }
+        let columns = layout.loops.iter().map(LoopColumns::new).collect();
+        Worker {
+            rec,
+            layout,
+            columns,
+            unsent: 0,
+            sent_at: Instant::now(),
+            settings,
+            simulated,
+            tf_state,
+            held,
+            last,
+            dropped_logged: 0,
+            errors: 0,
+        }
     }
 
     /// Log samples until the control path hangs up, then the final transfer functions and the
@@ -73,9 +104,24 @@ impl Worker {
     pub fn run(mut self, consumer: Consumer) {
         self.set_time(0.0, 0, None);
         self.note(self.rec.log(paths::DROPPED, &Scalars::single(0.0)));
-        while let Ok(sample) = consumer.filled.recv() {
-            self.log_sample(&sample, consumer.dropped());
-            consumer.recycle(sample);
+        loop {
+            // With rows waiting, wake up in time to send them even if no sample comes.
+            let next = if self.unsent > 0 {
+                consumer.filled.recv_timeout(FLUSH_AFTER.saturating_sub(self.sent_at.elapsed()))
+            } else {
+                consumer.filled.recv().map_err(|_| RecvTimeoutError::Disconnected)
+            };
+            match next {
+                Ok(sample) => {
+                    self.log_sample(&sample, consumer.dropped());
+                    consumer.recycle(sample);
+                    if self.unsent >= FLUSH_ROWS || self.sent_at.elapsed() >= FLUSH_AFTER {
+                        self.send_columns();
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => self.send_columns(),
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
         }
         self.finish(consumer.dropped());
     }
@@ -92,11 +138,21 @@ impl Worker {
         count_error(&mut self.errors, result);
     }
 
+    /// Send every column's gathered rows.
+    fn send_columns(&mut self) {
+        for column in self.columns.iter_mut().flat_map(LoopColumns::all) {
+            count_error(&mut self.errors, column.send(&self.rec));
+        }
+        self.unsent = 0;
+        self.sent_at = Instant::now();
+    }
+
     fn log_sample(&mut self, s: &Sample, dropped: u64) {
-        self.set_time(s.time, s.tick, (!self.simulated).then_some(s.wall_ns));
-        let (rec, errors) = (&self.rec, &mut self.errors);
-        let (l, p) = (&self.layout.loops[s.loop_index], &self.paths[s.loop_index]);
-        for ((series, path), held) in l.series.iter().zip(&p.series).zip(&mut self.held[s.loop_index]) {
+        let wall_ns = (!self.simulated).then_some(s.wall_ns);
+        let at = RowTime { time: s.time, tick: s.tick, wall_ns };
+        let l = &self.layout.loops[s.loop_index];
+        let columns = &mut self.columns[s.loop_index];
+        for ((series, column), held) in l.series.iter().zip(&mut columns.series).zip(&mut self.held[s.loop_index]) {
             let values = &s.values[series.range.clone()];
             if series.on_change {
                 if held.as_deref() == Some(values) {
@@ -104,25 +160,29 @@ impl Worker {
                 }
                 *held = Some(values.to_vec());
             }
-            count_error(errors, rec.log(path.clone(), &Scalars::new(values.iter().copied())));
+            column.push(at, values);
         }
-        count_error(errors, rec.log(p.exec.clone(), &Scalars::single(s.exec_ns as f64 / 1e3)));
-        count_error(errors, rec.log(p.jitter.clone(), &Scalars::single(s.lateness_ns as f64 / 1e3)));
-        for (path, ns) in p.steps.iter().zip(&s.task_exec_ns) {
-            count_error(errors, rec.log(path.clone(), &Scalars::single(*ns as f64 / 1e3)));
+        columns.exec.push(at, &[s.exec_ns as f64 / 1e3]);
+        columns.jitter.push(at, &[s.lateness_ns as f64 / 1e3]);
+        for (column, ns) in columns.steps.iter_mut().zip(&s.task_exec_ns) {
+            column.push(at, &[*ns as f64 / 1e3]);
         }
+        self.unsent += 1;
+        // What follows is logged with the time context, as it comes.
+        self.set_time(s.time, s.tick, wall_ns);
         if dropped != self.dropped_logged {
-            count_error(errors, rec.log(p.dropped.clone(), &Scalars::single(dropped as f64)));
+            let result = self.rec.log(paths::DROPPED, &Scalars::single(dropped as f64));
+            self.note(result);
             self.dropped_logged = dropped;
         }
         self.log_changed_transfer_functions(s.loop_index, s.time, &s.values, false);
         match &mut self.last[s.loop_index] {
-            Some((time, tick, values)) => {
-                (*time, *tick) = (s.time, s.tick);
+            Some((last_at, values)) => {
+                *last_at = at;
                 values.clear();
                 values.extend_from_slice(&s.values);
             }
-            slot => *slot = Some((s.time, s.tick, s.values.clone())),
+            slot => *slot = Some((at, s.values.clone())),
         }
     }
 
@@ -151,20 +211,18 @@ impl Worker {
 
     fn finish(&mut self, dropped: u64) {
         for li in 0..self.layout.loops.len() {
-            if let Some((time, tick, values)) = self.last[li].take() {
-                self.set_time(time, tick, None);
-                self.log_changed_transfer_functions(li, time, &values, true);
+            if let Some((at, values)) = self.last[li].take() {
+                self.set_time(at.time, at.tick, at.wall_ns);
+                self.log_changed_transfer_functions(li, at.time, &values, true);
                 // Values logged on change once more, so their steps reach the end of the run.
-                for (series, held) in self.layout.loops[li].series.iter().zip(&self.held[li]) {
+                for (column, held) in self.columns[li].series.iter_mut().zip(&self.held[li]) {
                     if let Some(v) = held {
-                        count_error(
-                            &mut self.errors,
-                            self.rec.log(series.path.as_str(), &Scalars::new(v.iter().copied())),
-                        );
+                        column.push(at, v);
                     }
                 }
             }
         }
+        self.send_columns();
         let result = self.rec.log(paths::DROPPED, &Scalars::single(dropped as f64));
         self.note(result);
         if dropped > 0 {

@@ -90,7 +90,7 @@ impl Act for Signal {
         let ramp = if t >= self.ramp_start { self.ramp_rate * (t.min(self.ramp_stop) - self.ramp_start) } else { 0.0 };
         let mut prbs = 0.0;
         if let Some(lfsr) = &mut self.prbs {
-            if ctx.tick > 0 && ctx.tick % self.prbs_hold == 0 {
+            if ctx.tick > 0 && ctx.tick.is_multiple_of(self.prbs_hold) {
                 lfsr.shift();
             }
             prbs = if lfsr.bit() { self.prbs_amplitude } else { -self.prbs_amplitude };

@@ -78,7 +78,7 @@ fn a_plugin_built_for_this_abi_loads() {
 
 #[test]
 fn a_plugin_of_another_major_version_is_refused_with_both_versions() {
-    let err = load_minimal(&["-DABI_MAJOR=2"]).err().expect("refused");
+    let err = load_minimal(&["-DABI_MAJOR=2"]).expect_err("refused");
     assert!(matches!(err, LoadError::AbiMismatch { .. }), "{err}");
     let text = err.to_string();
     assert!(text.contains("plugin was built for ABI 2.0, this host speaks ABI 1.0"), "{text}");
@@ -88,13 +88,13 @@ fn a_plugin_of_another_major_version_is_refused_with_both_versions() {
 
 #[test]
 fn a_plugin_needing_a_newer_minor_is_refused() {
-    let err = load_minimal(&["-DABI_MINOR=7"]).err().expect("refused").to_string();
+    let err = load_minimal(&["-DABI_MINOR=7"]).expect_err("refused").to_string();
     assert!(err.contains("plugin needs ABI 1.7, this host speaks ABI 1.0"), "{err}");
 }
 
 #[test]
 fn a_descriptor_smaller_than_its_version_needs_is_refused() {
-    let err = load_minimal(&["-DDESC_SIZE=16"]).err().expect("refused").to_string();
+    let err = load_minimal(&["-DDESC_SIZE=16"]).expect_err("refused").to_string();
     let full = std::mem::size_of::<multicon_sdk::abi::McPluginDescriptor>();
     assert!(err.contains(&format!("descriptor is 16 bytes but ABI 1.0 needs at least {full}")), "{err}");
 }
@@ -104,7 +104,7 @@ fn a_file_that_is_not_a_library_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join(library_file_name("junk"));
     std::fs::write(&path, b"this is not an ELF shared object\n").unwrap();
-    let err = PluginLibrary::load(&path).err().expect("refused");
+    let err = PluginLibrary::load(&path).expect_err("refused");
     assert!(matches!(err, LoadError::NotALibrary { .. }), "{err}");
     assert!(err.to_string().contains("not a loadable shared library"), "{err}");
     // Through a config, the same error appears at the plugin's line.
@@ -118,7 +118,7 @@ fn a_file_that_is_not_a_library_is_refused() {
 fn a_library_without_the_entry_point_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let path = build_c_plugin("int some_function(void) { return 42; }\n", "nosymbol", dir.path(), &[]);
-    let err = PluginLibrary::load(&path).err().expect("refused");
+    let err = PluginLibrary::load(&path).expect_err("refused");
     assert!(matches!(err, LoadError::MissingSymbol { .. }), "{err}");
     assert!(err.to_string().contains("does not export `multicon_plugin_descriptor`"), "{err}");
 }
@@ -127,6 +127,6 @@ fn a_library_without_the_entry_point_is_refused() {
 fn a_library_whose_name_differs_from_its_file_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     build_c_plugin(MINIMAL_C_PLUGIN, "alpha", dir.path(), &["-DPLUGIN_NAME=\"beta\""]);
-    let err = registry_with(dir.path()).get("alpha", dir.path()).err().expect("refused");
+    let err = registry_with(dir.path()).get("alpha", dir.path()).expect_err("refused");
     assert!(err.contains("calls itself 'beta', not 'alpha'"), "{err}");
 }

@@ -157,7 +157,7 @@ fn the_csv_matches_an_independent_computation_of_the_loop() {
         assert_eq!(sat[k], w[5], "sat at tick {k}");
     }
     // The run must exercise what it claims: the limiter saturates, the loop tracks.
-    assert!(sat.iter().any(|&s| s == 1.0), "the limiter never saturated");
+    assert!(sat.contains(&1.0), "the limiter never saturated");
     assert!((y[TICKS - 1] - -0.5).abs() < 1e-3, "the loop does not settle at the setpoint: {}", y[TICKS - 1]);
     // The transfer-function output carries the model with its delay folded in, and the period.
     assert_eq!(got.rows[0][7..].to_vec(), vec![0.0, 0.0, 0.0, 0.2, 0.1, 1.0, -1.2, 0.35, PERIOD]);

@@ -233,7 +233,6 @@ fn an_input_reading_a_variable_nothing_writes() {
     expect_error(
         &GOOD
             .replace("a = \"sp\"", "a = \"setpoint\"")
-            .replace("alias = { a = \"setpoint\"", "alias = { a = \"setpoint\"")
             .replace("b = \"y\", y = \"u\" }", "b = \"y\", y = \"u\" } #!"),
         "reads 'setpoint', but nothing writes it",
     );

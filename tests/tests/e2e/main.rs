@@ -1,0 +1,24 @@
+//! Multicon's end-to-end tests, as one test program: real plugin libraries through the ABI, a C
+//! plugin compiled here, real runs of the `multicon` binary, real Zenoh sessions, Rerun
+//! recordings read back with Rerun's own reader, and a serial line on pseudo-terminals.
+//!
+//! One program rather than one per file: each links the host with Rerun and Zenoh (about 200 MB
+//! in a debug build), so sixteen programs cost sixteen long links and gigabytes of disk.
+//! Run one area with a filter, e.g. `cargo test -p multicon-tests --test e2e serial_`.
+
+mod abi;
+mod analysis;
+mod cli;
+mod closed_loop;
+mod engine_control;
+mod faults;
+mod rerun;
+mod scenarios;
+mod serial_config;
+mod serial_faults;
+mod serial_loop;
+mod validation;
+mod zenoh_operator;
+mod zenoh_pool;
+mod zenoh_python;
+mod zenoh_two_hosts;
