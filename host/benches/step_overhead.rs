@@ -48,7 +48,7 @@ fn through_abi(c: &mut Criterion) {
         (Shape::scalar(), vec![0.0]),
         (Shape::scalar(), vec![0.0]),
     ];
-    let mut instance = Instance::create(Arc::clone(&lib), "bench", &params).unwrap();
+    let mut instance = Instance::create(Arc::clone(&lib), "bench", &params, 1.0).unwrap();
     let mut outputs = vec![vec![0.0], vec![0.0; 7]];
     let input = [1.0];
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };

@@ -138,13 +138,18 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         config.zenoh.as_ref().and_then(|z| crate::net::settings::from_config(z, config.system.name.as_ref(), &mut r));
 
     let duplicates = check_unique_names(&config, &mut r);
+    let periods = task_periods(&config);
     let mut prepared: Vec<Prepared> = Vec::new();
     // Variables an instance that failed to build may have written: not reported as unwritten,
     // so one mistake gives one error.
     let mut maybe_written: HashSet<String> = HashSet::new();
     for (i, section) in config.instances.iter().enumerate() {
-        let built =
-            if duplicates.contains(&i) { None } else { prepare_instance(section, config_dir, &mut registry, &mut r) };
+        let period = periods.get(section.name.get_ref().as_str()).copied().unwrap_or(0.0);
+        let built = if duplicates.contains(&i) {
+            None
+        } else {
+            prepare_instance(section, period, config_dir, &mut registry, &mut r)
+        };
         match built {
             Some(p) => prepared.push(p),
             None => maybe_written
@@ -183,15 +188,34 @@ fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
 
 /// A duration given as seconds or as a string like "100ms".
 fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
-    let parsed = match value.get_ref() {
+    parse_duration_value(value.get_ref(), what).map_err(|e| r.error(value.span(), e)).ok()
+}
+
+fn parse_duration_value(value: &toml::Value, what: &str) -> Result<Duration, String> {
+    match value {
         toml::Value::Integer(i) => duration::seconds_to_duration(*i as f64).map_err(|e| format!("{what} {e}")),
         toml::Value::Float(f) => duration::seconds_to_duration(*f).map_err(|e| format!("{what} {e}")),
         toml::Value::String(s) => duration::parse_duration(s).map_err(|e| format!("{what}: {e}")),
         other => {
             Err(format!("{what} must be a number of seconds or a string like \"100ms\", not a {}", other.type_str()))
         }
-    };
-    parsed.map_err(|e| r.error(value.span(), e)).ok()
+    }
+}
+
+/// The period of the loop each instance is a task of, in seconds, which its plugin learns at
+/// create time. Mistakes in loops (a bad period, an instance in two loops) are reported where
+/// the loops are built; here the first loop naming an instance wins.
+fn task_periods(config: &Config) -> HashMap<&str, f64> {
+    let mut periods = HashMap::new();
+    for l in &config.loops {
+        let Ok(period) = parse_duration_value(l.period.get_ref(), "period") else {
+            continue;
+        };
+        for task in l.tasks.get_ref() {
+            periods.entry(task.get_ref().as_str()).or_insert(period.as_secs_f64());
+        }
+    }
+    periods
 }
 
 /// Instance and loop names share one namespace (both prefix pool variables). Returns the
@@ -222,8 +246,11 @@ fn check_unique_names(config: &Config, r: &mut Reporter) -> HashSet<usize> {
     duplicates
 }
 
+/// Check an instance's parameters and aliases and create it, for a loop of `period` seconds (0:
+/// in no loop).
 fn prepare_instance<'c>(
     section: &'c InstanceSection,
+    period: f64,
     config_dir: &Path,
     registry: &mut PluginRegistry,
     r: &mut Reporter,
@@ -292,7 +319,7 @@ fn prepare_instance<'c>(
         return None;
     }
 
-    let instance = Instance::create(library.clone(), name, &params)
+    let instance = Instance::create(library.clone(), name, &params, period)
         .map_err(|e| r.error(section.name.span(), format!("plugin '{}' refused instance '{name}': {e}", library.name)))
         .ok()?;
     let names = library

@@ -10,7 +10,10 @@
 #define MC_ABI_MAJOR 1
 
 // ABI minor version. A host accepts plugins whose minor is at most its own.
-#define MC_ABI_MINOR 0
+//
+// - 0: the first.
+// - 1: `McHost.period`, the sample period at create time.
+#define MC_ABI_MINOR 1
 
 // Status: success.
 #define MC_OK 0
@@ -120,6 +123,12 @@ typedef struct {
   void *user;
   // Log through the host: plugins do not print.
   McLogFn log;
+  // Since minor 1 (read it only when `size` covers it): the sample period in seconds at
+  // which the instance will be stepped, known at create time so that a plugin can size
+  // period-dependent outputs or discretize a model before its first step. 0 when the host
+  // does not step it at a fixed period (an instance in no loop, a device emulator that
+  // steps in real time).
+  double period;
 } McHost;
 
 // A host-owned buffer for an error message: the plugin writes at most `cap - 1` bytes of UTF-8

@@ -22,7 +22,10 @@ use core::ffi::{c_char, c_void};
 /// ABI major version. A host refuses plugins of any other major.
 pub const MC_ABI_MAJOR: u32 = 1;
 /// ABI minor version. A host accepts plugins whose minor is at most its own.
-pub const MC_ABI_MINOR: u32 = 0;
+///
+/// - 0: the first.
+/// - 1: `McHost.period`, the sample period at create time.
+pub const MC_ABI_MINOR: u32 = 1;
 
 /// Status: success.
 pub const MC_OK: i32 = 0;
@@ -125,6 +128,12 @@ pub struct McHost {
     pub user: *mut c_void,
     /// Log through the host: plugins do not print.
     pub log: McLogFn,
+    /// Since minor 1 (read it only when `size` covers it): the sample period in seconds at
+    /// which the instance will be stepped, known at create time so that a plugin can size
+    /// period-dependent outputs or discretize a model before its first step. 0 when the host
+    /// does not step it at a fixed period (an instance in no loop, a device emulator that
+    /// steps in real time).
+    pub period: f64,
 }
 
 /// Everything a plugin sees in one call of `step` or `set_mode`.
@@ -253,7 +262,8 @@ pub const MC_DESCRIPTOR_SYMBOL: &str = "multicon_plugin_descriptor";
 /// The smallest descriptor and port-descriptor sizes a plugin of ABI minor `minor` may present.
 pub const fn min_sizes_for_minor(minor: u32) -> Option<(usize, usize)> {
     match minor {
-        0 => Some((core::mem::size_of::<McPluginDescriptor>(), core::mem::size_of::<McPortDesc>())),
+        // Minor 1 added a field to McHost, which the host sizes, not the plugin.
+        0 | 1 => Some((core::mem::size_of::<McPluginDescriptor>(), core::mem::size_of::<McPortDesc>())),
         _ => None,
     }
 }

@@ -187,17 +187,35 @@ impl<'a> Log<'a> {
     }
 }
 
-/// The parameters an instance is created with, looked up by name.
+/// The parameters an instance is created with, looked up by name, and the sample period it
+/// will run at.
+#[derive(Clone)]
 pub struct Params<'a> {
     info: &'static PluginInfo,
     /// One value per parameter port, in port-table order.
     values: Vec<ValueRef<'a>>,
+    period: Option<f64>,
 }
 
 impl<'a> Params<'a> {
     /// Parameters from values already checked against the port table (one per parameter port).
     pub fn new(info: &'static PluginInfo, values: Vec<ValueRef<'a>>) -> Params<'a> {
-        Params { info, values }
+        Params { info, values, period: None }
+    }
+
+    /// The same parameters for an instance stepped every `period` seconds (`None`: not at a
+    /// fixed period). Ignores a period that is not positive and finite.
+    pub fn with_period(mut self, period: Option<f64>) -> Params<'a> {
+        self.period = period.filter(|p| p.is_finite() && *p > 0.0);
+        self
+    }
+
+    /// The sample period in seconds the instance will be stepped at, when the host steps it at
+    /// a fixed one: a plugin can size period-dependent outputs or discretize a model here rather
+    /// than at its first step. `None` for an instance in no loop, one a device emulator steps
+    /// in real time, or a host older than ABI 1.1. Each step's context still gives the period.
+    pub fn period(&self) -> Option<f64> {
+        self.period
     }
 
     /// Parameters holding every port's declared default (for calling an ACT directly).
@@ -208,7 +226,7 @@ impl<'a> Params<'a> {
             .filter(|p| p.role == Role::Parameter)
             .map(|p| ValueRef { shape: default_shape(p), data: p.default })
             .collect();
-        Params { info, values }
+        Params { info, values, period: None }
     }
 
     /// Replace one parameter (for calling an ACT directly, e.g. in unit tests and benchmarks).

@@ -19,9 +19,20 @@ pub struct Harness<T: Act> {
 }
 
 impl<T: Act> Harness<T> {
-    /// Create `T` from `params` and size every port as the host would.
+    /// Create `T` from `params` and size every port as the host would, for a loop of `period`
+    /// seconds (which `create` sees, as from the host).
     pub fn new(params: &Params<'_>, period: f64) -> Result<Harness<T>, String> {
-        let act = T::create(params, &crate::act::Log::none())?;
+        Harness::build(params, Some(period), period)
+    }
+
+    /// Create `T` as a host does that steps it at no fixed period (`Params::period` is `None`),
+    /// then step it every `period` seconds; change `period` between steps to vary it.
+    pub fn without_fixed_period(params: &Params<'_>, period: f64) -> Result<Harness<T>, String> {
+        Harness::build(params, None, period)
+    }
+
+    fn build(params: &Params<'_>, created_for: Option<f64>, period: f64) -> Result<Harness<T>, String> {
+        let act = T::create(&params.clone().with_period(created_for), &crate::act::Log::none())?;
         let mut inputs = Vec::new();
         let mut outputs = Vec::new();
         for (i, port) in T::INFO.ports.iter().enumerate() {

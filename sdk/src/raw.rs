@@ -117,7 +117,9 @@ pub unsafe extern "C" fn create<T: Act>(
         }
         // SAFETY: each value's data is valid for this call, as above.
         let values = raw.iter().map(|v| unsafe { value_ref(v) }).collect::<Result<_, _>>()?;
-        let params = Params::new(&T::INFO, values);
+        // SAFETY: `host` is null or valid for this call.
+        let period = unsafe { host_period(host) };
+        let params = Params::new(&T::INFO, values).with_period(period);
         // SAFETY: `host` is null or valid for this call.
         let log = unsafe { Log::from_raw(host) };
         let instance = T::create(&params, &log)?;
@@ -125,6 +127,22 @@ pub unsafe extern "C" fn create<T: Act>(
         unsafe { *out = Box::into_raw(Box::new(instance)) as *mut c_void };
         Ok(())
     })
+}
+
+/// The period a host of minor 1 or later passes in `McHost`; `None` from an older host.
+///
+/// # Safety
+/// `host` must be null or point to a valid `McHost` of at least the `size` it states.
+unsafe fn host_period(host: *const McHost) -> Option<f64> {
+    if host.is_null() {
+        return None;
+    }
+    // Field reads through the pointer, no reference: an older host's struct is shorter.
+    // SAFETY: every host's McHost starts with `size`.
+    let size = unsafe { (*host).size } as usize;
+    let needed = core::mem::offset_of!(McHost, period) + core::mem::size_of::<f64>();
+    // SAFETY: `size` says the host's struct covers `period`.
+    (size >= needed).then(|| unsafe { (*host).period })
 }
 
 /// # Safety

@@ -356,14 +356,21 @@ unsafe impl Send for Instance {}
 const ERROR_CAPACITY: usize = 1024;
 
 impl Instance {
-    /// Create an instance: `params` holds one value per parameter port, in port-table order.
-    pub fn create(library: Arc<PluginLibrary>, name: &str, params: &[(Shape, Vec<f64>)]) -> Result<Instance, String> {
+    /// Create an instance: `params` holds one value per parameter port, in port-table order;
+    /// `period` is the sample period it will be stepped at (0: not at a fixed period).
+    pub fn create(
+        library: Arc<PluginLibrary>,
+        name: &str,
+        params: &[(Shape, Vec<f64>)],
+        period: f64,
+    ) -> Result<Instance, String> {
         let log_context = Box::new(LogContext { instance: name.to_string() });
         let host = Box::new(McHost {
             size: std::mem::size_of::<McHost>() as u32,
             reserved: 0,
             user: &*log_context as *const LogContext as *mut c_void,
             log: Some(host_log),
+            period,
         });
         let raw: Vec<McValue> =
             params.iter().map(|(s, d)| McValue { shape: s.to_raw(), data: d.as_ptr(), len: d.len() }).collect();

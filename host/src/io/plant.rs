@@ -109,7 +109,8 @@ impl CsthPlant {
             position(Role::Output, "flow")?,
             position(Role::Output, "valve_applied")?,
         ];
-        let instance = Instance::create(library.clone(), "csth", &values)?;
+        // Period 0: the emulator steps the model at whatever intervals real time gives.
+        let instance = Instance::create(library.clone(), "csth", &values, 0.0)?;
         let buffers = instance.output_shapes().iter().map(|s| vec![0.0; s.len()]).collect();
         let mut plant = CsthPlant { instance, inputs, outputs, buffers, time: 0.0, tick: 0 };
         // The plugin's first step only reads the heater at rest at its nominal point.

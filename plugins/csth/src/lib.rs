@@ -51,7 +51,7 @@ const PORT_FLOW_NOISE: usize = 16;
 
 const VALVE_MIN: f64 = 0.0;
 const VALVE_MAX: f64 = 100.0;
-/// Relative tolerance when comparing the loop's period with `model_period`.
+/// Relative tolerance when comparing a step's period with the one given at create time.
 const PERIOD_TOLERANCE: f64 = 1e-9;
 
 pub struct Csth {
@@ -60,8 +60,8 @@ pub struct Csth {
     nominal: OperatingPoint,
     temperature_noise: MeasurementNoise,
     flow_noise: MeasurementNoise,
-    /// 0: no model output.
-    model_period: f64,
+    /// The period given at create time, which the model output is sized for; `None`: no model.
+    model_period: Option<f64>,
     model_shape: Shape,
     /// Each thermocouple's model value at `models_period`.
     models: Vec<Vec<f64>>,
@@ -77,10 +77,11 @@ impl Csth {
         if !(period.is_finite() && period > 0.0) {
             return Err(format!("the loop's period must be positive, got {period}"));
         }
-        if self.model_period > 0.0 && (period - self.model_period).abs() > PERIOD_TOLERANCE * self.model_period {
+        if let Some(sized_for) = self.model_period
+            && (period - sized_for).abs() > PERIOD_TOLERANCE * sized_for
+        {
             return Err(format!(
-                "the model output is sized for model_period = {} s but the loop's period is {period} s",
-                self.model_period
+                "created for a loop period of {sized_for} s (the model output is sized for it), stepped at {period} s"
             ));
         }
         Ok(())
@@ -88,7 +89,7 @@ impl Csth {
 
     /// Every thermocouple's model value at `period`.
     fn model_values_at(&self, period: f64) -> Result<Vec<Vec<f64>>, String> {
-        if self.model_period == 0.0 {
+        if self.model_period.is_none() {
             let none = multicon_sdk::transfer_function_data(&[0.0], &[1.0], period);
             return Ok(vec![none; thermocouples::COUNT]);
         }
@@ -178,11 +179,6 @@ impl Act for Csth {
                 .default(&[0.0])
                 .describe("standard deviation of white flow measurement noise"),
             PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
-            PortSpec::parameter("model_period", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .fixed()
-                .describe("loop period the model output is sized for (must be the loop's); 0: no model"),
         ],
     };
 
@@ -198,10 +194,7 @@ impl Act for Csth {
         };
         let thermocouples =
             Thermocouples::new(gains, params.vector("dead_times")?, params.scalar("ambient_temperature")?)?;
-        let model_period = params.scalar("model_period")?;
-        if model_period < 0.0 {
-            return Err(format!("model_period must be >= 0, got {model_period}"));
-        }
+        let model_period = params.period();
         let seed = params.count("seed")? as u64;
         let line =
             TankAndPipe::at_rest(Tank::identified(&nominal)?, nominal.temperature, thermocouples.longest_dead_time());
@@ -218,8 +211,8 @@ impl Act for Csth {
             started: false,
             applied: (nominal.valve, nominal.flow),
         };
-        if model_period > 0.0 {
-            let models = csth.model_values_at(model_period)?;
+        if let Some(period) = model_period {
+            let models = csth.model_values_at(period)?;
             csth.model_shape = Shape::transfer_function((models[0].len() - 3) as u32, 2);
         }
         Ok(csth)

@@ -49,7 +49,7 @@ fn each_thermocouple_follows_its_table_5_1_fopdt_exactly_including_the_fractiona
 #[test]
 fn model_output_is_the_smith_model_of_section_2_7_for_thermocouple_1() {
     // Section 2.7: B = 0.082 z^-1, A = 1 - 0.892 z^-1, d = 1 at T = 8 s. Folded: [0, 0, 0.082].
-    let mut h = heater(&[("model_period", &[8.0])], 8.0).unwrap();
+    let mut h = heater(&[], 8.0).unwrap();
     tick(&mut h, 50.0, 50.0, 1.0);
     let model = h.output(OUT_MODEL).to_vec();
     // #3 at T = 8 s: z^-9 (0 + b1 z^-1 + b2 z^-2): 12 numerator terms, which all share.
@@ -66,7 +66,7 @@ fn model_output_is_the_smith_model_of_section_2_7_for_thermocouple_1() {
 fn seen_from_the_controller_the_loop_holds_exactly_the_model() {
     // Thermocouple 2 at T = 8 s (5 samples + 6 s): the heater read through a one-tick delay
     // against the model's own difference equation, for an arbitrary valve sequence.
-    let mut h = heater(&[("model_period", &[8.0])], 8.0).unwrap();
+    let mut h = heater(&[], 8.0).unwrap();
     let u_ctrl = |k: usize| 50.0 + ((k * 7919) % 11) as f64 - 5.0;
     let mut y = Vec::new();
     let mut model = Vec::new();
@@ -86,8 +86,8 @@ fn seen_from_the_controller_the_loop_holds_exactly_the_model() {
 #[test]
 fn switching_thermocouple_reads_the_other_tap_of_the_same_pipe() {
     // One heater switches 1 -> 3 mid-transient; the other reads #3 all along.
-    let mut switching = heater(&[("model_period", &[8.0])], 8.0).unwrap();
-    let mut fixed = heater(&[("model_period", &[8.0])], 8.0).unwrap();
+    let mut switching = heater(&[], 8.0).unwrap();
+    let mut fixed = heater(&[], 8.0).unwrap();
     let valve = |k: usize| 50.0 + 10.0 * ((k / 7) % 2) as f64;
     for k in 0..60 {
         let a = tick(&mut switching, valve(k), 50.0, if k < 30 { 1.0 } else { 3.0 });
@@ -222,7 +222,8 @@ fn unphysical_parameters_are_refused() {
     assert!(err(&[("gains", &[0.76, 0.8, 0.75])]).contains("heat loss"));
     assert!(err(&[("operating_temperature", &[4.0])]).contains("inlet temperature"));
     assert!(err(&[("time_constant", &[0.0])]).contains("time_constant"));
-    let mut h = heater(&[("model_period", &[8.0])], 10.0).unwrap();
+    let mut h = heater(&[], 8.0).unwrap();
+    h.period = 10.0;
     h.set_input(IN_THERMOCOUPLE, &[1.0]);
-    assert!(h.step().unwrap_err().contains("model_period"));
+    assert!(h.step().unwrap_err().contains("created for a loop period of 8 s"));
 }

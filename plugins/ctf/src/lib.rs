@@ -26,9 +26,9 @@
 //! # The `model` output
 //!
 //! G(z) with the delay folded into the numerator as leading zeros. Its size depends on the period,
-//! which plugins only learn at their first step, so it is sized for `model_period`; the plugin
-//! refuses to run in a loop of another period. With `model_period = 0` there is no model and the
-//! output holds 0/1.
+//! which the host gives at create time (the instance's loop period); the plugin refuses steps of
+//! another period. Stepped at no fixed period (a device emulator in real time) it has no model
+//! and the output holds 0/1.
 
 use multicon_control::ContinuousTf;
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
@@ -52,7 +52,7 @@ const PORT_U0: usize = 7;
 const PORT_Y0: usize = 8;
 const PORT_NOISE: usize = 9;
 
-/// Relative tolerance when comparing the loop's period with `model_period`.
+/// Relative tolerance when comparing a step's period with the one given at create time.
 const PERIOD_TOLERANCE: f64 = 1e-9;
 
 pub struct Ctf {
@@ -64,8 +64,8 @@ pub struct Ctf {
     u0: f64,
     y0: f64,
     noise: MeasurementNoise,
-    /// 0: no model output.
-    model_period: f64,
+    /// The period given at create time, which the model output is sized for; `None`: no model.
+    model_period: Option<f64>,
     /// Shape of the model output, fixed at create time.
     model_shape: Shape,
     /// Built at the first step.
@@ -83,17 +83,18 @@ impl Ctf {
     }
 
     fn sample_at(&self, period: f64) -> Result<SampledPlant, String> {
-        if self.model_period > 0.0 && (period - self.model_period).abs() > PERIOD_TOLERANCE * self.model_period {
+        if let Some(sized_for) = self.model_period
+            && (period - sized_for).abs() > PERIOD_TOLERANCE * sized_for
+        {
             return Err(format!(
-                "the model output is sized for model_period = {} s but the loop's period is {period} s",
-                self.model_period
+                "created for a loop period of {sized_for} s (the model output is sized for it), stepped at {period} s"
             ));
         }
         SampledPlant::new(&self.plant(self.gain)?, self.dead_time, period)
     }
 
     fn model_value(&self, sampled: &SampledPlant) -> Vec<f64> {
-        if self.model_period > 0.0 {
+        if self.model_period.is_some() {
             folded_model(sampled.model())
         } else {
             multicon_sdk::transfer_function_data(&[0.0], &[1.0], sampled.period())
@@ -144,11 +145,6 @@ impl Act for Ctf {
                 .default(&[0.0])
                 .describe("standard deviation of white Gaussian measurement noise"),
             PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
-            PortSpec::parameter("model_period", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .fixed()
-                .describe("loop period the model output is sized for (must be the loop's); 0: no model"),
         ],
     };
 
@@ -157,10 +153,7 @@ impl Act for Ctf {
         if dead_time < 0.0 {
             return Err(format!("dead_time must be >= 0, got {dead_time}"));
         }
-        let model_period = params.scalar("model_period")?;
-        if model_period < 0.0 {
-            return Err(format!("model_period must be >= 0, got {model_period}"));
-        }
+        let model_period = params.period();
         let mut ctf = Ctf {
             num: params.vector("num")?.to_vec(),
             den: params.vector("den")?.to_vec(),
@@ -181,8 +174,8 @@ impl Act for Ctf {
                  plant cannot have: add dead time or a lag"
                 .into());
         }
-        if model_period > 0.0 {
-            let model = folded_model(ctf.sample_at(model_period)?.model());
+        if let Some(period) = model_period {
+            let model = folded_model(ctf.sample_at(period)?.model());
             let num_len = model.len() - plant.den().len() - 1;
             ctf.model_shape = Shape::transfer_function(num_len as u32, plant.den().len() as u32);
         }

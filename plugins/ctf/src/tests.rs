@@ -97,7 +97,7 @@ fn model_output_is_the_zoh_model_seen_from_the_controller() {
     // Rohrs process at T = 0.1 s: thesis eq. 3.6.3 prints
     // (0.037 + 0.0717 z^-1 + 0.0078 z^-2) / (1 - 1.3422 z^-1 + 0.4455 z^-2 - 0.045 z^-3) U(t-4).
     let params: &[(&str, &'static [f64])] =
-        &[("num", &[458.0]), ("den", &[1.0, 31.0, 259.0, 229.0]), ("dead_time", &[0.3]), ("model_period", &[0.1])];
+        &[("num", &[458.0]), ("den", &[1.0, 31.0, 259.0, 229.0]), ("dead_time", &[0.3])];
     let mut h = plant(params, 0.1).unwrap();
     h.step().unwrap();
     let model = h.output(OUT_MODEL).to_vec();
@@ -125,12 +125,21 @@ fn model_output_is_the_zoh_model_seen_from_the_controller() {
 }
 
 #[test]
-fn model_is_refused_in_a_loop_of_another_period_and_absent_by_default() {
-    let mut h = plant(&[("dead_time", &[0.5]), ("model_period", &[0.1])], 0.2).unwrap();
-    assert!(h.step().unwrap_err().contains("model_period"));
-    let mut h = plant(&[("dead_time", &[0.5])], 0.2).unwrap();
+fn model_is_sized_for_the_period_given_at_create_and_absent_without_one() {
+    let mut h = plant(&[("dead_time", &[0.5])], 0.1).unwrap();
+    // ZOH of e^{-0.5s}/(s+1) at 0.1 s: b z^-6 / (1 - a z^-1), 5 samples of dead time and one of the hold.
+    assert_eq!(h.output(OUT_MODEL).len(), 7 + 2 + 1, "7 numerator, 2 denominator terms and the sample time");
+    h.period = 0.2;
+    let err = h.step().unwrap_err();
+    assert!(err.contains("created for a loop period of 0.1 s") && err.contains("stepped at 0.2 s"), "{err}");
+
+    // A device emulator steps the plant at whatever intervals real time gives: no model.
+    let p = Params::defaults(&Ctf::INFO).with("dead_time", Shape::scalar(), &[0.5]);
+    let mut h = Harness::<Ctf>::without_fixed_period(&p, 0.2).unwrap();
     h.step().unwrap();
     assert_eq!(h.output(OUT_MODEL), &[0.0, 1.0, 0.2]);
+    h.period = 0.35;
+    h.step().expect("any period");
 }
 
 #[test]

@@ -2,9 +2,11 @@
 //! foreign and symbol-less libraries are refused with messages that say what differs.
 
 use multicon::ffi::plugin::{LoadError, PluginLibrary, PluginRegistry, library_file_name};
+use multicon_sdk::abi::MC_ABI_MINOR;
 use multicon_sdk::{Kind, Role, Shape};
-use multicon_tests::{MINIMAL_C_PLUGIN, build_c_plugin, build_gain_plugin};
+use multicon_tests::{Csv, MINIMAL_C_PLUGIN, build_c_plugin, build_gain_plugin, run_sim};
 use std::path::Path;
+use std::time::Duration;
 
 fn registry_with(dir: &Path) -> PluginRegistry {
     let mut path = vec![dir.to_path_buf()];
@@ -81,7 +83,8 @@ fn a_plugin_of_another_major_version_is_refused_with_both_versions() {
     let err = load_minimal(&["-DABI_MAJOR=2"]).expect_err("refused");
     assert!(matches!(err, LoadError::AbiMismatch { .. }), "{err}");
     let text = err.to_string();
-    assert!(text.contains("plugin was built for ABI 2.0, this host speaks ABI 1.0"), "{text}");
+    let expected = format!("plugin was built for ABI 2.{MC_ABI_MINOR}, this host speaks ABI 1.{MC_ABI_MINOR}");
+    assert!(text.contains(&expected), "{text}");
     assert!(text.contains("major versions differ"), "{text}");
     assert!(text.contains("libmulticon_act_minimal"), "the message names the file: {text}");
 }
@@ -89,14 +92,14 @@ fn a_plugin_of_another_major_version_is_refused_with_both_versions() {
 #[test]
 fn a_plugin_needing_a_newer_minor_is_refused() {
     let err = load_minimal(&["-DABI_MINOR=7"]).expect_err("refused").to_string();
-    assert!(err.contains("plugin needs ABI 1.7, this host speaks ABI 1.0"), "{err}");
+    assert!(err.contains(&format!("plugin needs ABI 1.7, this host speaks ABI 1.{MC_ABI_MINOR}")), "{err}");
 }
 
 #[test]
 fn a_descriptor_smaller_than_its_version_needs_is_refused() {
     let err = load_minimal(&["-DDESC_SIZE=16"]).expect_err("refused").to_string();
     let full = std::mem::size_of::<multicon_sdk::abi::McPluginDescriptor>();
-    assert!(err.contains(&format!("descriptor is 16 bytes but ABI 1.0 needs at least {full}")), "{err}");
+    assert!(err.contains(&format!("descriptor is 16 bytes but ABI 1.{MC_ABI_MINOR} needs at least {full}")), "{err}");
 }
 
 #[test]
@@ -129,4 +132,90 @@ fn a_library_whose_name_differs_from_its_file_is_refused() {
     build_c_plugin(MINIMAL_C_PLUGIN, "alpha", dir.path(), &["-DPLUGIN_NAME=\"beta\""]);
     let err = registry_with(dir.path()).get("alpha", dir.path()).expect_err("refused");
     assert!(err.contains("calls itself 'beta', not 'alpha'"), "{err}");
+}
+
+#[test]
+fn a_plugin_of_an_older_minor_still_loads() {
+    // Minor 1 only appended a field to McHost, which the host sizes: a minor-0 plugin is fine.
+    let lib = load_minimal(&["-DABI_MINOR=0"]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(lib.abi_minor, 0);
+}
+
+/// A C plugin that outputs the `McHost.period` its create saw (-1 if the host's struct is too
+/// short to hold it): the C header's layout and the host's value, through the ABI.
+const PERIOD_AT_CREATE: &str = r#"
+#include <stddef.h>
+#include <stdlib.h>
+#include "multicon.h"
+static const McPortDesc PORTS[] = {
+    {"period", MC_ROLE_OUTPUT, 0, {MC_KIND_SCALAR, 1, 1}, 0, "s", "McHost.period at create", NULL, 0},
+};
+static int32_t create(const McValue *p, size_t n, const McHost *h, void **out, McErrorBuf e) {
+    (void)p; (void)n; (void)e;
+    double *seen = malloc(sizeof *seen);
+    *seen = h->size >= offsetof(McHost, period) + sizeof(double) ? h->period : -1.0;
+    *out = seen;
+    return MC_OK;
+}
+static int32_t step(void *i, const McStepContext *c, McErrorBuf e) {
+    (void)e;
+    c->outputs[0].data[0] = *(const double *)i;
+    return MC_OK;
+}
+static void destroy(void *i) { free(i); }
+static const McPluginDescriptor D = {
+    .abi_major = MC_ABI_MAJOR, .abi_minor = MC_ABI_MINOR, .size = sizeof(McPluginDescriptor),
+    .port_desc_size = sizeof(McPortDesc), .name = "period", .version = "0.1.0",
+    .description = "reports the period it was created for", .ports = PORTS, .n_ports = 1,
+    .create = create, .step = step, .destroy = destroy,
+};
+const McPluginDescriptor *multicon_plugin_descriptor(void) { return &D; }
+"#;
+
+#[test]
+fn create_is_told_the_period_of_its_instances_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    build_c_plugin(PERIOD_AT_CREATE, "period", dir.path(), &[]);
+    let (fast, slow) = (dir.path().join("fast.csv"), dir.path().join("slow.csv"));
+    let config = format!(
+        r#"
+[[instance]]
+name = "in_fast"
+plugin = "period"
+alias = {{ period = "fast_period" }}
+
+[[instance]]
+name = "in_slow"
+plugin = "period"
+alias = {{ period = "slow_period" }}
+
+[[loop]]
+name = "fast"
+period = "250ms"
+tasks = ["in_fast"]
+
+[[loop]]
+name = "slow"
+period = 2
+tasks = ["in_slow"]
+
+[[historian]]
+file = "{}"
+loop = "fast"
+variables = ["fast_period"]
+
+[[historian]]
+file = "{}"
+loop = "slow"
+variables = ["slow_period"]
+"#,
+        fast.display(),
+        slow.display()
+    );
+    run_sim(&config, dir.path(), Duration::from_secs(4));
+    // Exact: 0.25 and 2 are binary fractions, passed as the same f64 the loop runs with.
+    let seen = |file: &Path, column: &str| Csv::read(file).column(column);
+    assert!(seen(&fast, "fast_period").iter().all(|&p| p == 0.25), "{:?}", seen(&fast, "fast_period"));
+    assert!(seen(&slow, "slow_period").iter().all(|&p| p == 2.0), "{:?}", seen(&slow, "slow_period"));
+    assert!(!seen(&slow, "slow_period").is_empty());
 }

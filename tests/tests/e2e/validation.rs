@@ -231,9 +231,7 @@ fn a_toml_syntax_error() {
 #[test]
 fn an_input_reading_a_variable_nothing_writes() {
     expect_error(
-        &GOOD
-            .replace("a = \"sp\"", "a = \"setpoint\"")
-            .replace("b = \"y\", y = \"u\" }", "b = \"y\", y = \"u\" } #!"),
+        &GOOD.replace("a = \"sp\"", "a = \"setpoint\"").replace("b = \"y\", y = \"u\" }", "b = \"y\", y = \"u\" } #!"),
         "reads 'setpoint', but nothing writes it",
     );
 }
@@ -253,9 +251,15 @@ fn a_historian_of_an_unknown_variable_or_loop() {
 #[test]
 fn a_library_from_an_older_abi_is_refused_at_the_plugin_line() {
     let dir = tempfile::tempdir().unwrap();
-    build_c_plugin(multicon_tests::MINIMAL_C_PLUGIN, "old", dir.path(), &["-DPLUGIN_NAME=\"old\"", "-DABI_MAJOR=0"]);
+    build_c_plugin(
+        multicon_tests::MINIMAL_C_PLUGIN,
+        "old",
+        dir.path(),
+        &["-DPLUGIN_NAME=\"old\"", "-DABI_MAJOR=0", "-DABI_MINOR=0"],
+    );
     let config = GOOD.replace("plugin = \"sum\"", "plugin = \"old\" #!");
-    expect_error_in(&config, "plugin was built for ABI 0.0, this host speaks ABI 1.0", dir.path());
+    let host = format!("this host speaks ABI 1.{}", multicon_sdk::abi::MC_ABI_MINOR);
+    expect_error_in(&config, &format!("plugin was built for ABI 0.0, {host}"), dir.path());
 }
 
 #[test]
