@@ -75,6 +75,9 @@ pub struct Config {
     /// Process I/O devices on serial lines (`[[serial]]`, see `io` and docs/serial.md).
     #[serde(default)]
     pub serial: Vec<SerialSection>,
+    /// Changes the run makes by itself at given times (`[[schedule]]`, see `schedule`).
+    #[serde(default)]
+    pub schedule: Vec<ScheduleSection>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -124,6 +127,18 @@ pub struct HistorianSection {
     /// Empty: every variable in the pool.
     #[serde(default)]
     pub variables: Vec<Spanned<String>>,
+}
+
+/// One `[[schedule]]` entry: at run time `at`, set parameters (`"instance.param" = value`) and
+/// switch loops' modes (`loop = "auto" | "manual"`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleSection {
+    pub at: Spanned<toml::Value>,
+    #[serde(default)]
+    pub set: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+    #[serde(default)]
+    pub mode: BTreeMap<Spanned<String>, Spanned<String>>,
 }
 
 /// Streaming to Rerun (see `recorder`): any of `save`, `spawn`, `connect`; none logs nothing.

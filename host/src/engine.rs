@@ -14,6 +14,7 @@ use crate::ffi::plugin::Tick;
 use crate::historian::Historian;
 use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
 use crate::pool::{Pool, Quality, VarId, Writer};
+use crate::schedule::ScheduledChange;
 use crate::wiring::{ClockKind, LoopPlan, System, Task};
 use multicon_sdk::Mode;
 use std::sync::Arc;
@@ -140,13 +141,16 @@ pub struct Engine {
     info: RunInfo,
     paused: bool,
     stop_requested: bool,
+    /// `[[schedule]]` entries in time order, and how many have been applied.
+    schedule: Vec<ScheduledChange>,
+    scheduled: usize,
 }
 
 impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
-        let System { pool, loops: plans, historians: mut historian_plans, name, source, .. } = system;
+        let System { pool, loops: plans, historians: mut historian_plans, name, source, schedule, .. } = system;
         if let Some(path) = csv_override {
             match historian_plans.first_mut() {
                 Some(h) => h.file = path.to_path_buf(),
@@ -172,7 +176,17 @@ impl Engine {
             simulated: true,
         };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
-        Ok(Engine { pool, loops, historians, observers: Vec::new(), info, paused: false, stop_requested: false })
+        Ok(Engine {
+            pool,
+            loops,
+            historians,
+            observers: Vec::new(),
+            info,
+            paused: false,
+            stop_requested: false,
+            schedule,
+            scheduled: 0,
+        })
     }
 
     /// Add an observer; it sees the run from its start.
@@ -227,6 +241,7 @@ impl Engine {
                 }
             }
             time = due_ns as f64 / 1e9;
+            self.apply_schedule(due_ns);
             for d in drivers.iter_mut() {
                 d.before_tick(self, li, time);
             }
@@ -352,6 +367,38 @@ impl Engine {
         Ok(())
     }
 
+    /// Apply the `[[schedule]]` entries due at or before the tick boundary `due_ns` (ns of run
+    /// time), in order: each entry's parameters as one atomic set, then its modes. A set the
+    /// plugin refuses is logged with the entry's place; the run goes on.
+    fn apply_schedule(&mut self, due_ns: u128) {
+        while let Some(entry) = self.schedule.get(self.scheduled)
+            && entry.at.as_nanos() <= due_ns
+        {
+            let entry = entry.clone();
+            self.scheduled += 1;
+            let at = entry.at.as_secs_f64();
+            if !entry.set.is_empty() {
+                let what: Vec<String> = entry
+                    .set
+                    .iter()
+                    .map(|c| match c.data.as_slice() {
+                        [v] => format!("{}.{} = {v}", c.instance, c.param),
+                        data => format!("{}.{} = {data:?}", c.instance, c.param),
+                    })
+                    .collect();
+                match self.set_params(&entry.set) {
+                    Ok(()) => tracing::info!("schedule ({}) at {at} s: {}", entry.origin, what.join(", ")),
+                    Err(e) => tracing::error!("schedule ({}) at {at} s: refused, nothing changed: {e}", entry.origin),
+                }
+            }
+            for &(li, mode) in &entry.modes {
+                let (name, to) = (&self.loops[li].plan.name, if mode == Mode::Auto { "auto" } else { "manual" });
+                tracing::info!("schedule ({}) at {at} s: loop '{name}' to {to}", entry.origin);
+                self.set_loop_mode(li, mode);
+            }
+        }
+    }
+
     /// Loop, task and port of an instance's parameter, with its pool variable; checks the size.
     fn locate_param(&self, c: &ParamChange) -> Result<(usize, usize, usize, VarId), String> {
         for (li, l) in self.loops.iter().enumerate() {
@@ -388,6 +435,7 @@ impl Engine {
     /// the loop index and the tick's nominal time.
     pub fn step_next(&mut self) -> Option<(usize, f64)> {
         let (li, due_ns) = self.next_due()?;
+        self.apply_schedule(due_ns);
         self.run_tick(li);
         Some((li, due_ns as f64 / 1e9))
     }

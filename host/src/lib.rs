@@ -6,7 +6,8 @@
 //! - [`config`], [`diag`], [`duration`]: the config as written, with places for errors.
 //! - [`pool`]: named variables of any shape.
 //! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
-//! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs.
+//! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs, and
+//!   applies the config's [`schedule`].
 //! - [`recorder`]: an observer streaming a run to Rerun, off the control path.
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
@@ -30,6 +31,7 @@ pub mod observe;
 pub mod pool;
 mod progress;
 pub mod recorder;
+pub mod schedule;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -81,6 +81,8 @@ pub struct System {
     pub serial: Vec<crate::io::settings::DeviceSettings>,
     /// Instances in no loop (created and checked, never stepped).
     pub idle: Vec<Instance>,
+    /// `[[schedule]]` entries, in time order.
+    pub schedule: Vec<crate::schedule::ScheduledChange>,
 }
 
 impl System {
@@ -167,11 +169,34 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
     let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
+    let idle_names: HashSet<&str> = idle.iter().map(|i| i.name.as_str()).collect();
+    let failed: HashSet<&str> = config
+        .instances
+        .iter()
+        .map(|i| i.name.get_ref().as_str())
+        .filter(|n| !idle_names.contains(n) && !loops.iter().flat_map(|l| &l.tasks).any(|t| t.instance.name == *n))
+        .collect();
+    let built =
+        crate::schedule::Built { loops: &loops, pool: &pool, idle: &idle_names, failed: &failed, source: &source };
+    let schedule = crate::schedule::plan(&config.schedule, &built, &mut r);
     for i in &idle {
         tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
     }
     r.finish(())?;
-    Ok(System { name, source, pool, loops, historians, clock, duration: run_duration, rerun, zenoh, serial, idle })
+    Ok(System {
+        name,
+        source,
+        pool,
+        loops,
+        historians,
+        clock,
+        duration: run_duration,
+        rerun,
+        zenoh,
+        serial,
+        idle,
+        schedule,
+    })
 }
 
 fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
@@ -187,7 +212,8 @@ fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
 }
 
 /// A duration given as seconds or as a string like "100ms".
-fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
+/// A duration written as seconds or as a string like "100ms", or an error at its place.
+pub(crate) fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
     parse_duration_value(value.get_ref(), what).map_err(|e| r.error(value.span(), e)).ok()
 }
 
@@ -443,7 +469,7 @@ fn number(value: &toml::Value) -> Result<f64, String> {
         toml::Value::Integer(i) => Ok(*i as f64),
         toml::Value::Float(f) if f.is_finite() => Ok(*f),
         toml::Value::Float(f) => Err(format!("expected a finite number, got {f}")),
-        other => Err(format!("expected a number, got a {}", other.type_str())),
+        other => Err(format!("expected a number, got {}", a_type(other))),
     }
 }
 
@@ -461,13 +487,13 @@ fn numbers(value: &toml::Value) -> Result<Vec<f64>, String> {
         toml::Value::Array(a) => {
             a.iter().enumerate().map(|(i, x)| number(x).map_err(|e| format!("element {i}: {e}"))).collect()
         }
-        other => Err(format!("expected an array of numbers, got a {}", other.type_str())),
+        other => Err(format!("expected an array of numbers, got {}", a_type(other))),
     }
 }
 
 fn matrix(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Array(rows) = value else {
-        return Err(format!("expected an array of rows, got a {}", value.type_str()));
+        return Err(format!("expected an array of rows, got {}", a_type(value)));
     };
     let mut data = Vec::new();
     let mut cols = None;
@@ -483,7 +509,7 @@ fn matrix(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
 
 fn transfer_function(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Table(t) = value else {
-        return Err(format!("expected {{ num = [...], den = [...], ts = seconds }}, got a {}", value.type_str()));
+        return Err(format!("expected {{ num = [...], den = [...], ts = seconds }}, got {}", a_type(value)));
     };
     if let Some(k) = t.keys().find(|k| !matches!(k.as_str(), "num" | "den" | "ts")) {
         return Err(format!("unknown key '{k}' in a transfer function (expected num, den, ts)"));
@@ -842,4 +868,11 @@ fn plan_historians(
         }
     }
     plans
+}
+
+/// A TOML value's type with its article, for messages: "an array", "a string".
+fn a_type(value: &toml::Value) -> String {
+    let t = value.type_str();
+    let article = if t.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
+    format!("{article} {t}")
 }

@@ -102,3 +102,46 @@ fn a_stale_input_holds_its_task_and_puts_the_loop_in_manual() {
     e.set_loop_mode(0, Mode::Auto);
     assert_eq!(value(&e, "l.mode"), 1.0);
 }
+
+#[test]
+fn a_schedule_applies_at_the_first_tick_boundary_at_or_after_its_time() {
+    let schedule = r#"
+[[schedule]]
+at = "4s"
+set = { "s.ka" = 10.0, "s.lo" = 5.0, "s.hi" = 1.0 }   # the plugin refuses lo > hi: nothing changes
+
+[[schedule]]
+at = 2
+set = { "s.ka" = 3.0, "s.bias" = 0.5 }
+
+[[schedule]]
+at = 2.5
+mode = { l = "manual" }
+
+[[schedule]]
+at = 5
+mode = { l = "auto" }
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(&format!("{CONFIG}{schedule}"), dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let mut e = Engine::new(system, None).unwrap();
+    let mut seen = Vec::new();
+    for _ in 0..7 {
+        let (_, time) = e.step_next().unwrap();
+        seen.push((time, value(&e, "out"), value(&e, "s.ka"), value(&e, "l.mode")));
+    }
+    let expected = [
+        (0.0, 1.0, 1.0, 1.0),
+        (1.0, 1.0, 1.0, 1.0),
+        // Before the tick at t = 2: both parameters at once.
+        (2.0, 3.5, 3.0, 1.0),
+        // 2.5 s falls between ticks: the tick at 3 s is the first at or after it.
+        (3.0, 3.5, 3.0, 0.0),
+        // The refused set changes nothing, ka included.
+        (4.0, 3.5, 3.0, 0.0),
+        (5.0, 3.5, 3.0, 1.0),
+        (6.0, 3.5, 3.0, 1.0),
+    ];
+    assert_eq!(seen, expected);
+    assert_eq!(value(&e, "s.lo"), f64::NEG_INFINITY);
+}

@@ -97,11 +97,13 @@ fn step_response(e_after_step: &[f64], step: f64, min: f64) -> StepResponse {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Fig. 2.8: PI + Smith predictor, thermocouple 1 -> 2 -> 3, model fixed at #1.
+// Fig. 2.8: PI + Smith predictor, thermocouple 1 -> 2 -> 3, model fixed at #1; kf = 0 for the
+// first 450 periods, 0.95 from then on (one run, as in the thesis).
 
-/// Sample indices (T = 8 s) of the fig2_8 schedule: thermocouple k from SEGMENT*(k-1); in each
-/// segment the setpoint is up (+2 degC) from +10 to +80 periods.
+/// Sample indices (T = 8 s) of the fig2_8 schedule: each half runs thermocouple k from
+/// SEGMENT*(k-1); in each segment the setpoint is up (+2 degC) from +10 to +80 periods.
 const SEGMENT: usize = 150;
+const HALF: usize = 3 * SEGMENT;
 const UP: usize = 10;
 const DOWN: usize = 80;
 
@@ -114,63 +116,74 @@ struct Fig28 {
     settled_rms: [f64; 3],
 }
 
-fn fig2_8(name: &str) -> Fig28 {
-    let csv = run_shipped(name, as_is);
-    let e = error(&csv, "y", "sp");
-    let tc = csv.column("tc");
-    assert_eq!((tc[SEGMENT - 1], tc[SEGMENT], tc[2 * SEGMENT], tc[3 * SEGMENT - 1]), (1.0, 2.0, 3.0, 3.0));
-    let segment = |k: usize| &e[k * SEGMENT..(k + 1) * SEGMENT];
-    let fig = Fig28 {
-        iae: [0, 1, 2].map(|k| iae(&segment(k)[UP..])),
-        // Half-cycles below 0.1 degC (5 % of the step, 5 noise standard deviations) are noise.
-        response: (0..3).map(|k| step_response(&segment(k)[UP..DOWN], 2.0, 0.1)).collect(),
-        settled_rms: [0, 1, 2].map(|k| rms(&segment(k)[DOWN - 10..DOWN])),
+/// The shipped run, cut in its two halves: (kf = 0, kf = 0.95).
+fn fig2_8() -> (Fig28, Fig28) {
+    let csv = run_shipped("fig2_8", as_is);
+    let (e, tc, kf) = (error(&csv, "y", "sp"), csv.column("tc"), csv.column("smith.kf"));
+    assert_eq!(e.len(), 2 * HALF);
+    assert!(kf[..HALF].iter().all(|&k| k == 0.0) && kf[HALF..].iter().all(|&k| k == 0.95), "the schedule");
+    let half = |h: usize, kf: f64| {
+        let at = |k: usize| h * HALF + k * SEGMENT;
+        assert_eq!((tc[at(1) - 1], tc[at(1)], tc[at(2)], tc[at(3) - 1]), (1.0, 2.0, 3.0, 3.0));
+        let segment = |k: usize| &e[at(k)..at(k + 1)];
+        let fig = Fig28 {
+            iae: [0, 1, 2].map(|k| iae(&segment(k)[UP..])),
+            // Half-cycles below 0.1 degC (5 % of the step, 5 noise standard deviations) are noise.
+            response: (0..3).map(|k| step_response(&segment(k)[UP..DOWN], 2.0, 0.1)).collect(),
+            settled_rms: [0, 1, 2].map(|k| rms(&segment(k)[DOWN - 10..DOWN])),
+        };
+        for (k, r) in fig.response.iter().enumerate() {
+            eprintln!(
+                "fig2_8, kf = {kf}: thermocouple {}: IAE {:.1} degC·samples, overshoot {:.0} %, decay ratio {:.2}, settled RMS {:.3} degC",
+                k + 1,
+                fig.iae[k],
+                100.0 * r.overshoot,
+                r.decay_ratio,
+                fig.settled_rms[k]
+            );
+        }
+        fig
     };
-    for (k, r) in fig.response.iter().enumerate() {
-        eprintln!(
-            "{name}: thermocouple {}: IAE {:.1} degC·samples, overshoot {:.0} %, decay ratio {:.2}, settled RMS {:.3} degC",
-            k + 1,
-            fig.iae[k],
-            100.0 * r.overshoot,
-            r.decay_ratio,
-            fig.settled_rms[k]
-        );
-    }
-    fig
+    (half(0, 0.0), half(1, 0.95))
 }
 
 #[test]
-fn fig2_8_without_residual_filter_the_loop_degrades_to_marginal_stability_at_thermocouple_3() {
-    let fig = fig2_8("fig2_8");
-    // Tuned for #1 (no mismatch): a well damped response. Measured: no overshoot above the 0.1 degC
-    // noise threshold, no second swing.
-    assert!(fig.response[0].overshoot < 0.1 && fig.response[0].decay_ratio < 0.25, "thermocouple 1");
+fn fig2_8_the_residual_filter_turns_a_marginally_stable_loop_into_a_settling_one() {
+    let (without, with) = fig2_8();
+    // Without the filter. Tuned for #1 (no mismatch): a well damped response. Measured: no
+    // overshoot above the 0.1 degC noise threshold, no second swing.
+    assert!(without.response[0].overshoot < 0.1 && without.response[0].decay_ratio < 0.25, "thermocouple 1");
     // "The performance of the servo control worsens" as the delay grows. Measured IAE 35.9, 66.2, 116.7.
-    assert!(fig.iae[0] < fig.iae[1] && fig.iae[1] < fig.iae[2], "IAE {:?}", fig.iae);
+    assert!(without.iae[0] < without.iae[1] && without.iae[1] < without.iae[2], "IAE {:?}", without.iae);
     // "For thermocouple #3 ... only marginally stable": the oscillation does not decay. A quarter-
     // decay tuning has a decay ratio of 0.25; 0.8 and above is an oscillation that barely decays or
     // grows. Measured 1.17 (+1.75, then +2.05 degC one period later), overshoot 88 %.
-    let tc3 = &fig.response[2];
+    let tc3 = &without.response[2];
     assert!(tc3.decay_ratio > 0.8, "decay ratio {:.2}", tc3.decay_ratio);
     assert!(tc3.overshoot > 0.5, "overshoot {:.2}", tc3.overshoot);
     // Still swinging when the setpoint comes back: RMS 1.1 degC over those 10 periods.
-    assert!(fig.settled_rms[2] > 0.5, "{}", fig.settled_rms[2]);
-}
+    assert!(without.settled_rms[2] > 0.5, "{}", without.settled_rms[2]);
 
-#[test]
-fn fig2_8_with_kf_095_the_thermocouple_3_response_settles() {
-    let fig = fig2_8("fig2_8_kf095");
-    let tc3 = &fig.response[2];
-    // "Marked improvement for the thermocouple #3 case": measured overshoot 13 %, no second swing
-    // above the noise (decay ratio 0), against 88 % and 1.17 with kf = 0.
+    // With kf = 0.95 from period 450. "Marked improvement for the thermocouple #3 case":
+    // measured overshoot 13 %, no second swing above the noise (decay ratio 0).
+    let tc3 = &with.response[2];
     assert!(tc3.overshoot < 0.25, "overshoot {:.2}", tc3.overshoot);
     assert!(tc3.decay_ratio < 0.25, "decay ratio {:.2}", tc3.decay_ratio);
     // Within a 0.1 degC band (5 % of the step) 60 periods after the step; the measurement noise
-    // alone is 0.02 degC RMS. Measured 0.057 degC (1.1 with kf = 0).
-    assert!(fig.settled_rms[2] < 0.1, "settled RMS {:.3}", fig.settled_rms[2]);
-    // Filtering costs nothing with the right model: thermocouple 1 as good as without the filter
-    // (IAE within 10 % of kf = 0's 35.9; measured 36.3).
-    assert!(fig.iae[0] < 1.1 * 35.9, "IAE {:.1}", fig.iae[0]);
+    // alone is 0.02 degC RMS. Measured 0.057 degC.
+    assert!(with.settled_rms[2] < 0.1, "settled RMS {:.3}", with.settled_rms[2]);
+    // With the right model the filter costs nothing: thermocouple 1 again without overshoot or a
+    // second swing, settled to the noise (measured 0.018 degC RMS). Its IAE (25.7) is not
+    // comparable with the first half's 35.9: the segment starts where thermocouple 3's swing
+    // left the tank, 0.5 degC above the setpoint when it steps.
+    let tc1 = &with.response[0];
+    assert!(
+        tc1.overshoot < 0.1 && tc1.decay_ratio < 0.25,
+        "thermocouple 1: {:.2}, {:.2}",
+        tc1.overshoot,
+        tc1.decay_ratio
+    );
+    assert!(with.settled_rms[0] < 0.05, "settled RMS {:.3}", with.settled_rms[0]);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -297,3 +297,50 @@ tasks = ["one"]
         "is a vector[2] but 's' is a scalar",
     );
 }
+
+/// GOOD with a `[[schedule]]` entry of the given lines (the #! marker among them).
+fn with_schedule(lines: &str) -> String {
+    format!("{GOOD}\n[[schedule]]\n{lines}\n")
+}
+
+#[test]
+fn schedule_entries_name_what_they_change_correctly() {
+    let cases = [
+        ("at = 10\nset = { \"nope.kc\" = 1.0 } #!", "schedule: unknown instance 'nope'"),
+        ("at = 10\nset = { \"plant.kc\" = 1.0 } #!", "'plant' (tf) has no parameter 'kc' (parameters: num, den"),
+        ("at = 10\nset = { \"sp.prbs_order\" = 3 } #!", "sp.prbs_order is fixed once the instance is created"),
+        ("at = 10\nset = { \"err.ka\" = [1.0, 2.0] } #!", "schedule: err.ka: expected a number, got an array"),
+        ("at = 10\nset = { kc = 1.0 } #!", "'kc' is not INSTANCE.PARAMETER"),
+        ("at = 10\nmode = { mian = \"auto\" } #!", "schedule: unknown loop 'mian' (loops: main)"),
+        ("at = 10\nmode = { main = \"on\" } #!", "a loop's mode is \"auto\" or \"manual\", not \"on\""),
+        ("at = \"soon\" #!\nmode = { main = \"auto\" }", "schedule.at"),
+        ("at = 10 #!", "a schedule entry needs `set` or `mode`"),
+        ("at = 10\nset = { \"err.ka\" = 1.0 }\nwhen = 3 #!", "unknown field `when`"),
+    ];
+    for (lines, needle) in cases {
+        expect_error(&with_schedule(lines), needle);
+    }
+}
+
+#[test]
+fn a_schedule_entry_for_an_instance_in_no_loop_is_refused() {
+    let config = GOOD.replace("tasks = [\"sp\", \"plant\", \"err\"]", "tasks = [\"sp\", \"plant\"]")
+        + "\n[[schedule]]\nat = 1\nset = { \"err.ka\" = 2.0 } #!\n";
+    expect_error(&config, "instance 'err' is in no loop");
+}
+
+#[test]
+fn a_good_schedule_is_planned_in_time_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = with_schedule("at = \"20s\"\nset = { \"err.ka\" = 2.0, \"err.bias\" = 1 }")
+        + "\n[[schedule]]\nat = 5\nmode = { main = \"manual\" }\n";
+    let system = build(&config, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let times: Vec<f64> = system.schedule.iter().map(|s| s.at.as_secs_f64()).collect();
+    assert_eq!(times, [5.0, 20.0]);
+    let later = &system.schedule[1];
+    let set: Vec<(&str, &str, &[f64])> =
+        later.set.iter().map(|c| (c.instance.as_str(), c.param.as_str(), c.data.as_slice())).collect();
+    assert_eq!(set, [("err", "bias", &[1.0][..]), ("err", "ka", &[2.0][..])]);
+    let line = config.lines().position(|l| l == "at = \"20s\"").unwrap() + 1;
+    assert!(later.origin.ends_with(&format!("test.toml:{line}")), "{} (line {line})", later.origin);
+}

@@ -160,7 +160,7 @@ fn set_is_checked_and_atomic_and_mode_pause_resume_quit_act_on_the_host() {
         (vec!["set", "pi.nope", "1"], "instance 'pi' (pid) has no parameter 'nope' (parameters: kc, ki"),
         (vec!["set", "pi.u", "1"], "pi.u is an output and read-only"),
         (vec!["set", "nobody.kc", "1"], "no running instance 'nobody'"),
-        (vec!["set", "pi.kc", "[1, 2]"], "pi.kc: expected a number, got a array"),
+        (vec!["set", "pi.kc", "[1, 2]"], "pi.kc: expected a number, got an array"),
         (vec!["set", "pi.kc", "fast"], "'fast' is not a value"),
         (vec!["set", "plant.seed", "3"], "plant.seed is fixed once the instance is created"),
         (vec!["mode", "nosuch", "auto"], "host 'ophost' has no loop 'nosuch' (loops: main, fast)"),
