@@ -89,6 +89,30 @@ impl PortSpec {
         self.fixed = true;
         self
     }
+
+    /// Parameter `num` of a rational filter z^-d N(z^-1)/D(z^-1), as the workspace's filters
+    /// declare it (`.describe` again to name it for the plugin, e.g. a model's B).
+    pub const fn z_numerator() -> PortSpec {
+        PortSpec::parameter("num", Shape::vector(0))
+            .default(&[1.0])
+            .describe("numerator N(z^-1), ascending powers of z^-1 (order fixed once created)")
+    }
+
+    /// Parameter `den` of a rational filter z^-d N(z^-1)/D(z^-1).
+    pub const fn z_denominator() -> PortSpec {
+        PortSpec::parameter("den", Shape::vector(0))
+            .default(&[1.0])
+            .describe("denominator D(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed once created)")
+    }
+
+    /// Parameter `delay` of a rational filter z^-d N(z^-1)/D(z^-1): whole samples, fixed.
+    pub const fn delay_samples() -> PortSpec {
+        PortSpec::parameter("delay", Shape::scalar())
+            .unit("samples")
+            .default(&[0.0])
+            .fixed()
+            .describe("pure delay d in samples")
+    }
 }
 
 /// What a plugin says about itself.

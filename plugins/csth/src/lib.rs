@@ -21,16 +21,15 @@
 //! outputs the measurements at t_k. The controller then sees exactly the ZOH model on `model`.
 //! Before t = 0 the heater rests at the nominal point; inputs read at tick 0 are ignored.
 
+use multicon_control::MeasurementNoise;
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 
-mod noise;
 pub mod pipe;
 pub mod tank;
 #[cfg(test)]
 mod tests;
 pub mod thermocouples;
 
-use noise::MeasurementNoise;
 use pipe::{Interval, TankAndPipe};
 use tank::{OperatingPoint, Tank};
 use thermocouples::{Thermocouples, model_values};
@@ -202,8 +201,10 @@ impl Act for Csth {
             line,
             thermocouples,
             nominal,
-            temperature_noise: MeasurementNoise::new(params.scalar("noise_std")?, seed, 0)?,
-            flow_noise: MeasurementNoise::new(params.scalar("flow_noise_std")?, seed, 1)?,
+            temperature_noise: MeasurementNoise::new(params.scalar("noise_std")?, seed, 0)
+                .map_err(|e| format!("noise_std: {e}"))?,
+            flow_noise: MeasurementNoise::new(params.scalar("flow_noise_std")?, seed, 1)
+                .map_err(|e| format!("flow_noise_std: {e}"))?,
             model_period,
             model_shape: Shape::transfer_function(1, 1),
             models: Vec::new(),
@@ -259,8 +260,8 @@ impl Act for Csth {
                 }
                 self.line.tank.inlet_temperature = v;
             }
-            PORT_NOISE => self.temperature_noise.set_std(v)?,
-            PORT_FLOW_NOISE => self.flow_noise.set_std(v)?,
+            PORT_NOISE => self.temperature_noise.set_std(v).map_err(|e| format!("noise_std: {e}"))?,
+            PORT_FLOW_NOISE => self.flow_noise.set_std(v).map_err(|e| format!("flow_noise_std: {e}"))?,
             _ => return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
         }
         Ok(())

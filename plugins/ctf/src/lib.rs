@@ -30,15 +30,13 @@
 //! another period. Stepped at no fixed period (a device emulator in real time) it has no model
 //! and the output holds 0/1.
 
-use multicon_control::ContinuousTf;
+use multicon_control::{ContinuousTf, MeasurementNoise};
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 
-mod noise;
 mod sampled;
 #[cfg(test)]
 mod tests;
 
-use noise::MeasurementNoise;
 use sampled::{SampledPlant, folded_model};
 
 const IN_U: usize = 0;
@@ -161,7 +159,8 @@ impl Act for Ctf {
             dead_time,
             u0: params.scalar("u0")?,
             y0: params.scalar("y0")?,
-            noise: MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64)?,
+            noise: MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64, 0)
+                .map_err(|e| format!("noise_std: {e}"))?,
             model_period,
             model_shape: Shape::transfer_function(1, 1),
             sampled: None,
@@ -228,7 +227,7 @@ impl Act for Ctf {
             }
             PORT_U0 => self.u0 = v,
             PORT_Y0 => self.y0 = v,
-            PORT_NOISE => self.noise.set_std(v)?,
+            PORT_NOISE => self.noise.set_std(v).map_err(|e| format!("noise_std: {e}"))?,
             _ => return Err(format!("parameter '{name}' cannot be changed on line")),
         }
         Ok(())

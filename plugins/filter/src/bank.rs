@@ -64,18 +64,8 @@ impl FilterBank {
 
     /// New coefficients of the same orders, every element keeping its histories.
     pub fn set_coefficients(&mut self, num: &[f64], den: &[f64]) -> Result<(), String> {
-        let old = self.prototype();
-        if num.len() != old.num().len() || den.len() != old.den().len() {
-            return Err("the order of num and den is fixed once created".into());
-        }
-        let new = Filter::new(num, den, old.delay()).map_err(control_error)?;
-        let mut filters = Vec::with_capacity(self.filters.len());
-        for f in &self.filters {
-            let mut g = new.clone();
-            g.set_state(&f.state()).map_err(control_error)?;
-            filters.push(g);
-        }
-        self.filters = filters;
+        let filters = self.filters.iter().map(|f| f.with_coefficients(num, den)).collect::<Result<_, _>>();
+        self.filters = filters.map_err(control_error)?;
         Ok(())
     }
 

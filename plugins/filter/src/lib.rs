@@ -22,6 +22,7 @@ mod bank;
 mod tests;
 
 use bank::FilterBank;
+use multicon_control::{Coefficients, Polynomial};
 use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 
 const IN_U: usize = 0;
@@ -37,9 +38,8 @@ const PORT_MANUAL_HOLD: usize = 7;
 
 pub struct FilterAct {
     bank: FilterBank,
-    /// The coefficients as given (the filters keep them divided by den[0]).
-    num: Vec<f64>,
-    den: Vec<f64>,
+    /// The coefficients as given, for changing one polynomial on line.
+    given: Coefficients,
     manual_hold: bool,
     /// The `model` output's value, built for the sample time `model_period` (NaN: rebuild).
     model: Vec<f64>,
@@ -66,17 +66,9 @@ impl Act for FilterAct {
             PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
             PortSpec::output("model", Shape::transfer_function(0, 0))
                 .describe("the filter z^-d N/D (delay folded into the numerator)"),
-            PortSpec::parameter("num", Shape::vector(0))
-                .default(&[1.0])
-                .describe("numerator N(z^-1), ascending powers of z^-1 (order fixed)"),
-            PortSpec::parameter("den", Shape::vector(0))
-                .default(&[1.0])
-                .describe("denominator D(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
-            PortSpec::parameter("delay", Shape::scalar())
-                .unit("samples")
-                .default(&[0.0])
-                .fixed()
-                .describe("pure delay d in samples"),
+            PortSpec::z_numerator(),
+            PortSpec::z_denominator(),
+            PortSpec::delay_samples(),
             PortSpec::parameter("n", Shape::scalar()).default(&[1.0]).fixed().describe("number of signals, >= 1"),
             PortSpec::parameter("manual_hold", Shape::flag())
                 .default(&[0.0])
@@ -92,7 +84,8 @@ impl Act for FilterAct {
         }
         let bank = FilterBank::new(&num, &den, params.count("delay")?, n)?;
         let manual_hold = params.flag("manual_hold")?;
-        Ok(FilterAct { bank, num, den, manual_hold, model: Vec::new(), model_period: f64::NAN })
+        let given = Coefficients::new(&num, &den);
+        Ok(FilterAct { bank, given, manual_hold, model: Vec::new(), model_period: f64::NAN })
     }
 
     fn port_shape(&self, port: usize) -> Option<Shape> {
@@ -140,13 +133,10 @@ impl Act for FilterAct {
     fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
         match port {
             PORT_NUM | PORT_DEN => {
-                let (num, den) = if port == PORT_NUM {
-                    (value.as_slice(), &self.den[..])
-                } else {
-                    (&self.num[..], value.as_slice())
-                };
-                self.bank.set_coefficients(num, den)?;
-                (self.num, self.den) = (num.to_vec(), den.to_vec());
+                let which = if port == PORT_NUM { Polynomial::Num } else { Polynomial::Den };
+                let given = self.given.replacing(which, value.as_slice());
+                self.bank.set_coefficients(&given.num, &given.den)?;
+                self.given = given;
                 self.model_period = f64::NAN;
                 Ok(())
             }

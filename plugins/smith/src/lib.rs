@@ -25,6 +25,7 @@ mod predictor;
 #[cfg(test)]
 mod tests;
 
+use multicon_control::{Coefficients, Polynomial};
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 use predictor::SmithPredictor;
 
@@ -41,9 +42,8 @@ const PORT_ENABLED: usize = 9;
 
 pub struct Smith {
     predictor: SmithPredictor,
-    /// The model as given (the filter keeps it divided by den[0]); for changing one of the two.
-    num: Vec<f64>,
-    den: Vec<f64>,
+    /// The model as given, for changing one polynomial on line.
+    model: Coefficients,
     enabled: bool,
 }
 
@@ -62,17 +62,10 @@ impl Act for Smith {
                 .describe("y - B/A z^-d u: measurement minus model with delay"),
             PortSpec::output("gf", Shape::transfer_function(1, 2))
                 .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),
-            PortSpec::parameter("num", Shape::vector(0))
-                .default(&[1.0])
-                .describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
-            PortSpec::parameter("den", Shape::vector(0))
-                .default(&[1.0])
+            PortSpec::z_numerator().describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
+            PortSpec::z_denominator()
                 .describe("model denominator A(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
-            PortSpec::parameter("delay", Shape::scalar())
-                .unit("samples")
-                .default(&[0.0])
-                .fixed()
-                .describe("model delay d in samples"),
+            PortSpec::delay_samples().describe("model delay d in samples"),
             PortSpec::parameter("kf", Shape::scalar())
                 .default(&[0.0])
                 .describe("residual filter constant, 0 <= kf < 1"),
@@ -83,7 +76,7 @@ impl Act for Smith {
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
         let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
         let predictor = SmithPredictor::new(&num, &den, params.count("delay")?, params.scalar("kf")?)?;
-        Ok(Smith { predictor, num, den, enabled: params.flag("enabled")? })
+        Ok(Smith { predictor, model: Coefficients::new(&num, &den), enabled: params.flag("enabled")? })
     }
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
@@ -103,13 +96,10 @@ impl Act for Smith {
     fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
         match port {
             PORT_NUM | PORT_DEN => {
-                let (num, den) = if port == PORT_NUM {
-                    (value.as_slice(), &self.den[..])
-                } else {
-                    (&self.num[..], value.as_slice())
-                };
-                self.predictor.set_model(num, den)?;
-                (self.num, self.den) = (num.to_vec(), den.to_vec());
+                let which = if port == PORT_NUM { Polynomial::Num } else { Polynomial::Den };
+                let model = self.model.replacing(which, value.as_slice());
+                self.predictor.set_model(&model.num, &model.den)?;
+                self.model = model;
                 Ok(())
             }
             PORT_KF => self.predictor.set_kf(value.scalar()),

@@ -89,12 +89,7 @@ impl SmithPredictor {
 
     /// Change the model's coefficients (same orders) on line, keeping its histories.
     pub fn set_model(&mut self, num: &[f64], den: &[f64]) -> Result<(), String> {
-        if num.len() != self.model.num().len() || den.len() != self.model.den().len() {
-            return Err("the order of num and den is fixed once created".into());
-        }
-        let mut model = Filter::new(num, den, 0).map_err(control_error)?;
-        model.set_state(&self.model.state()).map_err(control_error)?;
-        self.model = model;
+        self.model = self.model.with_coefficients(num, den).map_err(control_error)?;
         Ok(())
     }
 

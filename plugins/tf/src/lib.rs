@@ -4,11 +4,8 @@
 //! deviation `noise_std` from a ChaCha8 generator seeded with `seed` (portable and stable across
 //! platforms, so a seeded run is reproducible bit for bit).
 
-use multicon_control::Filter;
+use multicon_control::{Coefficients, Filter, MeasurementNoise, Polynomial};
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
 
 const IN_U: usize = 0;
 const OUT_Y: usize = 0;
@@ -21,12 +18,9 @@ const PORT_MODEL: usize = 2;
 
 pub struct Tf {
     filter: Filter,
-    /// The coefficients as given (the filter keeps them divided by den[0]).
-    num: Vec<f64>,
-    den: Vec<f64>,
-    noise_std: f64,
-    seed: u64,
-    rng: ChaCha8Rng,
+    /// The coefficients as given, for changing one polynomial on line.
+    given: Coefficients,
+    noise: MeasurementNoise,
     /// The model as a transfer-function value: delay folded into the numerator, sample time.
     model: Vec<f64>,
     /// Sample time the model value was built for; NaN forces a rebuild.
@@ -51,17 +45,9 @@ impl Act for Tf {
             PortSpec::output("y", Shape::scalar()).describe("output, noise included"),
             PortSpec::output("model", Shape::transfer_function(0, 0))
                 .describe("the model z^-d N/D (delay folded into the numerator)"),
-            PortSpec::parameter("num", Shape::vector(0))
-                .default(&[1.0])
-                .describe("numerator N(z^-1), ascending powers of z^-1"),
-            PortSpec::parameter("den", Shape::vector(0))
-                .default(&[1.0])
-                .describe("denominator D(z^-1), ascending powers of z^-1; den[0] != 0"),
-            PortSpec::parameter("delay", Shape::scalar())
-                .unit("samples")
-                .default(&[0.0])
-                .fixed()
-                .describe("pure delay d in samples"),
+            PortSpec::z_numerator(),
+            PortSpec::z_denominator(),
+            PortSpec::delay_samples(),
             PortSpec::parameter("noise_std", Shape::scalar())
                 .default(&[0.0])
                 .describe("standard deviation of white output noise"),
@@ -72,21 +58,9 @@ impl Act for Tf {
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
         let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
         let filter = Filter::new(&num, &den, params.count("delay")?).map_err(|e| e.to_string())?;
-        let noise_std = params.scalar("noise_std")?;
-        if noise_std < 0.0 {
-            return Err(format!("noise_std must be >= 0, got {noise_std}"));
-        }
-        let seed = params.count("seed")? as u64;
-        Ok(Tf {
-            model: Vec::new(),
-            model_period: f64::NAN,
-            filter,
-            num,
-            den,
-            noise_std,
-            seed,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-        })
+        let noise = MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64, 0)
+            .map_err(|e| format!("noise_std: {e}"))?;
+        Ok(Tf { model: Vec::new(), model_period: f64::NAN, filter, given: Coefficients::new(&num, &den), noise })
     }
 
     fn port_shape(&self, port: usize) -> Option<Shape> {
@@ -99,11 +73,7 @@ impl Act for Tf {
     }
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
-        let mut y = self.filter.step(ctx.scalar(IN_U));
-        if self.noise_std > 0.0 {
-            let e: f64 = StandardNormal.sample(&mut self.rng);
-            y += self.noise_std * e;
-        }
+        let y = self.filter.step(ctx.scalar(IN_U)) + self.noise.sample();
         ctx.set(OUT_Y, y);
         if self.model_period != ctx.period {
             self.model = Tf::model_value(&self.filter, ctx.period);
@@ -116,29 +86,14 @@ impl Act for Tf {
     fn set_param(&mut self, port: usize, value: ValueRef<'_>) -> Result<(), String> {
         match port {
             PORT_NUM | PORT_DEN => {
-                let (num, den) = if port == PORT_NUM {
-                    (value.as_slice(), &self.den[..])
-                } else {
-                    (&self.num[..], value.as_slice())
-                };
-                if num.len() != self.num.len() || den.len() != self.den.len() {
-                    return Err("the order of num and den is fixed once created".into());
-                }
-                let mut filter = Filter::new(num, den, self.filter.delay()).map_err(|e| e.to_string())?;
-                filter.set_state(&self.filter.state()).map_err(|e| e.to_string())?;
-                (self.num, self.den) = (num.to_vec(), den.to_vec());
-                self.filter = filter;
+                let which = if port == PORT_NUM { Polynomial::Num } else { Polynomial::Den };
+                let given = self.given.replacing(which, value.as_slice());
+                self.filter = self.filter.with_coefficients(&given.num, &given.den).map_err(|e| e.to_string())?;
+                self.given = given;
                 self.model_period = f64::NAN;
                 Ok(())
             }
-            PORT_NOISE => {
-                let v = value.scalar();
-                if !(v >= 0.0 && v.is_finite()) {
-                    return Err(format!("noise_std must be finite and >= 0, got {v}"));
-                }
-                self.noise_std = v;
-                Ok(())
-            }
+            PORT_NOISE => self.noise.set_std(value.scalar()).map_err(|e| format!("noise_std: {e}")),
             _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
         }
     }
@@ -146,7 +101,7 @@ impl Act for Tf {
     /// State: the generator's position (in 32-bit words) then the filter's histories.
     fn save_state(&self) -> Vec<u8> {
         let mut bytes = Vec::new();
-        bytes.extend_from_slice(&self.rng.get_word_pos().to_le_bytes());
+        bytes.extend_from_slice(&self.noise.position().to_le_bytes());
         for v in self.filter.state() {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
@@ -162,8 +117,7 @@ impl Act for Tf {
         let state: Vec<f64> =
             bytes[16..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
         self.filter.set_state(&state).map_err(|e| e.to_string())?;
-        self.rng = ChaCha8Rng::seed_from_u64(self.seed);
-        self.rng.set_word_pos(word_pos);
+        self.noise.seek(word_pos);
         Ok(())
     }
 }

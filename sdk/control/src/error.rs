@@ -58,6 +58,18 @@ pub enum ControlError {
         /// Degree of the denominator in s.
         den_degree: usize,
     },
+    /// New coefficients for a running filter whose orders differ from its own.
+    #[error(
+        "the order of num and den is fixed once created: {num} and {den} coefficients, got {got_num} and {got_den}"
+    )]
+    OrderChanged {
+        /// The filter's numerator and denominator lengths.
+        num: usize,
+        den: usize,
+        /// The new ones.
+        got_num: usize,
+        got_den: usize,
+    },
     /// A numerical routine (eigenvalues, matrix exponential, root bracketing)
     /// did not produce a usable result.
     #[error("numerical failure: {0}")]

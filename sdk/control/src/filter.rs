@@ -185,6 +185,22 @@ impl Filter {
         self.delay
     }
 
+    /// This filter with new coefficients of the same orders, keeping its delay and histories,
+    /// so that an on-line change goes on from the current state rather than restarting.
+    pub fn with_coefficients(&self, num: &[f64], den: &[f64]) -> Result<Filter, ControlError> {
+        if num.len() != self.b.len() || den.len() != self.a.len() {
+            return Err(ControlError::OrderChanged {
+                num: self.b.len(),
+                den: self.a.len(),
+                got_num: num.len(),
+                got_den: den.len(),
+            });
+        }
+        let mut filter = Filter::new(num, den, self.delay)?;
+        filter.set_state(&self.state())?;
+        Ok(filter)
+    }
+
     /// Steady-state gain `N(1)/D(1) = sum(b)/sum(a)` (sums in ascending
     /// index order); `None` if `sum(a) == 0` (integrating filter).
     pub fn dc_gain(&self) -> Option<f64> {
@@ -206,6 +222,19 @@ mod tests {
         assert!(matches!(Filter::new(&[1.0, f64::NAN], &[1.0], 0), Err(ControlError::NonFinite { index: 1, .. })));
         assert!(matches!(Filter::new(&[1.0], &[f64::INFINITY], 0), Err(ControlError::NonFinite { index: 0, .. })));
         assert!(matches!(Filter::new(&[1.0], &[1e-300, 1e300], 0), Err(ControlError::NonFinite { .. })));
+    }
+
+    #[test]
+    fn new_coefficients_go_on_from_the_histories_and_keep_the_orders() {
+        // y(t) = 0.5 y(t-1) + 0.5 u(t): a unit step gives 0.5, 0.75.
+        let mut f = Filter::new(&[0.5], &[1.0, -0.5], 0).unwrap();
+        f.step(1.0);
+        assert_eq!(f.step(1.0), 0.75);
+        // Then y(t) = 0.5 y(t-1) + u(t), from y(t-1) = 0.75: 1.375, not a restart at 1.
+        let mut g = f.with_coefficients(&[1.0], &[1.0, -0.5]).unwrap();
+        assert_eq!(g.step(1.0), 1.375);
+        let err = f.with_coefficients(&[1.0, 0.0], &[1.0, -0.5]).unwrap_err();
+        assert_eq!(err, ControlError::OrderChanged { num: 1, den: 2, got_num: 2, got_den: 2 });
     }
 
     #[test]

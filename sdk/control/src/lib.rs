@@ -1,25 +1,30 @@
 //! Control mathematics shared by the Multicon host and ACT plugins.
 //!
 //! * [`Filter`] — real-time difference-equation filter (used by the `tf` ACT);
-//!   allocation-free and deterministic step.
+//!   allocation-free and deterministic step; [`Coefficients`] as a user gave them.
 //! * [`poly`] — polynomial helpers (ascending / descending conventions).
 //! * [`DiscreteTf`] — `z^-d N(z^-1)/D(z^-1)`: frequency response, poles, zeros.
 //! * [`ContinuousTf`], [`fopdt`], [`sopdt`] — exact ZOH discretization with
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
+//! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 
 #![forbid(unsafe_code)]
 
 mod c2d;
+mod coefficients;
 mod error;
 mod filter;
 mod margins;
+mod noise;
 pub mod poly;
 mod tf;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
+pub use coefficients::{Coefficients, Polynomial};
 pub use error::ControlError;
 pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
 pub use nalgebra::Complex;
+pub use noise::MeasurementNoise;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
