@@ -4,7 +4,7 @@
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
-//! loop went to manual).
+//! loop went to manual) or a plugin refused a `[[schedule]]` entry's change.
 
 use crate::diag::Source;
 use crate::duration::parse_duration;
@@ -232,7 +232,8 @@ fn run(args: RunArgs) -> ExitCode {
     if let Some(path) = &rerun.save {
         println!("rerun: {}", path.display());
     }
-    if report.loops.iter().any(|l| !l.faults.is_empty()) { ExitCode::from(3) } else { ExitCode::SUCCESS }
+    let faulted = report.loops.iter().any(|l| !l.faults.is_empty());
+    if faulted || !report.schedule_refused.is_empty() { ExitCode::from(3) } else { ExitCode::SUCCESS }
 }
 
 /// The config's `[rerun]` with the command line's sinks added (`--rrd` replaces `save`).
@@ -277,6 +278,9 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
             println!("  fault: {f}");
         }
     }
+    for refused in &report.schedule_refused {
+        println!("schedule refused: {refused}");
+    }
     for (path, rows) in &report.historians {
         println!("historian: {} ({rows} rows)", path.display());
     }
@@ -290,11 +294,12 @@ fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
     match load(Some(config), &path.dirs) {
         Ok(system) => {
             println!(
-                "{}: ok ({} instance(s), {} loop(s), {} variable(s))",
+                "{}: ok ({} instance(s), {} loop(s), {} variable(s), {} scheduled change(s))",
                 config.display(),
                 system.instance_count(),
                 system.loops.len(),
-                system.pool.len()
+                system.pool.len(),
+                system.schedule.len()
             );
             ExitCode::SUCCESS
         }

@@ -99,6 +99,8 @@ pub struct RunReport {
     pub time: f64,
     pub stopped: bool,
     pub historians: Vec<(std::path::PathBuf, u64)>,
+    /// `[[schedule]]` entries whose parameter set a plugin refused: where, when and why.
+    pub schedule_refused: Vec<String>,
 }
 
 /// How long the control thread sleeps at a time while waiting, so drivers are served promptly.
@@ -144,6 +146,7 @@ pub struct Engine {
     /// `[[schedule]]` entries in time order, and how many have been applied.
     schedule: Vec<ScheduledChange>,
     scheduled: usize,
+    schedule_refused: Vec<String>,
 }
 
 impl Engine {
@@ -186,6 +189,7 @@ impl Engine {
             stop_requested: false,
             schedule,
             scheduled: 0,
+            schedule_refused: Vec::new(),
         })
     }
 
@@ -257,6 +261,7 @@ impl Engine {
             time,
             stopped,
             historians: self.historians.iter().map(|h| (h.path.clone(), h.rows)).collect(),
+            schedule_refused: self.schedule_refused.clone(),
         };
         for o in &mut self.observers {
             o.on_finish(&report);
@@ -388,12 +393,16 @@ impl Engine {
                     .collect();
                 match self.set_params(&entry.set) {
                     Ok(()) => tracing::info!("schedule ({}) at {at} s: {}", entry.origin, what.join(", ")),
-                    Err(e) => tracing::error!("schedule ({}) at {at} s: refused, nothing changed: {e}", entry.origin),
+                    Err(e) => {
+                        let refused = format!("{} at t = {at} s: {e}", entry.origin);
+                        tracing::error!("schedule: refused, nothing changed: {refused}");
+                        self.schedule_refused.push(refused);
+                    }
                 }
             }
             for &(li, mode) in &entry.modes {
-                let (name, to) = (&self.loops[li].plan.name, if mode == Mode::Auto { "auto" } else { "manual" });
-                tracing::info!("schedule ({}) at {at} s: loop '{name}' to {to}", entry.origin);
+                let name = &self.loops[li].plan.name;
+                tracing::info!("schedule ({}) at {at} s: loop '{name}' to {}", entry.origin, mode.name());
                 self.set_loop_mode(li, mode);
             }
         }

@@ -202,4 +202,57 @@ mod tests {
         assert_eq!(many.frame()[1], 0x10);
         assert_eq!(many.check_write(&[0x11, 0x10, 0x00, 0x01, 0x00, 0x02, 0x12, 0x98]), Ok(()));
     }
+
+    /// CRC-16/MODBUS (reflected polynomial 0xA001, initial 0xFFFF), written here from the
+    /// specification to make frames that pass the CRC check and reach the parser behind it.
+    fn crc16(bytes: &[u8]) -> u16 {
+        let mut crc = 0xFFFFu16;
+        for &b in bytes {
+            crc ^= u16::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 { (crc >> 1) ^ 0xA001 } else { crc >> 1 };
+            }
+        }
+        crc
+    }
+
+    #[test]
+    fn the_reference_crc_matches_the_specifications_example() {
+        // Modbus over serial line, section 6: 01 04 00 00 00 02 has CRC bytes 71 CB.
+        assert_eq!(crc16(&[0x01, 0x04, 0x00, 0x00, 0x00, 0x02]).to_le_bytes(), [0x71, 0xCB]);
+    }
+
+    #[test]
+    fn any_reply_bytes_give_a_fault_or_exactly_what_was_asked_never_a_panic() {
+        let read = Transaction::read(1, Table::Input, 0, 2);
+        let write = Transaction::write(1, 0, &[7, 8]);
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut byte = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 24) as u8
+        };
+        for len in 0..40 {
+            for round in 0..400 {
+                let mut bytes: Vec<u8> = (0..len).map(|_| byte()).collect();
+                // Most frames look like a reply of this unit with a correct CRC, so the parser
+                // behind the CRC check sees them.
+                if round % 4 != 0 && len >= 4 {
+                    bytes[0] = 1;
+                    bytes[1] = [0x04, 0x84, 0x10, 0x90][round % 4];
+                    let crc = crc16(&bytes[..len - 2]).to_le_bytes();
+                    bytes[len - 2..].copy_from_slice(&crc);
+                }
+                let _ = read.reply_len(&bytes);
+                let _ = write.reply_len(&bytes);
+                if let Ok(registers) = read.parse_read(&bytes) {
+                    assert_eq!((registers.len(), bytes.len(), bytes[2]), (2, 9, 4), "{bytes:02x?}");
+                }
+                if write.check_write(&bytes).is_ok() {
+                    assert_eq!(&bytes[..6], &write.frame()[..6], "{bytes:02x?}");
+                }
+            }
+        }
+    }
 }

@@ -341,4 +341,58 @@ mod tests {
             "{ num = [0.5], den = [1, -0.8], ts = 8 }"
         );
     }
+
+    /// xorshift64*: a fixed, seedable byte source for the byte-soup test.
+    struct Noise(u64);
+
+    impl Noise {
+        fn byte(&mut self) -> u8 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 56) as u8
+        }
+    }
+
+    /// What `decode` accepts must be what `encode` writes (bytes 5-7 are reserved, not read).
+    fn assert_canonical(bytes: &[u8]) {
+        if let Ok(v) = decode(bytes) {
+            let mut again = Vec::new();
+            encode(v.shape, &v.data, v.quality, v.time_ns, v.period, &mut again);
+            let strip = |b: &[u8]| [&b[..5], &b[8..]].concat();
+            assert_eq!(strip(&again), strip(bytes), "accepted {bytes:02x?} as {v:?}");
+        }
+    }
+
+    #[test]
+    fn random_and_damaged_payloads_are_refused_or_exact_never_a_panic() {
+        let mut noise = Noise(0x9E37_79B9_7F4A_7C15);
+        for len in 0..200 {
+            for _ in 0..20 {
+                let bytes: Vec<u8> = (0..len).map(|_| noise.byte()).collect();
+                assert_canonical(&bytes);
+            }
+        }
+        // Noise behind a valid header start, so the checks past the magic are reached too.
+        for _ in 0..5000 {
+            let len = HEADER_LEN + 8 * usize::from(noise.byte() % 8);
+            let mut bytes: Vec<u8> = (0..len).map(|_| noise.byte()).collect();
+            bytes[..3].copy_from_slice(&[b'M', b'C', VERSION]);
+            (bytes[3], bytes[4]) = (bytes[3] % 6, bytes[4] % 4);
+            assert_canonical(&bytes);
+        }
+        // A good value with each byte damaged, and cut short at every length.
+        let mut good = Vec::new();
+        encode(Shape::transfer_function(2, 3), &[0.0, 0.5, 1.0, -0.8, 0.1, 8.0], Quality::Good, 5, 0.1, &mut good);
+        for i in 0..good.len() {
+            for flip in [0x01, 0x10, 0x80, 0xff] {
+                let mut bytes = good.clone();
+                bytes[i] ^= flip;
+                assert_canonical(&bytes);
+            }
+        }
+        for cut in 0..good.len() {
+            assert!(decode(&good[..cut]).is_err(), "{cut} bytes accepted");
+        }
+    }
 }

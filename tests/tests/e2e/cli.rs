@@ -114,6 +114,21 @@ fn a_faulted_run_exits_3_and_names_the_instance() {
 }
 
 #[test]
+fn a_scheduled_change_the_plugin_refuses_is_reported_and_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    // The sum plugin refuses lo > hi; the run goes on with the old limits.
+    let cfg = "[[instance]]\nname = \"s\"\nplugin = \"sum\"\nalias = { y = \"out\" }\n\
+               [[loop]]\nname = \"l\"\nperiod = 1\ntasks = [\"s\"]\n\
+               [[schedule]]\nat = 3\nset = { \"s.lo\" = 5.0, \"s.hi\" = 1.0 }\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let out = multicon(dir.path(), &["run", "c.toml", "--sim", "--until", "5s"]);
+    assert_eq!(out.status.code(), Some(3), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("schedule refused: c.toml:10 at t = 3 s: s.lo: limits must satisfy lo <= hi"), "{stdout}");
+    assert!(stdout.contains("ticks") && stdout.contains("     5 "), "the run went on to the end: {stdout}");
+}
+
+#[test]
 fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = "[[instance]]\nname = \"s\"\nplugin = \"signal\"\nparams = { ramp_rate = 1.0 }\nalias = { y = \"r\" }\n\

@@ -145,3 +145,14 @@ mode = { l = "auto" }
     assert_eq!(seen, expected);
     assert_eq!(value(&e, "s.lo"), f64::NEG_INFINITY);
 }
+
+#[test]
+fn a_refused_scheduled_change_is_in_the_run_report() {
+    let schedule = "[[schedule]]\nat = 1\nset = { \"s.lo\" = 5.0, \"s.hi\" = 1.0 }\n";
+    let dir = tempfile::tempdir().unwrap();
+    let report = multicon_tests::run_sim(&format!("{CONFIG}{schedule}"), dir.path(), std::time::Duration::from_secs(3));
+    assert_eq!(report.schedule_refused.len(), 1, "{:?}", report.schedule_refused);
+    let refused = &report.schedule_refused[0];
+    assert!(refused.contains("test.toml:") && refused.contains("at t = 1 s: s.lo: limits must satisfy"), "{refused}");
+    assert_eq!(report.loops[0].ticks, 3, "the run goes on");
+}
