@@ -257,22 +257,32 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
         String::new()
     };
     println!("run '{name}': {how} t = {} s in {:.3} s of wall time{speed}", report.time, wall.as_secs_f64());
+    if let Some(p) = report.fifo_priority {
+        println!("control thread: SCHED_FIFO priority {p}");
+    }
+    if let Some(us) = report.cpu_latency_us {
+        println!("CPU wake-up latency held at {us} µs");
+    }
+    // Percentiles to within 12.5 % (see stats); lateness only means something in real time.
     println!(
-        "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
-        "loop", "period", "ticks", "overruns", "mode", "exec mean", "exec max", "late max"
+        "{:<16} {:>10} {:>9} {:>9} {:>7} {:>11} {:>11} {:>11} {:>11} {:>11}",
+        "loop", "period", "ticks", "overruns", "mode", "exec p50", "exec p99", "exec max", "late p99", "late max"
     );
     for l in &report.loops {
-        let late = if clock == ClockKind::RealTime { micros(l.lateness.max as f64) } else { "-".into() };
+        let late =
+            |q: f64| if clock == ClockKind::RealTime { micros(l.lateness.quantile(q) as f64) } else { "-".into() };
         println!(
-            "{:<16} {:>10} {:>9} {:>9} {:>7} {:>12} {:>12} {:>12}",
+            "{:<16} {:>10} {:>9} {:>9} {:>7} {:>11} {:>11} {:>11} {:>11} {:>11}",
             l.name,
             format!("{:?}", l.period),
             l.ticks,
             l.overruns,
             l.mode.name(),
-            micros(l.exec.mean()),
+            micros(l.exec.quantile(0.5) as f64),
+            micros(l.exec.quantile(0.99) as f64),
             micros(l.exec.max as f64),
-            late
+            late(0.99),
+            late(1.0)
         );
         for f in &l.faults {
             println!("  fault: {f}");

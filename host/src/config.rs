@@ -95,6 +95,12 @@ pub struct RunSection {
     pub clock: Option<Spanned<String>>,
     /// How long to run: a duration string or seconds.
     pub duration: Option<Spanned<toml::Value>>,
+    /// Real time only: run the control thread under SCHED_FIFO at this priority (1-99).
+    pub priority: Option<Spanned<i64>>,
+    /// Real time only: lock the process's memory into RAM (mlockall).
+    pub lock_memory: Option<Spanned<bool>>,
+    /// Real time only: hold the CPUs' wake-up latency at most this many µs (0: no idle states).
+    pub cpu_dma_latency_us: Option<Spanned<i64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -9,13 +9,14 @@
 //! is NaN or infinite), its outputs keep their last good values, the task is not stepped again,
 //! and its loop goes to manual. Other loops go on.
 
-use crate::ffi::clock;
 use crate::ffi::plugin::Tick;
+use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
 use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
 use crate::pool::{Pool, Quality, VarId, Writer};
 use crate::schedule::ScheduledChange;
-use crate::wiring::{ClockKind, LoopPlan, System, Task};
+pub use crate::stats::Stats;
+use crate::wiring::{ClockKind, LoopPlan, Scheduling, System, Task};
 use multicon_sdk::Mode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -53,29 +54,6 @@ pub struct ParamChange {
     pub data: Vec<f64>,
 }
 
-/// Min, max and mean of a series of durations, in nanoseconds.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Stats {
-    pub count: u64,
-    pub min: u64,
-    pub max: u64,
-    pub total: u128,
-}
-
-impl Stats {
-    pub fn add(&mut self, ns: u64) {
-        if self.count == 0 || ns < self.min {
-            self.min = ns;
-        }
-        self.max = self.max.max(ns);
-        self.total += ns as u128;
-        self.count += 1;
-    }
-    pub fn mean(&self) -> f64 {
-        if self.count == 0 { 0.0 } else { self.total as f64 / self.count as f64 }
-    }
-}
-
 /// What happened to one loop.
 #[derive(Debug, Clone)]
 pub struct LoopReport {
@@ -101,6 +79,11 @@ pub struct RunReport {
     pub historians: Vec<(std::path::PathBuf, u64)>,
     /// `[[schedule]]` entries whose parameter set a plugin refused: where, when and why.
     pub schedule_refused: Vec<String>,
+    /// The SCHED_FIFO priority the control thread ran at (real time, when `[run] priority`
+    /// asked and the OS allowed it).
+    pub fifo_priority: Option<u8>,
+    /// The CPU wake-up latency limit held during the run (real time, `[run] cpu_dma_latency_us`).
+    pub cpu_latency_us: Option<u32>,
 }
 
 /// How long the control thread sleeps at a time while waiting, so drivers are served promptly.
@@ -147,13 +130,15 @@ pub struct Engine {
     schedule: Vec<ScheduledChange>,
     scheduled: usize,
     schedule_refused: Vec<String>,
+    scheduling: Scheduling,
 }
 
 impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
-        let System { pool, loops: plans, historians: mut historian_plans, name, source, schedule, .. } = system;
+        let System { pool, loops: plans, historians: mut historian_plans, name, source, schedule, scheduling, .. } =
+            system;
         if let Some(path) = csv_override {
             match historian_plans.first_mut() {
                 Some(h) => h.file = path.to_path_buf(),
@@ -190,6 +175,7 @@ impl Engine {
             schedule,
             scheduled: 0,
             schedule_refused: Vec::new(),
+            scheduling,
         })
     }
 
@@ -220,6 +206,9 @@ impl Engine {
         for o in &mut self.observers {
             o.on_start(&self.info, &self.pool);
         }
+        // After the observers have started their threads, which must not inherit the priority.
+        let (scheduled_before, latency_limit) =
+            if options.clock == ClockKind::RealTime { self.enter_realtime() } else { (None, None) };
         while let Some((li, due_ns)) = self.next_due() {
             if until_ns.is_some_and(|u| due_ns >= u) {
                 break;
@@ -256,17 +245,66 @@ impl Engine {
             progress.update(time);
         }
         progress.finish();
+        let fifo_priority = scheduled_before.map(|_| self.scheduling.priority.expect("set"));
+        if let Some(before) = scheduled_before {
+            realtime::restore(before);
+        }
         let report = RunReport {
             loops: self.loops.iter().map(|l| l.report.clone()).collect(),
             time,
             stopped,
             historians: self.historians.iter().map(|h| (h.path.clone(), h.rows)).collect(),
             schedule_refused: self.schedule_refused.clone(),
+            fifo_priority,
+            cpu_latency_us: latency_limit.as_ref().and(self.scheduling.cpu_dma_latency_us),
         };
+        drop(latency_limit);
         for o in &mut self.observers {
             o.on_finish(&report);
         }
         report
+    }
+
+    /// The scheduling `[run]` asks a real-time run for: what to restore afterwards when the
+    /// thread's policy changed, and the latency limit to hold for the run. Refusals are
+    /// warnings: the run goes on without.
+    fn enter_realtime(&self) -> (Option<realtime::SchedulingBefore>, Option<realtime::CpuLatencyLimit>) {
+        let limit = self.scheduling.cpu_dma_latency_us.and_then(|us| match realtime::limit_cpu_latency(us) {
+            Ok(limit) => {
+                tracing::info!("CPU wake-up latency held at {us} µs (run.cpu_dma_latency_us)");
+                Some(limit)
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "cannot limit the CPU wake-up latency (run.cpu_dma_latency_us) through /dev/cpu_dma_latency: {e}"
+                );
+                None
+            }
+        });
+        (self.enter_fifo(), limit)
+    }
+
+    fn enter_fifo(&self) -> Option<realtime::SchedulingBefore> {
+        if self.scheduling.lock_memory {
+            match realtime::lock_memory() {
+                Ok(()) => tracing::info!("memory locked into RAM (run.lock_memory)"),
+                Err(e) => tracing::warn!("cannot lock memory (run.lock_memory): {e}; ticks may wait for page faults"),
+            }
+        }
+        let priority = self.scheduling.priority?;
+        match realtime::set_fifo_priority(priority) {
+            Ok(before) => {
+                tracing::info!("control thread at SCHED_FIFO priority {priority} (run.priority)");
+                Some(before)
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "cannot run the control thread at SCHED_FIFO priority {priority} (run.priority): {e}; \
+                     running at normal priority (it needs root, CAP_SYS_NICE or an rtprio limit)"
+                );
+                None
+            }
+        }
     }
 
     /// Serve drivers while paused; false when a stop is requested. In real time the loops then

@@ -32,6 +32,7 @@ pub mod pool;
 mod progress;
 pub mod recorder;
 pub mod schedule;
+pub mod stats;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

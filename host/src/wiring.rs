@@ -81,6 +81,8 @@ pub struct System {
     pub serial: Vec<crate::io::settings::DeviceSettings>,
     /// Instances in no loop (created and checked, never stepped).
     pub idle: Vec<Instance>,
+    /// `[run] priority` and `lock_memory`: scheduling of a real-time run.
+    pub scheduling: Scheduling,
     /// `[[schedule]]` entries, in time order.
     pub schedule: Vec<crate::schedule::ScheduledChange>,
 }
@@ -135,6 +137,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let name = config.system.name.as_ref().map(|n| n.get_ref().clone()).unwrap_or_else(|| "multicon".into());
     let clock = run_clock(&config, &mut r);
     let run_duration = config.run.duration.as_ref().and_then(|d| duration_value(d, "run.duration", &mut r));
+    let scheduling = scheduling(&config, &mut r);
     let rerun = crate::recorder::settings::from_config(&config.rerun, &mut r);
     let zenoh =
         config.zenoh.as_ref().and_then(|z| crate::net::settings::from_config(z, config.system.name.as_ref(), &mut r));
@@ -196,6 +199,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         serial,
         idle,
         schedule,
+        scheduling,
     })
 }
 
@@ -211,7 +215,39 @@ fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
     }
 }
 
-/// A duration given as seconds or as a string like "100ms".
+/// How a real-time run asks the OS to schedule its control thread.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Scheduling {
+    /// SCHED_FIFO at this priority (1-99); `None`: the normal policy.
+    pub priority: Option<u8>,
+    /// Lock the process's memory into RAM.
+    pub lock_memory: bool,
+    /// Hold the CPUs' wake-up latency at most this many µs.
+    pub cpu_dma_latency_us: Option<u32>,
+}
+
+fn scheduling(config: &Config, r: &mut Reporter) -> Scheduling {
+    let priority = config.run.priority.as_ref().and_then(|p| match *p.get_ref() {
+        n @ 1..=99 => Some(n as u8),
+        n => {
+            r.error(p.span(), format!("run.priority is a SCHED_FIFO priority, 1 to 99, got {n}"));
+            None
+        }
+    });
+    let cpu_dma_latency_us = config.run.cpu_dma_latency_us.as_ref().and_then(|l| match *l.get_ref() {
+        n @ 0..=1_000_000 => Some(n as u32),
+        n => {
+            r.error(l.span(), format!("run.cpu_dma_latency_us is a wake-up latency of 0 to 1000000 µs, got {n}"));
+            None
+        }
+    });
+    Scheduling {
+        priority,
+        lock_memory: config.run.lock_memory.as_ref().is_some_and(|b| *b.get_ref()),
+        cpu_dma_latency_us,
+    }
+}
+
 /// A duration written as seconds or as a string like "100ms", or an error at its place.
 pub(crate) fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut Reporter) -> Option<Duration> {
     parse_duration_value(value.get_ref(), what).map_err(|e| r.error(value.span(), e)).ok()

@@ -129,6 +129,28 @@ fn a_scheduled_change_the_plugin_refuses_is_reported_and_exits_3() {
 }
 
 #[test]
+fn a_real_time_run_takes_the_scheduling_it_asks_for_or_says_why_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = "[run]\nclock = \"realtime\"\npriority = 20\ncpu_dma_latency_us = 0\nlock_memory = true\n\
+               [[instance]]\nname = \"s\"\nplugin = \"signal\"\nalias = { y = \"r\" }\n\
+               [[loop]]\nname = \"l\"\nperiod = \"10ms\"\ntasks = [\"s\"]\n";
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let out = multicon(dir.path(), &["run", "c.toml", "--until", "200ms"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    // As root (CI here) both are granted; elsewhere the refusal names the setting and the reason.
+    assert!(
+        stdout.contains("control thread: SCHED_FIFO priority 20")
+            || stderr.contains("cannot run the control thread at SCHED_FIFO priority 20 (run.priority)"),
+        "{stdout}\n{stderr}"
+    );
+    assert!(
+        stdout.contains("CPU wake-up latency held at 0 µs") || stderr.contains("(run.cpu_dma_latency_us)"),
+        "{stdout}\n{stderr}"
+    );
+}
+
+#[test]
 fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = "[[instance]]\nname = \"s\"\nplugin = \"signal\"\nparams = { ramp_rate = 1.0 }\nalias = { y = \"r\" }\n\

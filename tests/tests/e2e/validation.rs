@@ -344,3 +344,11 @@ fn a_good_schedule_is_planned_in_time_order() {
     let line = config.lines().position(|l| l == "at = \"20s\"").unwrap() + 1;
     assert!(later.origin.ends_with(&format!("test.toml:{line}")), "{} (line {line})", later.origin);
 }
+
+#[test]
+fn real_time_scheduling_settings_are_checked() {
+    expect_error(&format!("[run]\npriority = 0 #!\n{GOOD}"), "run.priority is a SCHED_FIFO priority, 1 to 99, got 0");
+    expect_error(&format!("[run]\npriority = 120 #!\n{GOOD}"), "1 to 99, got 120");
+    expect_error(&format!("[run]\ncpu_dma_latency_us = -1 #!\n{GOOD}"), "0 to 1000000 µs, got -1");
+    expect_error(&format!("[run]\nlock_memory = \"yes\" #!\n{GOOD}"), "invalid type");
+}

@@ -1,0 +1,130 @@
+//! Real-time scheduling for the control thread, as `[run]` asks: `SCHED_FIFO` at a priority
+//! (`priority`), memory locked into RAM (`lock_memory`), and a limit on how long a CPU may take
+//! to wake from idle (`cpu_dma_latency_us`, held through `/dev/cpu_dma_latency`).
+//!
+//! A loop that works a few microseconds per millisecond leaves its CPU idle, and a deep idle
+//! state (or, in a virtual machine, a halted vCPU) wakes late: measured here, a 1 kHz loop's p99
+//! lateness fell from about 0.9 ms to 40-75 µs with the limit at 0, as cyclictest holds it.
+//! A FIFO priority lets the thread preempt ordinary work. These need privilege (root,
+//! `CAP_SYS_NICE`, `CAP_IPC_LOCK`, an rtprio limit); without it the run goes on and says so.
+
+use std::fs::File;
+use std::io::{self, Write};
+
+/// Holds the CPU wake-up latency limit while it lives; the kernel drops the limit when the file
+/// is closed.
+pub struct CpuLatencyLimit {
+    _file: File,
+}
+
+/// Ask the kernel to keep every CPU able to wake within `micros` µs (PM QoS), for as long as
+/// the returned guard lives.
+pub fn limit_cpu_latency(micros: u32) -> io::Result<CpuLatencyLimit> {
+    let mut file = std::fs::OpenOptions::new().write(true).open("/dev/cpu_dma_latency")?;
+    // The device takes the limit as a binary 32-bit integer.
+    file.write_all(&(micros as i32).to_ne_bytes())?;
+    Ok(CpuLatencyLimit { _file: file })
+}
+
+/// The calling thread's scheduling policy and priority, to restore after a run.
+#[derive(Debug, Clone, Copy)]
+pub struct SchedulingBefore {
+    policy: libc::c_int,
+    priority: libc::c_int,
+}
+
+/// Put the calling thread under `SCHED_FIFO` at `priority` (1-99); returns what it had before.
+pub fn set_fifo_priority(priority: u8) -> io::Result<SchedulingBefore> {
+    // SAFETY: pthread_self is always valid for the calling thread.
+    let thread = unsafe { libc::pthread_self() };
+    let mut policy: libc::c_int = 0;
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `thread` is this thread; `policy` and `param` are writable.
+    let rc = unsafe { libc::pthread_getschedparam(thread, &mut policy, &mut param) };
+    if rc != 0 {
+        return Err(io::Error::from_raw_os_error(rc));
+    }
+    let before = SchedulingBefore { policy, priority: param.sched_priority };
+    let wanted = libc::sched_param { sched_priority: libc::c_int::from(priority) };
+    // SAFETY: `thread` is this thread; `wanted` is a valid sched_param.
+    let rc = unsafe { libc::pthread_setschedparam(thread, libc::SCHED_FIFO, &wanted) };
+    if rc != 0 {
+        return Err(io::Error::from_raw_os_error(rc));
+    }
+    Ok(before)
+}
+
+/// Give the calling thread back the policy it had.
+pub fn restore(before: SchedulingBefore) {
+    let param = libc::sched_param { sched_priority: before.priority };
+    // SAFETY: as in set_fifo_priority; going back to a policy the thread had is always allowed.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), before.policy, &param) };
+    if rc != 0 {
+        tracing::warn!("cannot restore the thread's scheduling policy: {}", io::Error::from_raw_os_error(rc));
+    }
+}
+
+/// Lock the process's current and future pages into RAM, so no tick waits for a page fault.
+pub fn lock_memory() -> io::Result<()> {
+    // SAFETY: mlockall takes flags only and touches no memory of ours.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 { Err(io::Error::last_os_error()) } else { Ok(()) }
+}
+
+/// The calling thread's policy and priority, for tests.
+pub fn current() -> (libc::c_int, libc::c_int) {
+    let mut policy: libc::c_int = 0;
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: as in set_fifo_priority.
+    unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param) };
+    (policy, param.sched_priority)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The kernel's effective wake-up latency target, as /dev/cpu_dma_latency reports it.
+    fn latency_target() -> Option<i32> {
+        let bytes = std::fs::read("/dev/cpu_dma_latency").ok()?;
+        Some(i32::from_ne_bytes(bytes.get(..4)?.try_into().ok()?))
+    }
+
+    #[test]
+    fn the_latency_limit_holds_while_its_guard_lives() {
+        let Some(before) = latency_target() else {
+            return assert!(limit_cpu_latency(0).is_err(), "no readable PM QoS device, so no limit either");
+        };
+        match limit_cpu_latency(0) {
+            Ok(guard) => {
+                assert_eq!(latency_target(), Some(0));
+                drop(guard);
+                assert_eq!(latency_target(), Some(before), "closing the device drops the limit");
+            }
+            Err(e) => assert_eq!(e.kind(), io::ErrorKind::PermissionDenied, "{e}"),
+        }
+    }
+
+    #[test]
+    fn a_fifo_priority_is_set_and_restored_or_refused_with_the_os_reason() {
+        // On its own thread: the test harness's threads keep their policy.
+        std::thread::spawn(|| {
+            let start = current();
+            match set_fifo_priority(10) {
+                Ok(before) => {
+                    assert_eq!(current(), (libc::SCHED_FIFO, 10));
+                    restore(before);
+                    assert_eq!(current(), start);
+                }
+                // Without privilege: EPERM, and nothing changed.
+                Err(e) => {
+                    assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}");
+                    assert_eq!(current(), start);
+                }
+            }
+            assert_eq!(set_fifo_priority(0).unwrap_err().raw_os_error(), Some(libc::EINVAL), "FIFO needs 1-99");
+        })
+        .join()
+        .unwrap();
+    }
+}
