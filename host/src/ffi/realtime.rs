@@ -4,7 +4,8 @@
 //!
 //! A loop that works a few microseconds per millisecond leaves its CPU idle, and a deep idle
 //! state (or, in a virtual machine, a halted vCPU) wakes late: measured here, a 1 kHz loop's p99
-//! lateness fell from about 0.9 ms to 40-75 µs with the limit at 0, as cyclictest holds it.
+//! lateness fell from 0.3-0.5 ms to 120-150 µs with the limit at 0 (as cyclictest holds it), and
+//! to 90-100 µs with a FIFO priority and locked memory too.
 //! A FIFO priority lets the thread preempt ordinary work. These need privilege (root,
 //! `CAP_SYS_NICE`, `CAP_IPC_LOCK`, an rtprio limit); without it the run goes on and says so.
 
