@@ -245,7 +245,7 @@ impl Engine {
             progress.update(time);
         }
         progress.finish();
-        let fifo_priority = scheduled_before.map(|_| self.scheduling.priority.expect("set"));
+        let fifo_priority = scheduled_before.and(self.scheduling.priority);
         if let Some(before) = scheduled_before {
             realtime::restore(before);
         }
@@ -269,6 +269,12 @@ impl Engine {
     /// thread's policy changed, and the latency limit to hold for the run. Refusals are
     /// warnings: the run goes on without.
     fn enter_realtime(&self) -> (Option<realtime::SchedulingBefore>, Option<realtime::CpuLatencyLimit>) {
+        if self.scheduling.lock_memory {
+            match realtime::lock_memory() {
+                Ok(()) => tracing::info!("memory locked into RAM (run.lock_memory)"),
+                Err(e) => tracing::warn!("cannot lock memory (run.lock_memory): {e}; ticks may wait for page faults"),
+            }
+        }
         let limit = self.scheduling.cpu_dma_latency_us.and_then(|us| match realtime::limit_cpu_latency(us) {
             Ok(limit) => {
                 tracing::info!("CPU wake-up latency held at {us} µs (run.cpu_dma_latency_us)");
@@ -285,12 +291,6 @@ impl Engine {
     }
 
     fn enter_fifo(&self) -> Option<realtime::SchedulingBefore> {
-        if self.scheduling.lock_memory {
-            match realtime::lock_memory() {
-                Ok(()) => tracing::info!("memory locked into RAM (run.lock_memory)"),
-                Err(e) => tracing::warn!("cannot lock memory (run.lock_memory): {e}; ticks may wait for page faults"),
-            }
-        }
         let priority = self.scheduling.priority?;
         match realtime::set_fifo_priority(priority) {
             Ok(before) => {
