@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Read a Multicon .rrd back with Rerun's own reader (rerun-sdk 0.36.3), for tests/tests/rerun.rs.
+"""Read a Multicon .rrd back with Rerun's own reader (rerun-sdk 0.36.3), for tests/tests/e2e/rerun.rs.
 
   rrd.py dump FILE                  every entity's rows as JSON (recording and blueprint)
   rrd.py python-control FILE PATH   the transfer function logged at PATH, every time it was

@@ -1,6 +1,6 @@
 """Reads and writes a running Multicon host's values from Python over Zenoh (eclipse-zenoh).
 
-Run by tests/tests/zenoh_python.rs against a host running the config it writes:
+Run by tests/tests/e2e/zenoh_python.rs against a host running the config it writes:
     python3 zenoh_client.py --connect tcp/127.0.0.1:PORT --system pytest --host pyhost
 Exit status 0 when every check passed; each failed check raises with what was seen.
 """
