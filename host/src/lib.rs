@@ -8,6 +8,7 @@
 //! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
 //! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs, and
 //!   applies the config's [`schedule`].
+//! - [`handoff`]: bounded, allocation-free hand-off from the control thread to a worker thread.
 //! - [`recorder`]: an observer streaming a run to Rerun, off the control path.
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
@@ -24,6 +25,7 @@ pub mod duration;
 pub mod engine;
 #[allow(unsafe_code)]
 pub mod ffi;
+pub mod handoff;
 pub mod historian;
 pub mod io;
 pub mod net;

@@ -17,6 +17,7 @@
 //! goes stale if nothing good follows.
 
 use super::keys;
+use super::publisher::PublisherThread;
 use super::settings::ZenohSettings;
 use super::wire;
 use crate::engine::{Driver, Engine};
@@ -45,8 +46,10 @@ struct Remote {
 pub struct Link {
     session: zenoh::Session,
     settings: ZenohSettings,
-    /// Per loop: the variables its ticks write, with their publishers.
-    published: Vec<Vec<(VarId, Publisher<'static>)>>,
+    /// Per loop: the variables its ticks write, in the order of their publishers.
+    published: Vec<Vec<VarId>>,
+    /// Puts each tick's values on the network; `None` once closed.
+    publisher: Option<PublisherThread>,
     periods: Vec<f64>,
     remote: Vec<Remote>,
     /// Per loop: indices into `remote` of the variables its tasks read.
@@ -77,7 +80,12 @@ impl Link {
         let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
         let key_of = |id: VarId| settings.keys.variable(&pool.get(id).name);
         let info = engine.info();
-        let published = declare_publishers(&session, settings, engine)?;
+        let (published, publishers): (Vec<Vec<VarId>>, Vec<Vec<Publisher<'static>>>) =
+            declare_publishers(&session, settings, engine)?.into_iter().map(|l| l.into_iter().unzip()).unzip();
+        // Batches big enough for the largest tick, so encoding into them never allocates.
+        let tick_bytes = |vars: &Vec<VarId>| vars.iter().map(|&v| wire::encoded_len(pool.data(v).len())).sum();
+        let batch_bytes = published.iter().map(tick_bytes).max().unwrap_or(0);
+        let batch_values = published.iter().map(Vec::len).max().unwrap_or(0);
         let periods: Vec<f64> = info.loops.iter().map(|l| l.period.as_secs_f64()).collect();
         let (remote, remote_inputs) = declare_subscribers(&session, settings, engine, &periods)?;
         let keys = (0..pool.len())
@@ -102,6 +110,7 @@ impl Link {
         Ok(Link {
             session,
             settings: settings.clone(),
+            publisher: Some(PublisherThread::start(publishers, batch_bytes, batch_values)),
             published,
             periods,
             remote,
@@ -202,13 +211,20 @@ impl Link {
     fn publish(&mut self, engine: &Engine, li: usize) {
         let now = now_ns();
         let period = self.periods[li];
-        for (var, publisher) in &self.published[li] {
-            let v = engine.pool.get(*var);
-            wire::encode(v.shape, &v.data, engine.pool.quality(*var), now, period, &mut self.buf);
-            if let Err(e) = publisher.put(self.buf.as_slice()).wait() {
-                tracing::warn!("{}: not published: {e}", publisher.key_expr());
+        let (vars, pool) = (&self.published[li], &engine.pool);
+        let Some(publisher) = &self.publisher else { return };
+        publisher.push(|batch| {
+            batch.loop_index = li;
+            batch.bytes.clear();
+            batch.ends.clear();
+            for &var in vars {
+                let v = pool.get(var);
+                wire::append(v.shape, &v.data, pool.quality(var), now, period, &mut batch.bytes);
+                batch.ends.push(batch.bytes.len());
             }
-            self.written[*var] = (now, period);
+        });
+        for &var in vars {
+            self.written[var] = (now, period);
         }
     }
 
@@ -247,7 +263,12 @@ impl Link {
     }
 
     /// Close the session, sending what is still queued (the reply to a `quit`).
-    pub fn close(self) {
+    pub fn close(mut self) {
+        if let Some(dropped) = self.publisher.take().map(PublisherThread::finish)
+            && dropped > 0
+        {
+            tracing::warn!("zenoh: {dropped} tick(s) not published: the network could not keep up");
+        }
         let Link { session, .. } = self;
         if let Err(e) = session.close().wait() {
             tracing::warn!("zenoh: closing the session: {e}");

@@ -5,6 +5,7 @@
 //! - [`wire`]: the versioned binary encoding of a value.
 //! - [`settings`]: the `[zenoh]` config section and the session it opens.
 //! - [`link`]: the run's driver: publishes, subscribes, flags stale values, serves commands.
+//! - [`publisher`]: the thread that puts a tick's values on the network, off the control thread.
 //! - [`protocol`], [`commands`]: operator requests and replies, and what a host does with them.
 //! - [`operator`]: the client side, `multicon ls|get|watch|set|mode|pause|resume|quit`.
 
@@ -13,5 +14,6 @@ pub mod keys;
 pub mod link;
 pub mod operator;
 pub mod protocol;
+pub mod publisher;
 pub mod settings;
 pub mod wire;

@@ -43,13 +43,23 @@ pub struct WireValue {
 
 /// Encode into `out` (cleared first, so one buffer serves every publication).
 pub fn encode(shape: Shape, data: &[f64], quality: Quality, time_ns: i64, period: f64, out: &mut Vec<u8>) {
+    out.clear();
+    append(shape, data, quality, time_ns, period, out);
+}
+
+/// Bytes a value of `len` numbers takes on the wire.
+pub const fn encoded_len(len: usize) -> usize {
+    HEADER_LEN + 8 * len
+}
+
+/// Encode at the end of `out`, after what it holds (several values in one buffer).
+pub fn append(shape: Shape, data: &[f64], quality: Quality, time_ns: i64, period: f64, out: &mut Vec<u8>) {
     debug_assert_eq!(data.len(), shape.len());
     let (dim0, dim1) = match shape.kind {
         Kind::Scalar | Kind::Flag => (1, 1),
         Kind::Vector => (shape.dim0, 1),
         Kind::Matrix | Kind::TransferFunction => (shape.dim0, shape.dim1),
     };
-    out.clear();
     out.extend_from_slice(&MAGIC);
     out.push(VERSION);
     out.push(kind_code(shape.kind));

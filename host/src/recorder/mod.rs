@@ -2,8 +2,8 @@
 //! function's frequency response and pole-zero map, to an .rrd file, a viewer it starts, or a
 //! running viewer.
 //!
-//! The control path only copies the loop's variables into a preallocated sample and hands it
-//! to a bounded queue ([`queue`]); a recorder thread ([`worker`]) makes the Rerun calls. When
+//! The control path only copies the loop's variables into a preallocated [`sample::Sample`]
+//! and hands it over ([`crate::handoff`]); a recorder thread ([`worker`]) makes the Rerun calls. When
 //! the queue is full a real-time run drops the sample and counts it (`/run/recorder/dropped`);
 //! a simulated run waits, so its recording has every tick (see [`settings::WhenFull`]).
 //!
@@ -15,16 +15,18 @@ pub mod frequency;
 pub mod metadata;
 pub mod paths;
 pub mod plot;
-pub mod queue;
+pub mod sample;
 pub mod settings;
 pub mod worker;
 
 use crate::engine::RunReport;
+use crate::handoff;
 use crate::observe::{Observer, RunInfo, TickEvent};
 use crate::pool::{Pool, VarId};
 use anyhow::Context;
 use rerun::sink::{FileSink, GrpcSink, LogSink};
 use rerun::{RecordingStream, RecordingStreamBuilder};
+use sample::Sample;
 use settings::RerunSettings;
 use std::thread::JoinHandle;
 
@@ -39,7 +41,7 @@ pub struct RerunRecorder {
 }
 
 struct Running {
-    producer: queue::Producer,
+    producer: handoff::Producer<Sample>,
     /// Per loop, the variables a sample copies.
     copied: Vec<Vec<VarId>>,
     thread: JoinHandle<()>,
@@ -114,7 +116,8 @@ impl Observer for RerunRecorder {
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         let when_full = self.settings.when_full_for(info.simulated);
-        let (producer, consumer) = queue::queue(self.settings.queue, values, tasks, when_full);
+        let buffers = (0..self.settings.queue.max(1)).map(|_| Sample::with_capacity(values, tasks)).collect();
+        let (producer, consumer) = handoff::channel(buffers, when_full);
         let copied = layout.loops.iter().map(|l| l.copied.clone()).collect();
         let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.simulated);
         let thread = std::thread::Builder::new()

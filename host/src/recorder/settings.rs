@@ -5,14 +5,9 @@ use crate::config::RerunSection;
 use crate::diag::Reporter;
 use std::path::PathBuf;
 
-/// What the recorder does when its queue is full.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WhenFull {
-    /// Drop the tick's sample and count it: the control path never waits.
-    Drop,
-    /// Wait for the recorder thread to make room: every tick is recorded.
-    Wait,
-}
+/// What the recorder does when its queue is full: drop the tick's sample and count it (the
+/// control path never waits), or wait for the recorder thread (every tick is recorded).
+pub use crate::handoff::WhenFull;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct RerunSettings {

@@ -14,8 +14,9 @@ use super::frequency::{TfAnalysis, analyse};
 use super::metadata::numbers;
 use super::paths::{self, Layout, LoopLayout, TfSeries};
 use super::plot::{self, Drawing};
-use super::queue::{Consumer, Sample};
+use super::sample::Sample;
 use super::settings::RerunSettings;
+use crate::handoff::Consumer;
 use rerun::components::Radius;
 use rerun::{AnyValues, Color, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
 use std::sync::mpsc::RecvTimeoutError;
@@ -101,7 +102,7 @@ impl Worker {
 
     /// Log samples until the control path hangs up, then the final transfer functions and the
     /// drop count, and flush.
-    pub fn run(mut self, consumer: Consumer) {
+    pub fn run(mut self, consumer: Consumer<Sample>) {
         self.set_time(0.0, 0, None);
         self.note(self.rec.log(paths::DROPPED, &Scalars::single(0.0)));
         loop {

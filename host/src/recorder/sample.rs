@@ -1,0 +1,32 @@
+//! What the control thread hands the recorder thread after each tick of a loop.
+
+/// One tick of one loop, as the recorder logs it.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    pub loop_index: usize,
+    pub time: f64,
+    pub tick: u64,
+    pub wall_ns: u128,
+    pub exec_ns: u64,
+    pub lateness_ns: u64,
+    pub task_exec_ns: Vec<u64>,
+    /// The loop's copied variables, laid out as its [`super::paths::LoopLayout`] says.
+    pub values: Vec<f64>,
+}
+
+impl Sample {
+    /// A buffer with room for `values` values and `tasks` step times, so filling it does not
+    /// allocate.
+    pub fn with_capacity(values: usize, tasks: usize) -> Sample {
+        Sample {
+            loop_index: 0,
+            time: 0.0,
+            tick: 0,
+            wall_ns: 0,
+            exec_ns: 0,
+            lateness_ns: 0,
+            task_exec_ns: Vec::with_capacity(tasks),
+            values: Vec::with_capacity(values),
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! Once a run is going, a tick makes no heap allocation on the control thread: not in the
+//! plugins (through the ABI), the pool, the historian, the Rerun recorder's hand-off (drop mode,
+//! the real-time policy), nor the Zenoh link's. allocation-counter replaces this test program's
+//! global allocator and counts per thread, so the recorder's and Zenoh's own threads are not
+//! counted.
+
+use multicon::diag::Source;
+use multicon::engine::{Driver, Engine};
+use multicon::net::link::Link;
+use multicon::observe::Observer;
+use multicon::recorder::RerunRecorder;
+use multicon::recorder::settings::{RerunSettings, WhenFull};
+use multicon::wiring::{BuildOptions, build};
+use std::path::Path;
+
+/// Ticks to run before counting: the first ones size buffers (models, the queue's samples).
+const WARM_UP: usize = 50;
+const COUNTED: usize = 300;
+
+/// Run `config_file` with a historian, a Rerun recorder and, with `zenoh`, a Zenoh link on a
+/// loopback port, and count the control thread's allocations over [`COUNTED`] ticks.
+fn allocations_per_counted_ticks(config_file: &str, zenoh: bool) {
+    let probe = allocation_counter::measure(|| drop(std::hint::black_box(vec![1u64; 4])));
+    assert_eq!(probe.count_total, 1, "the counting allocator is not installed");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(config_file);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    if zenoh {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        text += &format!("\n[zenoh]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n");
+    }
+    let system = build(Source::new(path.display().to_string(), text), Path::new("."), &BuildOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let system_zenoh = system.zenoh.clone();
+    let dir = tempfile::tempdir().unwrap();
+    let mut engine = Engine::new(system, Some(&dir.path().join("run.csv"))).unwrap();
+    let settings =
+        RerunSettings { save: Some(dir.path().join("run.rrd")), when_full: Some(WhenFull::Drop), ..Default::default() };
+    let mut recorder = RerunRecorder::open(&settings, "no_alloc").unwrap();
+    recorder.on_start(engine.info(), &engine.pool);
+    engine.add_observer(Box::new(recorder));
+    let mut link = system_zenoh.map(|z| Link::open(&z, &engine).unwrap());
+    // As Engine::run_with drives them: the link before and after each tick.
+    let mut tick = |engine: &mut Engine| {
+        let (li, t) = engine.step_next().unwrap();
+        if let Some(link) = link.as_mut() {
+            link.before_tick(engine, li, t);
+            link.after_tick(engine, li, t);
+        }
+    };
+    for _ in 0..WARM_UP {
+        tick(&mut engine);
+    }
+    let info = allocation_counter::measure(|| {
+        for _ in 0..COUNTED {
+            tick(&mut engine);
+        }
+    });
+    if let Some(link) = link {
+        link.close();
+    }
+    assert_eq!(
+        (info.count_total, info.bytes_total),
+        (0, 0),
+        "{config_file}: {COUNTED} ticks allocated on the control thread"
+    );
+}
+
+#[test]
+fn the_default_job_ticks_without_allocating() {
+    allocations_per_counted_ticks("default.toml", false);
+}
+
+#[test]
+fn a_tick_that_publishes_over_zenoh_does_not_allocate_either() {
+    allocations_per_counted_ticks("default.toml", true);
+}
+
+#[test]
+fn the_csth_smith_pi_loop_ticks_without_allocating() {
+    // Ticks 50-350 (400-2800 s): before its [[schedule]] entry at 3600 s, which allocates its
+    // log line when it applies.
+    allocations_per_counted_ticks("fig2_8.toml", false);
+}
