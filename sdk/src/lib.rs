@@ -40,7 +40,9 @@ pub mod raw;
 mod value;
 
 pub use act::{Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, raw_slice};
-pub use value::{Kind, Mode, Shape, TfRef, ValueRef, state_from_bytes, state_to_bytes, transfer_function_data};
+pub use value::{
+    Kind, Mode, ModelOutput, Shape, TfRef, ValueRef, state_from_bytes, state_to_bytes, transfer_function_data,
+};
 
 /// Export `$ty` (an [`Act`]) as this library's plugin: defines the one C symbol,
 /// `multicon_plugin_descriptor`, checked at compile time against [`abi::McDescriptorFn`].

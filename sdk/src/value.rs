@@ -172,6 +172,32 @@ pub fn transfer_function_data(num: &[f64], den: &[f64], sample_time: f64) -> Vec
     data
 }
 
+/// A transfer-function output that depends only on the plugin's model and the sample time: the
+/// value is rebuilt when the sample time changes or the model is [invalidated](Self::invalidate),
+/// and only copied out otherwise, so a step does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct ModelOutput {
+    value: Vec<f64>,
+    sample_time: Option<f64>,
+}
+
+impl ModelOutput {
+    /// The model changed: the next [`ModelOutput::get`] rebuilds the value.
+    pub fn invalidate(&mut self) {
+        self.sample_time = None;
+    }
+
+    /// The value at `sample_time`; `model` gives (num, den) when it must be rebuilt.
+    pub fn get(&mut self, sample_time: f64, model: impl FnOnce() -> (Vec<f64>, Vec<f64>)) -> &[f64] {
+        if self.sample_time != Some(sample_time) {
+            let (num, den) = model();
+            self.value = transfer_function_data(&num, &den, sample_time);
+            self.sample_time = Some(sample_time);
+        }
+        &self.value
+    }
+}
+
 /// Operating mode of a loop as a plugin sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Mode {
@@ -209,4 +235,28 @@ pub fn state_from_bytes(bytes: &[u8], what: &str) -> Result<Vec<f64>, String> {
         return Err(format!("{what} state is a whole number of f64s, got {} bytes", bytes.len()));
     }
     Ok(bytes.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_output_is_rebuilt_only_for_a_new_sample_time_or_model() {
+        let mut out = ModelOutput::default();
+        let mut builds = 0;
+        let mut get = |out: &mut ModelOutput, ts: f64, gain: f64| {
+            out.get(ts, || {
+                builds += 1;
+                (vec![gain], vec![1.0, -0.5])
+            })
+            .to_vec()
+        };
+        assert_eq!(get(&mut out, 8.0, 2.0), [2.0, 1.0, -0.5, 8.0]);
+        assert_eq!(get(&mut out, 8.0, 3.0), [2.0, 1.0, -0.5, 8.0], "same sample time: the built value");
+        assert_eq!(get(&mut out, 4.0, 3.0), [3.0, 1.0, -0.5, 4.0], "another sample time: rebuilt");
+        out.invalidate();
+        assert_eq!(get(&mut out, 4.0, 5.0), [5.0, 1.0, -0.5, 4.0], "invalidated: rebuilt");
+        assert_eq!(builds, 3);
+    }
 }

@@ -77,8 +77,7 @@ pub fn model_values(models: &[DiscreteTf]) -> Vec<Vec<f64>> {
     models
         .iter()
         .map(|m| {
-            let mut num = vec![0.0; m.delay()];
-            num.extend_from_slice(m.num());
+            let mut num = m.folded_num();
             num.resize(num_len, 0.0);
             multicon_sdk::transfer_function_data(&num, m.den(), m.ts())
         })

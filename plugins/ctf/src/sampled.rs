@@ -67,7 +67,5 @@ fn one_tick_ahead(g: &DiscreteTf) -> Result<Filter, String> {
 
 /// `g` as a transfer-function value: the delay folded into the numerator as leading zeros.
 pub fn folded_model(g: &DiscreteTf) -> Vec<f64> {
-    let mut num = vec![0.0; g.delay()];
-    num.extend_from_slice(g.num());
-    multicon_sdk::transfer_function_data(&num, g.den(), g.ts())
+    multicon_sdk::transfer_function_data(&g.folded_num(), g.den(), g.ts())
 }

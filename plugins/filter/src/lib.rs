@@ -23,7 +23,7 @@ mod tests;
 
 use bank::FilterBank;
 use multicon_control::{Coefficients, Polynomial};
-use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Mode, ModelOutput, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 
 const IN_U: usize = 0;
 const OUT_Y: usize = 0;
@@ -41,19 +41,8 @@ pub struct FilterAct {
     /// The coefficients as given, for changing one polynomial on line.
     given: Coefficients,
     manual_hold: bool,
-    /// The `model` output's value, built for the sample time `model_period` (NaN: rebuild).
-    model: Vec<f64>,
-    model_period: f64,
-}
-
-impl FilterAct {
-    /// z^-d N/D as a transfer-function value, the delay folded into the numerator.
-    fn model_value(&self, sample_time: f64) -> Vec<f64> {
-        let f = self.bank.prototype();
-        let mut num = vec![0.0; f.delay()];
-        num.extend_from_slice(f.num());
-        multicon_sdk::transfer_function_data(&num, f.den(), sample_time)
-    }
+    /// The `model` output: z^-d N/D, the delay folded into the numerator.
+    model: ModelOutput,
 }
 
 impl Act for FilterAct {
@@ -85,7 +74,7 @@ impl Act for FilterAct {
         let bank = FilterBank::new(&num, &den, params.count("delay")?, n)?;
         let manual_hold = params.flag("manual_hold")?;
         let given = Coefficients::new(&num, &den);
-        Ok(FilterAct { bank, given, manual_hold, model: Vec::new(), model_period: f64::NAN })
+        Ok(FilterAct { bank, given, manual_hold, model: ModelOutput::default() })
     }
 
     fn port_shape(&self, port: usize) -> Option<Shape> {
@@ -93,7 +82,7 @@ impl Act for FilterAct {
             PORT_U | PORT_Y => Some(Shape::vector(self.bank.len() as u32)),
             PORT_MODEL => {
                 let f = self.bank.prototype();
-                Some(Shape::transfer_function((f.delay() + f.num().len()) as u32, f.den().len() as u32))
+                Some(Shape::transfer_function(f.folded_num().len() as u32, f.den().len() as u32))
             }
             _ => None,
         }
@@ -112,11 +101,9 @@ impl Act for FilterAct {
         } else {
             self.bank.step(u, ctx.output(OUT_Y));
         }
-        if self.model_period != ctx.period {
-            self.model = self.model_value(ctx.period);
-            self.model_period = ctx.period;
-        }
-        ctx.output(OUT_MODEL).copy_from_slice(&self.model);
+        let f = self.bank.prototype();
+        let model = self.model.get(ctx.period, || (f.folded_num(), f.den().to_vec()));
+        ctx.output(OUT_MODEL).copy_from_slice(model);
         Ok(())
     }
 
@@ -137,7 +124,7 @@ impl Act for FilterAct {
                 let given = self.given.replacing(which, value.as_slice());
                 self.bank.set_coefficients(&given.num, &given.den)?;
                 self.given = given;
-                self.model_period = f64::NAN;
+                self.model.invalidate();
                 Ok(())
             }
             PORT_MANUAL_HOLD => {

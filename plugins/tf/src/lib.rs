@@ -5,7 +5,7 @@
 //! platforms, so a seeded run is reproducible bit for bit).
 
 use multicon_control::{Coefficients, Filter, MeasurementNoise, Polynomial};
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, ModelOutput, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
 
 const IN_U: usize = 0;
 const OUT_Y: usize = 0;
@@ -21,18 +21,8 @@ pub struct Tf {
     /// The coefficients as given, for changing one polynomial on line.
     given: Coefficients,
     noise: MeasurementNoise,
-    /// The model as a transfer-function value: delay folded into the numerator, sample time.
-    model: Vec<f64>,
-    /// Sample time the model value was built for; NaN forces a rebuild.
-    model_period: f64,
-}
-
-impl Tf {
-    fn model_value(filter: &Filter, sample_time: f64) -> Vec<f64> {
-        let mut num = vec![0.0; filter.delay()];
-        num.extend_from_slice(filter.num());
-        multicon_sdk::transfer_function_data(&num, filter.den(), sample_time)
-    }
+    /// The `model` output: z^-d N/D, the delay folded into the numerator.
+    model: ModelOutput,
 }
 
 impl Act for Tf {
@@ -60,26 +50,20 @@ impl Act for Tf {
         let filter = Filter::new(&num, &den, params.count("delay")?).map_err(|e| e.to_string())?;
         let noise = MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64, 0)
             .map_err(|e| format!("noise_std: {e}"))?;
-        Ok(Tf { model: Vec::new(), model_period: f64::NAN, filter, given: Coefficients::new(&num, &den), noise })
+        Ok(Tf { model: ModelOutput::default(), filter, given: Coefficients::new(&num, &den), noise })
     }
 
     fn port_shape(&self, port: usize) -> Option<Shape> {
-        (port == PORT_MODEL).then(|| {
-            Shape::transfer_function(
-                (self.filter.delay() + self.filter.num().len()) as u32,
-                self.filter.den().len() as u32,
-            )
-        })
+        (port == PORT_MODEL)
+            .then(|| Shape::transfer_function(self.filter.folded_num().len() as u32, self.filter.den().len() as u32))
     }
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
         let y = self.filter.step(ctx.scalar(IN_U)) + self.noise.sample();
         ctx.set(OUT_Y, y);
-        if self.model_period != ctx.period {
-            self.model = Tf::model_value(&self.filter, ctx.period);
-            self.model_period = ctx.period;
-        }
-        ctx.output(OUT_MODEL).copy_from_slice(&self.model);
+        let filter = &self.filter;
+        let model = self.model.get(ctx.period, || (filter.folded_num(), filter.den().to_vec()));
+        ctx.output(OUT_MODEL).copy_from_slice(model);
         Ok(())
     }
 
@@ -90,7 +74,7 @@ impl Act for Tf {
                 let given = self.given.replacing(which, value.as_slice());
                 self.filter = self.filter.with_coefficients(&given.num, &given.den).map_err(|e| e.to_string())?;
                 self.given = given;
-                self.model_period = f64::NAN;
+                self.model.invalidate();
                 Ok(())
             }
             PORT_NOISE => self.noise.set_std(value.scalar()).map_err(|e| format!("noise_std: {e}")),

@@ -180,6 +180,14 @@ impl Filter {
         &self.a
     }
 
+    /// The numerator of z^-d N/D as one polynomial in z^-1: `d` leading zeros, then N
+    /// (normalised), as a transfer-function value carries it.
+    pub fn folded_num(&self) -> Vec<f64> {
+        let mut num = vec![0.0; self.delay];
+        num.extend_from_slice(&self.b);
+        num
+    }
+
     /// Integer input delay `d` in samples.
     pub fn delay(&self) -> usize {
         self.delay
@@ -235,6 +243,12 @@ mod tests {
         assert_eq!(g.step(1.0), 1.375);
         let err = f.with_coefficients(&[1.0, 0.0], &[1.0, -0.5]).unwrap_err();
         assert_eq!(err, ControlError::OrderChanged { num: 1, den: 2, got_num: 2, got_den: 2 });
+    }
+
+    #[test]
+    fn the_folded_numerator_carries_the_delay_as_leading_zeros() {
+        let f = Filter::new(&[2.0, 4.0], &[2.0, -1.0], 2).unwrap();
+        assert_eq!(f.folded_num(), [0.0, 0.0, 1.0, 2.0]);
     }
 
     #[test]

@@ -74,6 +74,14 @@ impl DiscreteTf {
     }
 
     /// Integer delay `d` in samples.
+    /// The numerator of z^-d N/D as one polynomial in z^-1: `d` leading zeros, then N, as a
+    /// transfer-function value carries it.
+    pub fn folded_num(&self) -> Vec<f64> {
+        let mut num = vec![0.0; self.delay()];
+        num.extend_from_slice(self.num());
+        num
+    }
+
     pub fn delay(&self) -> usize {
         self.delay
     }
