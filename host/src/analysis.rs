@@ -76,6 +76,31 @@ impl LoopAnalysis {
             }
             None => out += "phase margin   infinite (|L| never crosses 1)\n",
         }
+        out += &self.crossover_lines();
+        out
+    }
+
+    /// Every crossover, not only the selected ones (a loop with a long delay has many phase
+    /// crossovers), and the smallest delay margin over the gain crossovers.
+    fn crossover_lines(&self) -> String {
+        let ts = self.open_loop.ts();
+        let m = &self.margins;
+        let mut out = format!("gain crossovers (|L| = 1): {}\n", m.gain_crossovers.len());
+        for c in &m.gain_crossovers {
+            out += &format!(
+                "  at {:.6} rad/s: phase margin {:.4} deg, delay margin {:.4} s ({:.4} samples)\n",
+                c.omega, c.phase_margin_deg, c.delay_margin_s, c.delay_margin_samples
+            );
+        }
+        out += &format!("phase crossovers (arg L = -180 deg): {}\n", m.phase_crossovers.len());
+        for c in &m.phase_crossovers {
+            out +=
+                &format!("  at {:.6} rad/s: gain margin {:.6} ({:.3} dB)\n", c.omega, c.gain_margin, c.gain_margin_db);
+        }
+        match m.min_delay_margin_s() {
+            Some(dm) => out += &format!("minimum delay margin {:.4} s ({:.4} samples)\n", dm, dm / ts),
+            None => out += "minimum delay margin none (no gain crossover with a non-negative phase margin)\n",
+        }
         out
     }
 }

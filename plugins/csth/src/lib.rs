@@ -268,7 +268,8 @@ impl Act for Csth {
     }
 
     /// State: both generators' positions, then as f64s: started, the applied valve and flow,
-    /// the inlet temperature, the rest temperature, and the pipe's history, four values per interval.
+    /// the inlet temperature, the rest temperature, and the pipe's history, five values per
+    /// interval (start temperature, valve, flow, inlet temperature, duration).
     fn save_state(&self) -> Vec<u8> {
         let mut bytes = Vec::new();
         bytes.extend_from_slice(&self.temperature_noise.position().to_le_bytes());
@@ -276,7 +277,7 @@ impl Act for Csth {
         let (rest, history) = self.line.history();
         let header =
             [f64::from(u8::from(self.started)), self.applied.0, self.applied.1, self.line.tank.inlet_temperature, rest];
-        let intervals = history.flat_map(|i| [i.start, i.valve, i.flow, i.duration]);
+        let intervals = history.flat_map(|i| [i.start, i.valve, i.flow, i.inlet, i.duration]);
         for v in header.into_iter().chain(intervals) {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
@@ -286,7 +287,9 @@ impl Act for Csth {
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         const POSITIONS: usize = 32;
         const HEADER: usize = 5;
-        if bytes.len() < POSITIONS + 8 * HEADER || !(bytes.len() - POSITIONS - 8 * HEADER).is_multiple_of(32) {
+        const INTERVAL: usize = 5;
+        if bytes.len() < POSITIONS + 8 * HEADER || !(bytes.len() - POSITIONS - 8 * HEADER).is_multiple_of(8 * INTERVAL)
+        {
             return Err(format!("not a csth state: {} bytes", bytes.len()));
         }
         let position = |i: usize| u128::from_le_bytes(bytes[i..i + 16].try_into().expect("16 bytes"));
@@ -295,8 +298,13 @@ impl Act for Csth {
         if values.iter().any(|v| !v.is_finite()) {
             return Err("csth state holds a value that is not finite".into());
         }
-        let intervals =
-            values[HEADER..].chunks_exact(4).map(|c| Interval { start: c[0], valve: c[1], flow: c[2], duration: c[3] });
+        let intervals = values[HEADER..].chunks_exact(INTERVAL).map(|c| Interval {
+            start: c[0],
+            valve: c[1],
+            flow: c[2],
+            inlet: c[3],
+            duration: c[4],
+        });
         self.line.restore(values[4], intervals);
         self.started = values[0] != 0.0;
         self.applied = (values[1], values[2]);

@@ -17,6 +17,9 @@ pub struct Interval {
     pub valve: f64,
     /// Inlet flow held over the interval, cm³/s.
     pub flow: f64,
+    /// Inlet water temperature over the interval, °C: a later change of it must not rewrite the
+    /// water already in the pipe.
+    pub inlet: f64,
     /// s.
     pub duration: f64,
 }
@@ -50,7 +53,8 @@ impl TankAndPipe {
             let start_ago = end_ago + interval.duration;
             if lag <= start_ago {
                 let into = interval.duration - (lag - end_ago);
-                return self.tank.evolve(interval.start, interval.valve, interval.flow, into);
+                let Interval { start, valve, flow, inlet, .. } = *interval;
+                return self.tank.evolve_with_inlet(start, valve, flow, inlet, into);
             }
             end_ago = start_ago;
         }
@@ -59,8 +63,8 @@ impl TankAndPipe {
 
     /// Hold `valve` and `flow` for `duration` seconds.
     pub fn advance(&mut self, valve: f64, flow: f64, duration: f64) {
-        let start = self.temperature();
-        self.history.push_back(Interval { start, valve, flow, duration });
+        let (start, inlet) = (self.temperature(), self.tank.inlet_temperature);
+        self.history.push_back(Interval { start, valve, flow, inlet, duration });
         self.span += duration;
         while let Some(oldest) = self.history.front() {
             if self.span - oldest.duration <= self.horizon {
@@ -126,5 +130,22 @@ mod tests {
         // 78 s of 8 s intervals: 10 cover it; one more may straddle the horizon.
         assert!(p.history.len() <= 11, "{}", p.history.len());
         assert!(p.span >= 78.0);
+    }
+
+    #[test]
+    fn an_inlet_temperature_change_leaves_the_water_already_in_the_pipe_alone() {
+        let mut p = line();
+        for _ in 0..20 {
+            p.advance(50.0, 50.0, 8.0);
+        }
+        let before: Vec<f64> = [0.0, 8.0, 46.0].iter().map(|&lag| p.temperature_ago(lag)).collect();
+        p.tank.inlet_temperature = 10.0;
+        let after: Vec<f64> = [0.0, 8.0, 46.0].iter().map(|&lag| p.temperature_ago(lag)).collect();
+        assert_eq!(before, after);
+        // From now on it acts: 5 degC more at steady state, time constant 70 s.
+        p.advance(50.0, 50.0, 8.0);
+        let expected = 35.0 + 5.0 * (1.0 - (-8.0f64 / 70.0).exp());
+        assert!((p.temperature() - expected).abs() < 1e-12, "{}", p.temperature());
+        assert_eq!(p.temperature_ago(8.0), 35.0);
     }
 }

@@ -72,12 +72,18 @@ impl Tank {
         self.heat_per_percent * (valve - self.crack).max(0.0)
     }
 
-    /// The temperature `h` seconds after `temperature`, with `valve` and `flow` held.
+    /// The temperature `h` seconds after `temperature`, with `valve`, `flow` and the current
+    /// inlet temperature held.
     pub fn evolve(&self, temperature: f64, valve: f64, flow: f64, h: f64) -> f64 {
+        self.evolve_with_inlet(temperature, valve, flow, self.inlet_temperature, h)
+    }
+
+    /// As [`Tank::evolve`], with the inlet water at `inlet` °C (a past interval's).
+    pub fn evolve_with_inlet(&self, temperature: f64, valve: f64, flow: f64, inlet: f64, h: f64) -> f64 {
         let x = flow * h / self.volume;
         // (1 − e^{−x})/x, written to stay exact as the flow goes to zero.
         let fraction = if x > 0.0 { -(-x).exp_m1() / x } else { 1.0 };
-        let rate = (flow * (self.inlet_temperature - temperature) + self.heat(valve)) / self.volume;
+        let rate = (flow * (inlet - temperature) + self.heat(valve)) / self.volume;
         temperature + rate * h * fraction
     }
 

@@ -28,8 +28,23 @@
 //! increment always starts from the clamped value, so the integral cannot wind up: the output
 //! leaves a limit as soon as Δu changes sign.
 //!
+//! External reset (`track` on): when the limit is downstream of the controller (feedforward
+//! added, a valve bias, the valve's own travel), the controller's own clamp does not see it and
+//! u would wind up beyond what is applied. With `track`, the increment starts from the input
+//! `u_track` instead, the value actually applied over the last period expressed in u's units
+//! (e.g. the plant's `valve_applied` minus the bias and the feedforward):
+//! u(t) = clamp(u_track + Δu, u_min, u_max). Then u leaves the downstream limit as soon as Δu
+//! changes sign, whatever that limit is. Off (the default), `u_track` is not read.
+//!
+//! Setpoint tracking (`sp_track` on, thesis Appendix 2 "setpoint tracking" in manual): in manual
+//! the working setpoint `sp_work` follows y every sample, so e = 0 in the memories and the
+//! return to auto starts with no integral action on an old error. Back in auto the working
+//! setpoint stays at the last tracked value until the `sp` input next changes (from its value at
+//! the last manual sample); from then on it follows `sp` (a setpoint step, kicked or not as the
+//! structure says). Off (the default), `sp_work` is `sp` at every sample.
+//!
 //! Modes: in manual the output is not written (the operator owns it); the memories still follow
-//! sp and y every sample, so the first sample back in auto moves the output from the operator's
+//! the working setpoint and y every sample, so the first sample back in auto moves the output from the operator's
 //! value by that sample's increment only. At the first sample, and after any gap in the samples
 //! (the task was stopped by a fault), the controller starts at rest at the current sample: no
 //! proportional or derivative kick.
@@ -46,16 +61,23 @@ use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepCont
 
 const IN_SP: usize = 0;
 const IN_Y: usize = 1;
+const IN_U_TRACK: usize = 2;
 const OUT_U: usize = 0;
 const OUT_MODEL: usize = 1;
+const OUT_SP_WORK: usize = 2;
 
-const PORT_KC: usize = 4;
-const PORT_KI: usize = 5;
-const PORT_KD: usize = 6;
-const PORT_STRUCTURE: usize = 7;
-const PORT_U_MIN: usize = 8;
-const PORT_U_MAX: usize = 9;
-const PORT_DERIV_TAU: usize = 10;
+const PORT_KC: usize = 6;
+const PORT_KI: usize = 7;
+const PORT_KD: usize = 8;
+const PORT_STRUCTURE: usize = 9;
+const PORT_U_MIN: usize = 10;
+const PORT_U_MAX: usize = 11;
+const PORT_DERIV_TAU: usize = 12;
+const PORT_TRACK: usize = 13;
+const PORT_SP_TRACK: usize = 14;
+
+/// The tick (8 bytes) and eight f64: see `save_state` below.
+const STATE_BYTES: usize = 8 + 8 * 8;
 
 pub struct Pid {
     law: VelocityPid,
@@ -63,6 +85,38 @@ pub struct Pid {
     u_max: f64,
     /// Tick of the last step; a step at any other tick than the next one restarts at rest.
     last_tick: Option<u64>,
+    /// External reset: the increment starts from `u_track`, not from the held output.
+    track: bool,
+    working: WorkingSetpoint,
+}
+
+/// The setpoint the law works on: `sp`, or, with tracking, y in manual and the last tracked
+/// value after it until `sp` changes.
+#[derive(Debug, Clone, Copy, Default)]
+struct WorkingSetpoint {
+    tracking: bool,
+    /// After tracking in manual: (the tracked setpoint, the `sp` input at that sample).
+    tracked: Option<(f64, f64)>,
+}
+
+impl WorkingSetpoint {
+    fn next(&mut self, sp: f64, y: f64, mode: Mode) -> f64 {
+        if !self.tracking {
+            self.tracked = None;
+            return sp;
+        }
+        if mode == Mode::Manual {
+            self.tracked = Some((y, sp));
+            return y;
+        }
+        match self.tracked {
+            Some((held, sp_then)) if sp == sp_then => held,
+            _ => {
+                self.tracked = None;
+                sp
+            }
+        }
+    }
 }
 
 fn check_limits(u_min: f64, u_max: f64) -> Result<(), String> {
@@ -70,6 +124,20 @@ fn check_limits(u_min: f64, u_max: f64) -> Result<(), String> {
         return Err(format!("limits must satisfy u_min <= u_max, got u_min = {u_min}, u_max = {u_max}"));
     }
     Ok(())
+}
+
+impl Pid {
+    /// What the increment is added to: the held output, or with external reset the applied value.
+    fn increment_base(&self, ctx: &StepContext<'_>) -> Result<f64, String> {
+        if !self.track {
+            return Ok(ctx.held(OUT_U));
+        }
+        let applied = ctx.scalar(IN_U_TRACK);
+        if !applied.is_finite() {
+            return Err(format!("u_track {applied} is not finite"));
+        }
+        Ok(applied)
+    }
 }
 
 impl Act for Pid {
@@ -80,10 +148,15 @@ impl Act for Pid {
         ports: &[
             PortSpec::input("sp", Shape::scalar()).describe("setpoint, in the units of y"),
             PortSpec::input("y", Shape::scalar()).describe("measurement (controlled variable)"),
+            PortSpec::input("u_track", Shape::scalar())
+                .default(&[0.0])
+                .describe("with track on: the value applied over the last period, in u's units (external reset)"),
             PortSpec::output("u", Shape::scalar())
                 .describe("manipulated variable, within [u_min, u_max]; not written in manual"),
             PortSpec::output("model", Shape::transfer_function(3, 3))
                 .describe("C(z^-1) from e = sp - y to u, setpoint-on-PID form (the feedback path of every structure)"),
+            PortSpec::output("sp_work", Shape::scalar())
+                .describe("working setpoint: sp, or with sp_track y in manual and the tracked value after it"),
             PortSpec::parameter("kc", Shape::scalar())
                 .default(&[1.0])
                 .describe("proportional gain K_c (u per unit of e)"),
@@ -108,6 +181,12 @@ impl Act for Pid {
                 .unit("s")
                 .default(&[0.0])
                 .describe("time constant of the derivative filter K_d s/(T_f s + 1); 0: unfiltered"),
+            PortSpec::parameter("track", Shape::flag())
+                .default(&[0.0])
+                .describe("external reset: start each increment from u_track (a limit downstream)"),
+            PortSpec::parameter("sp_track", Shape::flag())
+                .default(&[0.0])
+                .describe("in manual the working setpoint follows y (bumpless return, no old integral)"),
         ],
     };
 
@@ -125,7 +204,14 @@ impl Act for Pid {
         if structure == Structure::SetpointOnI && gains.ki == 0.0 {
             log.warn("structure 2 (setpoint on I only) with ki = 0: the setpoint has no effect on u");
         }
-        Ok(Pid { law: VelocityPid::new(gains, structure), u_min, u_max, last_tick: None })
+        Ok(Pid {
+            law: VelocityPid::new(gains, structure),
+            u_min,
+            u_max,
+            last_tick: None,
+            track: params.flag("track")?,
+            working: WorkingSetpoint { tracking: params.flag("sp_track")?, tracked: None },
+        })
     }
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
@@ -137,11 +223,13 @@ impl Act for Pid {
             self.law.restart();
         }
         self.last_tick = Some(ctx.tick);
-        let du = self.law.increment(sp, y, ctx.period);
+        let sp_work = self.working.next(sp, y, ctx.mode);
+        let du = self.law.increment(sp_work, y, ctx.period);
         if ctx.mode == Mode::Auto {
-            let u = (ctx.held(OUT_U) + du).clamp(self.u_min, self.u_max);
+            let u = (self.increment_base(ctx)? + du).clamp(self.u_min, self.u_max);
             ctx.set(OUT_U, u);
         }
+        ctx.set(OUT_SP_WORK, sp_work);
         let model = law::controller_tf(&self.law.gains, ctx.period);
         ctx.output(OUT_MODEL).copy_from_slice(&model);
         Ok(())
@@ -159,6 +247,14 @@ impl Act for Pid {
                 self.law.structure = Structure::from_code(v)?;
                 return Ok(());
             }
+            PORT_TRACK => {
+                self.track = value.flag();
+                return Ok(());
+            }
+            PORT_SP_TRACK => {
+                self.working = WorkingSetpoint { tracking: value.flag(), tracked: None };
+                return Ok(());
+            }
             PORT_U_MIN | PORT_U_MAX => {
                 let (lo, hi) = if port == PORT_U_MIN { (v, self.u_max) } else { (self.u_min, v) };
                 check_limits(lo, hi)?;
@@ -172,23 +268,27 @@ impl Act for Pid {
         Ok(())
     }
 
-    /// State: the last tick (u64), then a flag for "memories valid" and sp, y, de, dy (f64).
+    /// State: the last tick (u64), then as f64: a flag for "memories valid" and sp, y, de, dy,
+    /// then a flag for "a tracked setpoint is held" and that setpoint and the sp it was held at.
     fn save_state(&self) -> Vec<u8> {
         let mut bytes = self.last_tick.unwrap_or(u64::MAX).to_le_bytes().to_vec();
-        let m = self.law.memory;
-        let values = match m {
+        let memory = match self.law.memory {
             Some(m) => [1.0, m.sp, m.y, m.de, m.dy],
             None => [0.0; 5],
         };
-        for v in values {
+        let tracked = match self.working.tracked {
+            Some((held, sp_then)) => [1.0, held, sp_then],
+            None => [0.0; 3],
+        };
+        for v in memory.into_iter().chain(tracked) {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
         bytes
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        if bytes.len() != 48 {
-            return Err(format!("pid state is 48 bytes, got {}", bytes.len()));
+        if bytes.len() != STATE_BYTES {
+            return Err(format!("pid state is {STATE_BYTES} bytes, got {}", bytes.len()));
         }
         let tick = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
         let v: Vec<f64> =
@@ -198,6 +298,7 @@ impl Act for Pid {
         }
         self.last_tick = (tick != u64::MAX).then_some(tick);
         self.law.memory = (v[0] != 0.0).then_some(Memory { sp: v[1], y: v[2], de: v[3], dy: v[4] });
+        self.working.tracked = (v[5] != 0.0).then_some((v[6], v[7]));
         Ok(())
     }
 }

@@ -347,23 +347,154 @@ fn state_round_trip_continues_identically() {
     assert_ne!(step(&mut a, sp, y), step(&mut c, sp, y));
 }
 
+#[allow(dead_code, clippy::approx_constant, clippy::excessive_precision)]
+mod reference {
+    include!("../../../sdk/control/tests/reference/reference_data.rs");
+}
+
 /// Thesis section 2.6: Cohen-Coon PID (K_c = 1.103, K_i = 0.019 1/s, K_d = 10.810 s) on
 /// 2.16 e^{-30s}/(48s + 1). The thesis reads PM ≈ 35° and a tolerable extra delay of ≈ 13.5 s.
 /// The continuous loop has PM = 40.6° at ω_c = 0.0452 rad/s (delay margin 15.7 s); the sampled
 /// loop approaches it as T_s → 0 and has 35° only near T_s = 2 s (docs/thesis-notes.md). The
-/// reference values come from an independent numpy evaluation on a 4e5-point grid; 0.05° and
-/// 0.05 s cover its grid resolution.
+/// reference values are LOOP_MARGINS of sdk/control/tests/reference/make_reference.py, a direct
+/// numpy evaluation of L refined by Brent's method.
 #[test]
 fn section_2_6_margins_of_the_cohen_coon_loop() {
-    for (ts, pm_ref, dm_ref) in [(0.1, 40.388, 15.574), (2.0, 34.945, 12.845)] {
-        let mut h = pid(&[("kc", &[1.103]), ("ki", &[0.019]), ("kd", &[10.81])], ts);
+    let cases: Vec<_> = reference::LOOP_MARGINS.iter().filter(|c| c.name.starts_with("section_2_6")).collect();
+    assert_eq!(cases.len(), 2);
+    for case in cases {
+        let ts = case.ts;
+        let mut h = pid(&[("kc", &[case.kc]), ("ki", &[case.ki]), ("kd", &[case.kd])], ts);
         step(&mut h, 0.0, 0.0);
         let m = h.output(OUT_MODEL);
         let controller = DiscreteTf::new(&m[..3], &m[3..6], 0, m[6]).unwrap();
-        let plant = fopdt(2.16, 48.0, 30.0, ts).unwrap();
+        let plant = fopdt(case.gain, case.tau, case.theta, ts).unwrap();
         let margins = stability_margins(&controller.series(&plant).unwrap()).unwrap();
         let pm = margins.phase.unwrap();
-        assert!((pm.phase_margin_deg - pm_ref).abs() < 0.05, "T_s = {ts}: PM {}", pm.phase_margin_deg);
-        assert!((pm.delay_margin_s - dm_ref).abs() < 0.05, "T_s = {ts}: DM {}", pm.delay_margin_s);
+        // Both refine the crossing to double precision; 1e-6 leaves room for the reference's
+        // different evaluation order over hundreds of delay samples.
+        assert_eq!(case.wgc.len(), 1, "{}", case.name);
+        assert!((pm.omega - case.wgc[0]).abs() < 1e-9, "{}: wgc {} vs {}", case.name, pm.omega, case.wgc[0]);
+        assert!((pm.phase_margin_deg - case.pm[0]).abs() < 1e-6, "{}: PM {}", case.name, pm.phase_margin_deg);
+        assert!((pm.delay_margin_s - case.dm[0]).abs() < 1e-6, "{}: DM {}", case.name, pm.delay_margin_s);
     }
+}
+
+fn flag_on(h: &mut Harness<Pid>, port: usize) {
+    h.act.set_param(port, ValueRef { shape: Shape::flag(), data: &[1.0] }).unwrap();
+}
+
+/// The integrator y(t+1) = y(t) + 0.1 a(t) behind a clamp to [0, 3] that the PID (limits ±100)
+/// does not know of; `u_track` is the clamped value applied over the last period. Returns
+/// (e(t), u(t), applied(t)).
+fn downstream_clamp_loop(track: bool) -> Vec<(f64, f64, f64)> {
+    let mut h = pid(&[("kc", &[1.0]), ("ki", &[0.2]), ("u_min", &[-100.0]), ("u_max", &[100.0])], 1.0);
+    if track {
+        flag_on(&mut h, PORT_TRACK);
+    }
+    let (mut y, mut applied) = (0.0, 0.0);
+    (0..150)
+        .map(|_| {
+            let e = 10.0 - y;
+            h.set_input(IN_U_TRACK, &[applied]);
+            let u = step(&mut h, 10.0, y);
+            applied = u.clamp(0.0, 3.0);
+            y += 0.1 * applied;
+            (e, u, applied)
+        })
+        .collect()
+}
+
+#[test]
+fn external_reset_starts_each_increment_from_the_applied_value() {
+    let (kc, ki, ts) = (1.0, 0.2, 1.0);
+    let mut h = pid(&[("kc", &[kc]), ("ki", &[ki])], ts);
+    flag_on(&mut h, PORT_TRACK);
+    h.set_output(OUT_U, &[50.0]);
+    step(&mut h, 1.0, 0.0);
+    h.set_input(IN_U_TRACK, &[7.0]);
+    // Held output 50 + ki·1 ignored: the base is u_track; e goes 1 -> 2.
+    let u = step(&mut h, 2.0, 0.0);
+    assert_eq!(u, 7.0 + kc * (2.0 - 1.0) + ki * ts * 2.0);
+    h.set_input(IN_U_TRACK, &[f64::NAN]);
+    assert!(h.step().unwrap_err().contains("u_track"));
+
+    let (tracked, untracked) = (downstream_clamp_loop(true), downstream_clamp_loop(false));
+    // At rest at the first sample (integral action only), at the clamp from the second.
+    assert_eq!(tracked[1].2, 3.0, "the step saturates the downstream clamp");
+    let turn = |run: &[(f64, f64, f64)]| run.iter().position(|&(e, _, _)| e < 0.0).unwrap();
+    let t = turn(&tracked);
+    assert!(tracked[t].2 < 3.0, "with external reset the applied value leaves the clamp at once");
+    // Never more than one increment beyond the clamp: kc·|Δe| + ki·|e| with |e| <= 10.
+    assert!(tracked.iter().all(|&(_, u, _)| u <= 3.0 + kc * 1.0 + ki * 10.0));
+    // Without it the output winds up far beyond what is applied and stays there after the turn.
+    let t_u = turn(&untracked);
+    assert!(untracked[t_u].1 > 20.0 && untracked[t_u..t_u + 10].iter().all(|&(_, _, a)| a == 3.0));
+    let overshoot = |run: &[(f64, f64, f64)]| -run.iter().map(|&(e, _, _)| e).fold(f64::INFINITY, f64::min);
+    assert!(overshoot(&tracked) < 0.5 * overshoot(&untracked), "{} vs {}", overshoot(&tracked), overshoot(&untracked));
+}
+
+#[test]
+fn setpoint_tracking_in_manual_makes_the_return_to_auto_start_at_zero_error() {
+    let (kc, ki, ts) = (2.0, 0.5, 1.0);
+    let run = |tracking: bool| {
+        let mut h = pid(&[("kc", &[kc]), ("ki", &[ki])], ts);
+        if tracking {
+            flag_on(&mut h, PORT_SP_TRACK);
+        }
+        for _ in 0..3 {
+            step(&mut h, 5.0, 5.0);
+        }
+        h.set_mode(Mode::Manual).unwrap();
+        h.set_output(OUT_U, &[20.0]);
+        // The operator drives y away from the setpoint.
+        let mut sp_work = vec![];
+        for y in [5.5, 6.5, 7.0] {
+            step(&mut h, 5.0, y);
+            sp_work.push(h.output(OUT_SP_WORK)[0]);
+        }
+        h.set_mode(Mode::Auto).unwrap();
+        let mut auto = vec![];
+        for (sp, y) in [(5.0, 7.1), (5.0, 7.2), (4.0, 7.2), (4.0, 7.1)] {
+            let u = step(&mut h, sp, y);
+            auto.push((u, h.output(OUT_SP_WORK)[0]));
+        }
+        (sp_work, auto)
+    };
+    let (sp_work, auto) = run(true);
+    assert_eq!(sp_work, [5.5, 6.5, 7.0], "in manual the working setpoint is y");
+    // Back in auto the working setpoint stays at 7.0 while sp stays at 5: the first increment
+    // from the operator's 20 is kc·Δe + ki·ts·e with e = 7.0 - 7.1 and e(t-1) = 0.
+    let first = 20.0 + kc * (-0.1 - 0.0) + ki * ts * (-0.1);
+    assert!((auto[0].0 - first).abs() < 1e-12, "{} vs {first}", auto[0].0);
+    assert_eq!((auto[0].1, auto[1].1), (7.0, 7.0));
+    // sp changes to 4: from then on the working setpoint is sp.
+    assert_eq!((auto[2].1, auto[3].1), (4.0, 4.0));
+    let third = auto[1].0 + kc * ((4.0 - 7.2) - (7.0 - 7.2)) + ki * ts * (4.0 - 7.2);
+    assert!((auto[2].0 - third).abs() < 1e-12);
+
+    // Without tracking the working setpoint is sp throughout, and the first auto sample already
+    // integrates the old error 5 - 7.1.
+    let (sp_work, auto) = run(false);
+    assert_eq!(sp_work, [5.0; 3]);
+    assert!((auto[0].0 - (20.0 + kc * (-2.1 - -2.0) + ki * ts * -2.1)).abs() < 1e-12);
+    assert_eq!(auto[0].1, 5.0);
+}
+
+#[test]
+fn tracked_setpoint_survives_a_state_round_trip() {
+    let mut a = pid(&[("kc", &[1.0]), ("ki", &[0.1]), ("sp_track", &[1.0])], 1.0);
+    step(&mut a, 3.0, 1.0);
+    a.set_mode(Mode::Manual).unwrap();
+    step(&mut a, 3.0, 2.0);
+    let mut b = pid(&[("kc", &[1.0]), ("ki", &[0.1]), ("sp_track", &[1.0])], 1.0);
+    b.act.load_state(&a.act.save_state()).unwrap();
+    b.tick = a.tick;
+    b.set_output(OUT_U, a.output(OUT_U));
+    a.set_mode(Mode::Auto).unwrap();
+    step(&mut a, 3.0, 2.1);
+    step(&mut b, 3.0, 2.1);
+    assert_eq!(a.output(OUT_SP_WORK), [2.0]);
+    assert_eq!(b.output(OUT_SP_WORK), a.output(OUT_SP_WORK));
+    assert_eq!(b.output(OUT_U), a.output(OUT_U));
 }

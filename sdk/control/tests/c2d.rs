@@ -171,3 +171,24 @@ fn thesis_section_2_7_model_is_zoh_of_tc1() {
     assert!((g.num()[1] - 0.082).abs() < 5e-4);
     assert!((g.den()[1] + 0.892).abs() < 5e-4);
 }
+
+/// Trailing zeros trimmed, as the reference data is written.
+fn trimmed(x: &[f64]) -> &[f64] {
+    let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let end = x.iter().rposition(|v| v.abs() > 1e-13 * scale).map_or(1, |i| i + 1);
+    &x[..end]
+}
+
+#[test]
+fn fractional_delay_matches_an_augmented_state_space_discretization() {
+    assert!(reference::FRAC_C2D.len() >= 8);
+    for case in reference::FRAC_C2D {
+        let g = ContinuousTf::new(case.num_s, case.den_s).unwrap().discretize_zoh(case.dead_time, case.ts).unwrap();
+        assert_eq!(g.ts(), case.ts);
+        let expected_delay = (case.dead_time / case.ts).floor() as usize;
+        assert!(g.delay() >= expected_delay, "{}: delay {}", case.name, g.delay());
+        // 1e-9 relative: both are exact; the reference goes through expm and ss2tf.
+        assert_coeffs(case.name, trimmed(&g.folded_num()), case.folded_num_z, 1e-9);
+        assert_coeffs(case.name, trimmed(g.den()), case.den_z, 1e-9);
+    }
+}

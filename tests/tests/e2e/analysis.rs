@@ -83,3 +83,56 @@ fn a_variable_that_is_not_a_transfer_function_is_refused() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("'u' is a scalar, not a transfer function"));
 }
+
+/// The numbers of the report's indented lines under `heading`, after each of `words`.
+fn crossover_rows(report: &str, heading: &str, words: &[&str]) -> Vec<Vec<f64>> {
+    let after = |line: &str, word: &str| -> f64 {
+        let rest = &line[line.find(word).unwrap_or_else(|| panic!("no '{word}' in {line}")) + word.len()..];
+        rest.split_whitespace().next().unwrap().trim_end_matches(':').parse().unwrap()
+    };
+    let lines = report.lines().skip_while(|l| !l.starts_with(heading)).skip(1);
+    lines.take_while(|l| l.starts_with("  ")).map(|l| words.iter().map(|w| after(l, w)).collect()).collect()
+}
+
+#[test]
+fn analyze_of_fig2_1_gives_every_crossover_of_the_independent_computation() {
+    // configs/fig2_1.toml at its start: the PID's model and the CSTH's thermocouple-2 model
+    // (0.76 degC/%, 70 s, 46 s: 4 samples and 6 s at T = 10 s). Reference: LOOP_MARGINS
+    // "fig2_1_tc2" of sdk/control/tests/reference/make_reference.py (the plant discretized by
+    // an augmented state space, L evaluated directly, crossings refined by Brent's method).
+    let config = multicon_tests::workspace_root().join("configs/fig2_1.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(multicon_bin())
+        .args(["analyze", config.to_str().unwrap(), "--open-loop", "plant_model,pid.model"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{report}\n{}", String::from_utf8_lossy(&out.stderr));
+    eprintln!("{report}");
+    let case = crate::reference::LOOP_MARGINS.iter().find(|c| c.name == "fig2_1_tc2").unwrap();
+    // The report prints frequencies and gain margins to 6 decimals, phase and delay to 4.
+    let gain = crossover_rows(&report, "gain crossovers", &["at", "phase margin", "delay margin"]);
+    assert_eq!(gain.len(), case.wgc.len(), "{report}");
+    for (i, row) in gain.iter().enumerate() {
+        assert!((row[0] - case.wgc[i]).abs() < 1e-6, "wgc {i}: {row:?}");
+        assert!((row[1] - case.pm[i]).abs() < 1e-4, "pm {i}: {row:?} vs {}", case.pm[i]);
+        assert!((row[2] - case.dm[i]).abs() < 1e-4, "dm {i}: {row:?} vs {}", case.dm[i]);
+    }
+    // Phase crossovers below Nyquist (the reference leaves out one exactly at Nyquist).
+    let nyquist = std::f64::consts::PI / case.ts;
+    let phase: Vec<Vec<f64>> = crossover_rows(&report, "phase crossovers", &["at", "gain margin"])
+        .into_iter()
+        .filter(|r| r[0] < nyquist * (1.0 - 1e-6))
+        .collect();
+    assert_eq!(phase.len(), case.wpc.len(), "{report}");
+    for (i, row) in phase.iter().enumerate() {
+        assert!((row[0] - case.wpc[i]).abs() < 1e-6, "wpc {i}: {row:?}");
+        assert!((row[1] - case.gm[i]).abs() < 1e-6, "gm {i}: {row:?} vs {}", case.gm[i]);
+    }
+    let min_dm =
+        case.pm.iter().zip(case.dm).filter(|(pm, _)| **pm >= 0.0).map(|(_, dm)| *dm).fold(f64::INFINITY, f64::min);
+    assert!((value(&report, "minimum delay margin") - min_dm).abs() < 1e-4, "{report}");
+    // The thesis's "about 35 degrees" for a quarter-decay tuning (section 2.6).
+    assert!((value(&report, "phase margin") - 34.5).abs() < 0.1);
+}

@@ -8,6 +8,7 @@
 
 mod abi;
 mod analysis;
+mod anti_windup;
 mod cli;
 mod closed_loop;
 mod engine_control;
@@ -22,3 +23,9 @@ mod zenoh_operator;
 mod zenoh_pool;
 mod zenoh_python;
 mod zenoh_two_hosts;
+
+/// The control crate's reference data (sdk/control/tests/reference/make_reference.py).
+#[allow(dead_code, clippy::approx_constant, clippy::excessive_precision)]
+mod reference {
+    include!("../../../sdk/control/tests/reference/reference_data.rs");
+}

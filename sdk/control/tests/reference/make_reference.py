@@ -21,6 +21,9 @@ import warnings
 
 import control
 import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.signal
 
 OUT = "reference_data.rs"
 
@@ -100,6 +103,43 @@ pub struct MarginCase {
     pub all_pm: &'static [f64],
 }
 
+pub struct FracC2dCase {
+    pub name: &'static str,
+    pub num_s: &'static [f64],
+    pub den_s: &'static [f64],
+    /// Total dead time (s), not a whole number of samples.
+    pub dead_time: f64,
+    pub ts: f64,
+    /// Exact ZOH by an augmented state space (the input held over the sample the delayed
+    /// switch falls in is a state), as one numerator with the delay folded in (ascending z^-1,
+    /// trailing zeros trimmed) over den (den[0] = 1, trailing zeros trimmed).
+    pub folded_num_z: &'static [f64],
+    pub den_z: &'static [f64],
+}
+
+/// The margins of a PID times a dead-time plant, from a direct evaluation of L(e^{jwT}) on a
+/// dense grid refined by Brent's method (numpy / scipy; no transfer-function algebra).
+pub struct LoopMarginsCase {
+    pub name: &'static str,
+    /// Parallel PID gains of eq. 2.4.1 (setpoint-on-PID form, unfiltered derivative).
+    pub kc: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// FOPDT plant K e^{-theta s}/(tau s + 1) under ZOH.
+    pub gain: f64,
+    pub tau: f64,
+    pub theta: f64,
+    pub ts: f64,
+    /// Every gain crossover (rad/s, ascending), its phase margin (deg, in [-180, 180)) and
+    /// delay margin PM/w (s).
+    pub wgc: &'static [f64],
+    pub pm: &'static [f64],
+    pub dm: &'static [f64],
+    /// Every phase crossover below Nyquist (rad/s, ascending) and its gain margin 1/|L|.
+    pub wpc: &'static [f64],
+    pub gm: &'static [f64],
+}
+
 """)
 
 # ---------------------------------------------------------------- c2d
@@ -113,6 +153,8 @@ c2d_cases = [
     ("third_order_with_zero", [0.5, 1.0], [1.0, 2.0, 3.0, 1.0], 0.3),
     ("biproper_first_order", [2.0, 1.0], [1.0, 1.0], 0.5),
     ("biproper_second_order", [1.0, 0.1, 4.0], [1.0, 2.0, 4.0], 0.1),
+    # The Rohrs process of thesis eq. 3.6.1 without its dead time (0.3 s = one sample at T = 0.3 s).
+    ("rohrs_eq_3_6_1", [458.0], [1.0, 31.0, 259.0, 229.0], 0.3),
 ]
 out.append("pub const C2D: &[C2dCase] = &[\n")
 for name, num, den, ts in c2d_cases:
@@ -218,6 +260,144 @@ for name, num, den, d, ts in margin_loops:
         f"        gm: {float(gm)!r}, pm: {float(pm)!r}, wpc: {float(wpc)!r}, wgc: {float(wgc)!r},\n"
         f"        all_wpc: {arr(awpc)}, all_gm: {arr(agm)},\n"
         f"        all_wgc: {arr(awgc)}, all_pm: {arr(apm)} }},\n"
+    )
+out.append("];\n")
+
+# ---------------------------------------------------------------- fractional-delay c2d
+def zoh_with_dead_time(num_s, den_s, theta, ts):
+    """Exact ZOH of num/den e^{-theta s}, theta = d T + f, 0 < f < T, by an augmented state space.
+
+    Over [kT, (k+1)T) the plant sees u(k-d-1) until kT + f, then u(k-d). With
+    Phi(t) = e^{At} and Gamma(t) = int_0^t e^{As} ds B:
+        x(k+1) = Phi(T) x(k) + Phi(T-f) Gamma(f) u(k-d-1) + Gamma(T-f) u(k-d),
+        y(k)   = C x(k) + D u(k-d-1)   (at t = kT the delayed input is still u(k-d-1)).
+    The state [x; u(k-d-1)] is driven by u(k-d); ss2tf gives the rest, times z^-d.
+    """
+    d = int(np.floor(theta / ts))
+    f = theta - d * ts
+    assert 0 < f < ts
+    a, b, c, dd = scipy.signal.tf2ss(num_s, den_s)
+    n = a.shape[0]
+
+    def phi_gamma(t):
+        m = np.zeros((n + 1, n + 1))
+        m[:n, :n], m[:n, n:] = a, b
+        e = scipy.linalg.expm(m * t)
+        return e[:n, :n], e[:n, n:]
+
+    phi_t, _ = phi_gamma(ts)
+    phi_rest, gamma_rest = phi_gamma(ts - f)
+    _, gamma_f = phi_gamma(f)
+    aa = np.zeros((n + 1, n + 1))
+    aa[:n, :n] = phi_t
+    aa[:n, n:] = phi_rest @ gamma_f
+    bb = np.vstack([gamma_rest, [[1.0]]])
+    cc = np.hstack([c, dd])
+    num_z, den_z = scipy.signal.ss2tf(aa, bb, cc, np.zeros((1, 1)))
+    # Descending powers of z over degree n+1 are ascending powers of z^-1 over z^-(n+1).
+    num_z, den_z = np.asarray(num_z[0], float), np.asarray(den_z, float)
+    num_z, den_z = num_z / den_z[0], den_z / den_z[0]
+    folded = np.concatenate([np.zeros(d), num_z])
+    return trim(folded), trim(den_z)
+
+
+def trim(x):
+    scale = np.max(np.abs(x))
+    end = len(x)
+    while end > 1 and abs(x[end - 1]) <= 1e-13 * scale:
+        end -= 1
+    return x[:end]
+
+
+frac_cases = [
+    # Thesis Table 5.1 thermocouples 2 and 3 at T = 8 s and 10 s.
+    ("csth_tc2_8s", [0.76], [70.0, 1.0], 46.0, 8.0),
+    ("csth_tc3_10s", [0.75], [70.0, 1.0], 78.0, 10.0),
+    ("csth_tc2_10s", [0.76], [70.0, 1.0], 46.0, 10.0),
+    ("second_order_with_zero", [3.0, 1.0], [20.0, 12.0, 1.0], 3.7, 0.5),
+    ("underdamped", [0.5], [1.0, 0.3, 0.25], 2.7, 1.0),
+    ("biproper_first_order", [2.0, 1.0], [1.0, 1.0], 1.3, 0.5),
+    ("integrator_first_order", [1.0], [1.0, 1.0, 0.0], 0.7, 0.5),
+    ("rohrs_fraction", [458.0], [1.0, 31.0, 259.0, 229.0], 0.45, 0.3),
+]
+out.append("\npub const FRAC_C2D: &[FracC2dCase] = &[\n")
+for name, num, den, theta, ts in frac_cases:
+    folded, dz = zoh_with_dead_time(num, den, theta, ts)
+    # Independent check: the DC gain of the discrete model equals the continuous one.
+    if den[-1] != 0.0:
+        assert abs(np.sum(folded) / np.sum(dz) - num[-1] / den[-1]) < 1e-9 * abs(num[-1] / den[-1])
+    out.append(
+        f"    FracC2dCase {{ name: \"{name}\", num_s: {arr(num)}, den_s: {arr(den)}, dead_time: {theta!r}, ts: {ts!r},\n"
+        f"        folded_num_z: {arr(folded)},\n        den_z: {arr(dz)} }},\n"
+    )
+out.append("];\n")
+
+
+# ---------------------------------------------------------------- PID loop margins
+def pid_times_fopdt(kc, ki, kd, gain, tau, theta, ts):
+    """L(e^{jwT}) of the eq. 2.4.1 PID (differenced: eq. 2.4.2 corrected) times the exact ZOH
+    FOPDT, evaluated directly."""
+    q0, q1, q2 = kc + ki * ts + kd / ts, -(kc + 2 * kd / ts), kd / ts
+    whole_samples = abs(theta / ts - round(theta / ts)) < 1e-9
+    if whole_samples:
+        plant_num, plant_den = integer_fopdt(gain, tau, theta, ts)
+    else:
+        plant_num, plant_den = zoh_with_dead_time([gain], [tau, 1.0], theta, ts)
+
+    def loop(w):
+        zi = np.exp(-1j * w * ts)
+        c = (q0 + q1 * zi + q2 * zi**2) / (1 - zi)
+        g = np.polyval(plant_num[::-1], zi) / np.polyval(plant_den[::-1], zi)
+        return c * g
+
+    return loop
+
+
+def integer_fopdt(gain, tau, theta, ts):
+    """python-control c2d of the lag, times z^-(theta/T)."""
+    d = int(round(theta / ts))
+    g = control.c2d(control.tf([gain], [tau, 1.0]), ts, "zoh")
+    nz, dz = np.asarray(g.num[0][0], float), np.asarray(g.den[0][0], float)
+    # b / (z - a) = b z^-1 / (1 - a z^-1).
+    return np.concatenate([np.zeros(d + 1), nz / dz[0]]), dz / dz[0]
+
+
+def crossings(loop, ts):
+    nyquist = np.pi / ts
+    grid = np.logspace(-6, 0, 400_001) * nyquist
+    values = loop(grid)
+    log_mag = np.log(np.abs(values))
+    wgc = []
+    for i in np.nonzero(np.sign(log_mag[:-1]) != np.sign(log_mag[1:]))[0]:
+        wgc.append(scipy.optimize.brentq(lambda w: np.log(abs(loop(w))), grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
+    wpc = []
+    im = values.imag
+    for i in np.nonzero(np.sign(im[:-1]) != np.sign(im[1:]))[0]:
+        w = scipy.optimize.brentq(lambda w: loop(w).imag, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15)
+        if loop(w).real < 0 and w < nyquist * (1 - 1e-12):
+            wpc.append(w)
+    pm = [np.degrees(np.angle(loop(w))) % 360.0 - 180.0 for w in wgc]
+    dm = [np.radians(p) / w for p, w in zip(pm, wgc)]
+    gm = [1.0 / abs(loop(w)) for w in wpc]
+    return wgc, pm, dm, wpc, gm
+
+
+loop_cases = [
+    # Thesis section 2.6: Cohen-Coon PID on 2.16 e^{-30 s}/(48 s + 1), sampled fast and at 2 s.
+    ("section_2_6_ts_0.1", (1.103, 0.019, 10.81), (2.16, 48.0, 30.0), 0.1),
+    ("section_2_6_ts_2", (1.103, 0.019, 10.81), (2.16, 48.0, 30.0), 2.0),
+    # configs/fig2_1.toml: its PID on the CSTH's thermocouple 2 (0.76, 70 s, 46 s) at T = 10 s.
+    ("fig2_1_tc2", (2.74, 0.0278, 44.8), (0.76, 70.0, 46.0), 10.0),
+]
+out.append("\npub const LOOP_MARGINS: &[LoopMarginsCase] = &[\n")
+for name, (kc, ki, kd), (gain, tau, theta), ts in loop_cases:
+    wgc, pm, dm, wpc, gm = crossings(pid_times_fopdt(kc, ki, kd, gain, tau, theta, ts), ts)
+    assert wgc and wpc
+    out.append(
+        f"    LoopMarginsCase {{ name: \"{name}\", kc: {kc!r}, ki: {ki!r}, kd: {kd!r}, gain: {gain!r}, tau: {tau!r},\n"
+        f"        theta: {theta!r}, ts: {ts!r},\n"
+        f"        wgc: {arr(wgc)}, pm: {arr(pm)}, dm: {arr(dm)},\n"
+        f"        wpc: {arr(wpc)}, gm: {arr(gm)} }},\n"
     )
 out.append("];\n")
 
