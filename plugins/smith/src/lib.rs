@@ -20,6 +20,11 @@
 //! predictor runs in manual too: the model must follow the operator's moves for the return to
 //! auto. With `enabled` off, ŷ = y (ordinary feedback); the model and filter keep running, so
 //! switching on in a steady state is bumpless.
+//!
+//! The model delay d̂ can be changed on line (the thesis's `pd` was an on-line variable), up to
+//! the fixed `max_delay`: the delay-free model's last `max_delay + 1` outputs are kept, so the
+//! model with delay reads its true past at once. The residual then moves by the difference of
+//! the two delayed model outputs, which G_f filters like any other residual change.
 
 mod predictor;
 #[cfg(test)]
@@ -37,8 +42,12 @@ const OUT_GF: usize = 2;
 
 const PORT_NUM: usize = 5;
 const PORT_DEN: usize = 6;
+const PORT_DELAY: usize = 7;
 const PORT_KF: usize = 8;
 const PORT_ENABLED: usize = 9;
+
+/// Room for thermocouple 3's 78 s at a 1 s sample time: a delay line of 129 numbers.
+const DEFAULT_MAX_DELAY: f64 = 128.0;
 
 pub struct Smith {
     predictor: SmithPredictor,
@@ -65,17 +74,26 @@ impl Act for Smith {
             PortSpec::z_numerator().describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
             PortSpec::z_denominator()
                 .describe("model denominator A(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
-            PortSpec::delay_samples().describe("model delay d in samples"),
+            PortSpec::parameter("delay", Shape::scalar())
+                .unit("samples")
+                .default(&[0.0])
+                .describe("model delay d in samples, changeable on line up to max_delay"),
             PortSpec::parameter("kf", Shape::scalar())
                 .default(&[0.0])
                 .describe("residual filter constant, 0 <= kf < 1"),
             PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("off: y_pred = y"),
+            PortSpec::parameter("max_delay", Shape::scalar())
+                .unit("samples")
+                .default(&[DEFAULT_MAX_DELAY])
+                .fixed()
+                .describe("largest model delay an on-line change may set (the delay line's length)"),
         ],
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
         let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
-        let predictor = SmithPredictor::new(&num, &den, params.count("delay")?, params.scalar("kf")?)?;
+        let (delay, max_delay) = (params.count("delay")?, params.count("max_delay")?);
+        let predictor = SmithPredictor::new(&num, &den, delay, max_delay, params.scalar("kf")?)?;
         Ok(Smith { predictor, model: Coefficients::new(&num, &den), enabled: params.flag("enabled")? })
     }
 
@@ -101,6 +119,13 @@ impl Act for Smith {
                 self.predictor.set_model(&model.num, &model.den)?;
                 self.model = model;
                 Ok(())
+            }
+            PORT_DELAY => {
+                let d = value.scalar();
+                if !(d >= 0.0 && d.fract() == 0.0) {
+                    return Err(format!("delay must be a whole number of samples >= 0, got {d}"));
+                }
+                self.predictor.set_delay(d as usize)
             }
             PORT_KF => self.predictor.set_kf(value.scalar()),
             PORT_ENABLED => {

@@ -1,6 +1,7 @@
 //! The Smith predictor's arithmetic: delay-free model, model delay, residual filter.
 
 use multicon_control::Filter;
+use std::collections::VecDeque;
 
 /// One sample's results.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,12 +21,54 @@ pub fn check_kf(kf: f64) -> Result<(), String> {
     if (0.0..1.0).contains(&kf) { Ok(()) } else { Err(format!("kf must satisfy 0 <= kf < 1, got {kf}")) }
 }
 
+/// z^-d on a signal, with d changeable up to a fixed maximum: the last `max + 1` values are
+/// kept, so a new d reads the signal's true past at once.
+#[derive(Debug, Clone)]
+pub struct DelayLine {
+    /// Oldest first; always `max + 1` values, the newest last.
+    past: VecDeque<f64>,
+    delay: usize,
+}
+
+impl DelayLine {
+    pub fn new(delay: usize, max: usize) -> Result<DelayLine, String> {
+        check_delay(delay, max)?;
+        Ok(DelayLine { past: VecDeque::from(vec![0.0; max + 1]), delay })
+    }
+
+    pub fn max(&self) -> usize {
+        self.past.len() - 1
+    }
+
+    pub fn set_delay(&mut self, delay: usize) -> Result<(), String> {
+        check_delay(delay, self.max())?;
+        self.delay = delay;
+        Ok(())
+    }
+
+    /// A signal that has been `value` for ever.
+    pub fn reset(&mut self, value: f64) {
+        self.past.iter_mut().for_each(|v| *v = value);
+    }
+
+    /// Take this sample's value; return the one `delay` samples ago.
+    pub fn step(&mut self, x: f64) -> f64 {
+        self.past.pop_front();
+        self.past.push_back(x);
+        self.past[self.past.len() - 1 - self.delay]
+    }
+}
+
+fn check_delay(delay: usize, max: usize) -> Result<(), String> {
+    if delay <= max { Ok(()) } else { Err(format!("delay {delay} exceeds max_delay {max}")) }
+}
+
 #[derive(Debug, Clone)]
 pub struct SmithPredictor {
     /// B̂/Â without delay: its output now is the prediction of y d̂ samples ahead.
     model: Filter,
     /// z^-d̂ applied to the model output: the model with delay, what y should be now.
-    model_delay: Filter,
+    model_delay: DelayLine,
     residual_filter: Filter,
     kf: f64,
     /// False until the first sample, which starts everything at rest.
@@ -37,12 +80,13 @@ fn control_error(e: multicon_control::ControlError) -> String {
 }
 
 impl SmithPredictor {
-    pub fn new(num: &[f64], den: &[f64], delay: usize, kf: f64) -> Result<SmithPredictor, String> {
+    /// `max_delay`: the largest model delay `set_delay` may set later.
+    pub fn new(num: &[f64], den: &[f64], delay: usize, max_delay: usize, kf: f64) -> Result<SmithPredictor, String> {
         check_kf(kf)?;
         let (gf_num, gf_den) = residual_filter_coefficients(kf);
         Ok(SmithPredictor {
             model: Filter::new(num, den, 0).map_err(control_error)?,
-            model_delay: Filter::new(&[1.0], &[1.0], delay).map_err(control_error)?,
+            model_delay: DelayLine::new(delay, max_delay)?,
             residual_filter: Filter::new(&gf_num, &gf_den, 0).map_err(control_error)?,
             kf,
             started: false,
@@ -59,7 +103,7 @@ impl SmithPredictor {
     fn start_at_rest(&mut self, u0: f64, y0: f64) {
         let y_model = self.model.dc_gain().map_or(y0, |gain| gain * u0);
         self.model.reset(u0, y_model);
-        self.model_delay.reset(y_model, y_model);
+        self.model_delay.reset(y_model);
         let r0 = y0 - y_model;
         self.residual_filter.reset(r0, r0);
         self.started = true;
@@ -93,17 +137,24 @@ impl SmithPredictor {
         Ok(())
     }
 
-    /// [started, model state, delay line state, residual filter state].
+    /// Change the model delay on line (the thesis's `pd`): the model with delay reads the
+    /// delay-free model output `delay` samples back, which the delay line holds.
+    pub fn set_delay(&mut self, delay: usize) -> Result<(), String> {
+        self.model_delay.set_delay(delay)
+    }
+
+    /// [started, model state, the delay-free model's last max_delay + 1 outputs, residual
+    /// filter state].
     pub fn state(&self) -> Vec<f64> {
         let mut s = vec![if self.started { 1.0 } else { 0.0 }];
         s.extend(self.model.state());
-        s.extend(self.model_delay.state());
+        s.extend(self.model_delay.past.iter());
         s.extend(self.residual_filter.state());
         s
     }
 
     pub fn set_state(&mut self, s: &[f64]) -> Result<(), String> {
-        let (n_model, n_delay) = (self.model.state_len(), self.model_delay.state_len());
+        let (n_model, n_delay) = (self.model.state_len(), self.model_delay.past.len());
         let expected = 1 + n_model + n_delay + self.residual_filter.state_len();
         if s.len() != expected {
             return Err(format!("smith state holds {expected} numbers, got {}", s.len()));
@@ -112,7 +163,7 @@ impl SmithPredictor {
         let (delay, gf) = rest.split_at(n_delay);
         let mut next = self.clone();
         next.model.set_state(model).map_err(control_error)?;
-        next.model_delay.set_state(delay).map_err(control_error)?;
+        next.model_delay.past = delay.iter().copied().collect();
         next.residual_filter.set_state(gf).map_err(control_error)?;
         next.started = s[0] != 0.0;
         *self = next;

@@ -13,6 +13,7 @@ const TOL: f64 = 1e-12;
 const B: [f64; 3] = [0.0, 0.2, 0.1];
 const A: [f64; 3] = [1.0, -1.2, 0.35];
 const D: usize = 3;
+const PORT_MAX_DELAY: usize = 10;
 
 /// y(t) of z^-d b/a driven by u[0..=t], given y[0..t]: the difference equation written out.
 fn lti_at(b: &[f64], a: &[f64], d: usize, u: &[f64], y: &[f64], t: usize) -> f64 {
@@ -178,7 +179,7 @@ fn disabled_feeds_back_the_measurement_and_bad_parameters_are_refused() {
     assert_eq!(h.act.predictor.kf(), 0.5);
     let longer = ValueRef { shape: Shape::vector(4), data: &[0.0, 0.2, 0.1, 0.0] };
     assert!(h.act.set_param(PORT_NUM, longer).unwrap_err().contains("order"));
-    assert!(h.act.set_param(7, ValueRef { shape: Shape::scalar(), data: &[2.0] }).is_err(), "delay is fixed");
+    assert!(h.act.set_param(PORT_MAX_DELAY, ValueRef { shape: Shape::scalar(), data: &[200.0] }).is_err());
     let bad = Params::defaults(&Smith::INFO).with("kf", Shape::scalar(), &[1.0]);
     assert!(Harness::<Smith>::new(&bad, 1.0).is_err());
 }
@@ -209,4 +210,45 @@ fn state_round_trip_continues_identically() {
         assert_eq!(step(&mut a, u[t], y[t]), step(&mut b, u[t], y[t]), "t = {t}");
     }
     assert!(b.act.load_state(&a.act.save_state()[8..]).is_err());
+}
+
+#[test]
+fn model_delay_changes_on_line_and_reads_the_true_past_at_once() {
+    // Plant B/A z^-5; the model starts with d = 3 and is corrected to 5 at sample 40.
+    let (kf, switch, n) = (0.5, 40, 90);
+    let mut h = smith(kf);
+    let u: Vec<f64> = (0..n).map(input).collect();
+    let y = simulate(&B, &A, 5, &u);
+    let y_free = simulate(&B, &A, 0, &u);
+    let set_delay =
+        |h: &mut Harness<Smith>, d: f64| h.act.set_param(PORT_DELAY, ValueRef { shape: Shape::scalar(), data: &[d] });
+    let (mut filtered, mut mismatch) = (0.0, 0.0f64);
+    for t in 0..n {
+        if t == switch {
+            set_delay(&mut h, 5.0).unwrap();
+        }
+        let d = if t < switch { D } else { 5 };
+        // The model with delay d, written out: y_free(t - d), at rest (0) before the start.
+        let residual = y[t] - if t >= d { y_free[t - d] } else { 0.0 };
+        filtered = kf * filtered + (1.0 - kf) * residual;
+        let (y_pred, r) = step(&mut h, u[t], y[t]);
+        assert!((r - residual).abs() < TOL, "t = {t}: residual {r} vs {residual}");
+        assert!((y_pred - (y_free[t] + filtered)).abs() < TOL, "t = {t}: {y_pred}");
+        // With the right delay the residual vanishes from the first sample after the change.
+        if t >= switch {
+            assert!(r.abs() < TOL, "t = {t}: {r}");
+        } else {
+            mismatch = mismatch.max(r.abs());
+        }
+    }
+    assert!(mismatch > 0.05, "the wrong delay shows in the residual before the change: {mismatch}");
+    assert!(set_delay(&mut h, 129.0).unwrap_err().contains("max_delay 128"));
+    assert!(set_delay(&mut h, 2.5).is_err());
+    assert!(set_delay(&mut h, -1.0).is_err());
+    let too_long = Params::defaults(&Smith::INFO)
+        .with("num", Shape::vector(3), &B)
+        .with("den", Shape::vector(3), &A)
+        .with("delay", Shape::scalar(), &[9.0])
+        .with("max_delay", Shape::scalar(), &[8.0]);
+    assert!(Harness::<Smith>::new(&too_long, 2.0).is_err());
 }
