@@ -441,7 +441,11 @@ impl Engine {
             for &(li, mode) in &entry.modes {
                 let name = &self.loops[li].plan.name;
                 tracing::info!("schedule ({}) at {at} s: loop '{name}' to {}", entry.origin, mode.name());
-                self.set_loop_mode(li, mode);
+                if let Err(e) = self.set_loop_mode(li, mode) {
+                    let refused = format!("{} at t = {at} s: {e}", entry.origin);
+                    tracing::error!("schedule: refused: {refused}");
+                    self.schedule_refused.push(refused);
+                }
             }
         }
     }
@@ -679,8 +683,26 @@ impl Engine {
     }
 
     /// Switch a loop between auto and manual (operator command). Going to auto clears faults:
-    /// every task, the faulted ones included, is told and may initialise bumplessly.
-    pub fn set_loop_mode(&mut self, li: usize, mode: Mode) {
+    /// every task, the faulted ones included, is told and may initialise bumplessly. Auto is
+    /// refused while an input of the loop is stale or bad: its task would be held, so the
+    /// loop would show auto without controlling; the reason names the input and its source.
+    pub fn set_loop_mode(&mut self, li: usize, mode: Mode) -> Result<(), String> {
+        if mode == Mode::Auto
+            && let Some((instance, var)) = self.untrusted_input(li)
+        {
+            let v = self.pool.get(var);
+            let quality = self.pool.quality(var);
+            let source = match quality {
+                Quality::Stale => "its remote value is not fresh".to_string(),
+                _ => format!("written by {}", v.writer.describe()),
+            };
+            return Err(format!(
+                "loop '{}' stays in manual: input '{}' of instance '{instance}' is {} ({source})",
+                self.loops[li].plan.name,
+                v.name,
+                quality.name()
+            ));
+        }
         let l = &mut self.loops[li];
         if mode == Mode::Auto {
             l.faulted.iter_mut().for_each(|f| *f = None);
@@ -692,6 +714,20 @@ impl Engine {
         let tick = Tick { time, period: l.plan.period.as_secs_f64(), tick: l.next_tick, mode };
         let LoopRuntime { plan, sources, snapshots, scratch, faulted, .. } = l;
         tell_mode(plan, sources, snapshots, scratch, faulted, &mut self.pool, tick);
+        Ok(())
+    }
+
+    /// The first input of loop `li`'s tasks that is not good: the reading instance and the
+    /// variable.
+    pub fn untrusted_input(&self, li: usize) -> Option<(&str, VarId)> {
+        let l = &self.loops[li];
+        l.plan.tasks.iter().zip(&l.sources).find_map(|(task, sources)| {
+            let var = sources
+                .iter()
+                .map(|&src| source_var(&l.snapshots, src))
+                .find(|&v| self.pool.quality(v) != Quality::Good)?;
+            Some((task.instance.name.as_str(), var))
+        })
     }
 
     pub fn loop_index(&self, name: &str) -> Option<usize> {

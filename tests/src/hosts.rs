@@ -35,12 +35,18 @@ pub struct Host {
 impl Host {
     /// Write `config` to `dir/<name>.toml` and run it.
     pub fn start(dir: &Path, name: &str, config: &str) -> Host {
+        Host::start_with(dir, name, config, &[])
+    }
+
+    /// The same with more options for `multicon run` (e.g. `-v` for debug lines).
+    pub fn start_with(dir: &Path, name: &str, config: &str, options: &[&str]) -> Host {
         let file = dir.join(format!("{name}.toml"));
         std::fs::write(&file, config).expect("write config");
         let out = std::fs::File::create(dir.join(format!("{name}.stdout"))).unwrap();
         let err = std::fs::File::create(dir.join(format!("{name}.stderr"))).unwrap();
         let child = Command::new(multicon_bin())
             .arg("run")
+            .args(options)
             .arg(&file)
             .current_dir(dir)
             .env_remove("RUST_LOG")

@@ -21,15 +21,26 @@ pub struct Emulator {
     pub link: PathBuf,
 }
 
+/// Where the emulator links its pseudo-terminal in `dir` (the host's port).
+pub fn link_in(dir: &Path) -> PathBuf {
+    dir.join("csth.tty")
+}
+
 impl Emulator {
     /// Start it and wait until it serves.
     pub fn start(dir: &Path, speed: f64) -> Emulator {
-        let link = dir.join("csth.tty");
+        Emulator::start_with(dir, speed, &[])
+    }
+
+    /// Start it with more options (e.g. `--slave 17`) and wait until it serves.
+    pub fn start_with(dir: &Path, speed: f64, options: &[&str]) -> Emulator {
+        let link = link_in(dir);
         let err = std::fs::File::create(dir.join("emulator.stderr")).unwrap();
         let mut child = Command::new(multicon_bin())
             .args(["emulate", "csth", "--pty"])
             .arg(&link)
             .args(["--baud", "115200", "--parity", "none", "--speed", &speed.to_string()])
+            .args(options)
             .env_remove("RUST_LOG")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -88,10 +99,46 @@ pub struct Setup<'a> {
     pub resume: &'a str,
     /// The valve's safe value, if any.
     pub safe: Option<f64>,
+    /// The valve's output limits (the engineering range is [0, 100]).
+    pub limits: [f64; 2],
     /// A `[zenoh]` endpoint to listen on, for operator commands.
     pub zenoh: Option<&'a str>,
     /// Ticks to run.
     pub ticks: u32,
+    /// Setpoint steps: (tick, degC); it starts at 35.
+    pub steps: Vec<(u32, f64)>,
+    /// The unit address the host asks.
+    pub slave: u8,
+    /// The host's time-out per request, in ms.
+    pub timeout_ms: u32,
+}
+
+/// The tests' emulator speed-up: the thesis' 8 s periods take 0.5 s. A faulty cycle
+/// (`TIMEOUT_MS` for the read and for the write, see docs/serial.md) then leaves more than
+/// half of the period for the tasks and the scheduling jitter of a loaded machine.
+pub const SPEED: f64 = 16.0;
+/// The loop's period at [`SPEED`], in seconds.
+pub const PERIOD: f64 = 8.0 / SPEED;
+/// The host's time-out per request in the tests.
+pub const TIMEOUT_MS: u32 = 100;
+
+impl<'a> Setup<'a> {
+    /// The loop at [`SPEED`], resuming by itself, the setpoint stepping 35 -> 37 degC at
+    /// tick 10, the valve limited to its engineering range, unit 1.
+    pub fn new(link: &'a Path, ticks: u32) -> Setup<'a> {
+        Setup {
+            link,
+            speed: SPEED,
+            resume: "auto",
+            safe: None,
+            limits: [0.0, 100.0],
+            zenoh: None,
+            ticks,
+            steps: vec![(10, 37.0)],
+            slave: 1,
+            timeout_ms: TIMEOUT_MS,
+        }
+    }
 }
 
 /// Columns every test reads.
@@ -99,11 +146,14 @@ pub const COLUMNS: &str =
     r#"["sp", "y", "y_pred", "valve", "valve_applied", "flow", "main.mode", "csth.alarm", "csth.fault"]"#;
 
 /// configs/serial_csth.toml at another speed and port: the PI + Smith loop over the serial
-/// line, the setpoint stepping 35 -> 37 degC 10 periods in.
+/// line, with the setpoint steps, limits, unit and time-out of `s`.
 pub fn config(s: &Setup) -> String {
     let period = 8.0 / s.speed;
     let ki = 0.019 * s.speed;
     let safe = s.safe.map(|v| format!("safe = {v}")).unwrap_or_default();
+    let list = |values: Vec<String>| values.join(", ");
+    let step_times = list(s.steps.iter().map(|(tick, _)| format!("{:?}", f64::from(*tick) * period)).collect());
+    let step_values = list(s.steps.iter().map(|(_, v)| format!("{v:?}")).collect());
     let zenoh = s.zenoh.map(|at| format!("[zenoh]\nlisten = [\"{at}\"]\n")).unwrap_or_default();
     format!(
         r#"
@@ -119,7 +169,7 @@ duration = {duration}
 [[instance]]
 name = "setpoint"
 plugin = "signal"
-params = {{ initial = 35.0, step_times = [{step}], step_values = [37.0] }}
+params = {{ initial = 35.0, step_times = [{step_times}], step_values = [{step_values}] }}
 alias = {{ y = "sp" }}
 
 [[instance]]
@@ -150,7 +200,8 @@ name = "csth"
 port = "{port}"
 baud = 115200
 parity = "none"
-timeout = "150ms"
+slave = {slave}
+timeout = "{timeout}ms"
 reconnect = "50ms"
 reconnect_max = "400ms"
 resume = "{resume}"
@@ -181,7 +232,7 @@ var = "valve"
 register = 0
 raw = [0, 4000]
 eng = [0.0, 100.0]
-limits = [0.0, 100.0]
+limits = [{lo:?}, {hi:?}]
 {safe}
 
 [[historian]]
@@ -189,8 +240,11 @@ file = "run.csv"
 loop = "main"
 variables = {COLUMNS}
 "#,
-        step = 10.0 * period,
         duration = f64::from(s.ticks) * period,
+        slave = s.slave,
+        timeout = s.timeout_ms,
+        lo = s.limits[0],
+        hi = s.limits[1],
         port = s.link.display(),
         resume = s.resume,
     )

@@ -14,7 +14,7 @@ pub enum EmulateCommand {
     /// The stirred tank heater (thesis section 5.5) as a Modbus RTU slave: input registers
     /// 0 temperature, 1 flow, 2 valve applied; holding registers 0 valve, 1 inlet flow,
     /// 2 thermocouple (docs/serial.md). Fault commands on standard input: timeout N, crc N,
-    /// garbage N, exception N, unplug SECONDS, clear.
+    /// garbage N, noise N, junk N, cut N, exception N, unplug SECONDS, clear.
     Csth(CsthArgs),
 }
 

@@ -19,7 +19,7 @@
 use super::backoff::Backoff;
 use super::client::Client;
 use super::modbus::Fault;
-use super::plan::{self, ReadSpan, WriteSpan};
+use super::plan::{ReadSpan, WriteSpan};
 use super::settings::{DeviceSettings, Resume};
 use crate::engine::{Driver, Engine};
 use crate::pool::Quality;
@@ -84,11 +84,9 @@ struct Device {
 
 impl Device {
     fn new(settings: DeviceSettings) -> Device {
-        let points: Vec<_> = settings.inputs.iter().map(|i| (i.table, i.register)).collect();
-        let registers: Vec<u16> = settings.outputs.iter().map(|o| o.register).collect();
         Device {
-            reads: plan::reads(&points),
-            writes: plan::writes(&registers),
+            reads: settings.read_spans(),
+            writes: settings.write_spans(),
             client: None,
             backoff: Backoff::new(settings.reconnect, settings.reconnect_max),
             alarm: None,
@@ -205,7 +203,7 @@ impl Device {
             let mut parked = Vec::new();
             for &li in &s.loops {
                 if engine.loop_mode(li) == Mode::Auto {
-                    engine.set_loop_mode(li, Mode::Manual);
+                    engine.set_loop_mode(li, Mode::Manual).expect("manual is never refused");
                     parked.push(li);
                 }
             }
@@ -238,12 +236,18 @@ impl Device {
         match s.resume {
             Resume::Auto => {
                 // A loop the operator switched meanwhile is theirs: only manual ones resume.
-                let resumed: Vec<usize> =
-                    parked.into_iter().filter(|&li| engine.loop_mode(li) == Mode::Manual).collect();
-                for &li in &resumed {
-                    engine.set_loop_mode(li, Mode::Auto);
+                let mut resumed = 0;
+                for li in parked {
+                    if engine.loop_mode(li) != Mode::Manual {
+                        continue;
+                    }
+                    // Refused while another source (a stale remote input) still holds the loop.
+                    match engine.set_loop_mode(li, Mode::Auto) {
+                        Ok(()) => resumed += 1,
+                        Err(why) => tracing::warn!("serial device '{}': healthy again, but {why}", s.name),
+                    }
                 }
-                tracing::info!("serial device '{}': healthy again; {} loop(s) back to auto", s.name, resumed.len());
+                tracing::info!("serial device '{}': healthy again; {resumed} loop(s) back to auto", s.name);
             }
             Resume::Operator => tracing::info!(
                 "serial device '{}': healthy again; {} loop(s) stay in manual until the operator switches them",

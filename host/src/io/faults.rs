@@ -4,6 +4,9 @@
 //! timeout N     answer none of the next N requests (writes are still applied)
 //! crc N         answer the next N with a corrupted CRC
 //! garbage N     answer the next N with noise instead of a reply
+//! noise N       send noise bytes before each of the next N (otherwise valid) replies
+//! junk N        answer the next N with the reply's unit and function, then junk
+//! cut N         send only the first half of each of the next N replies
 //! exception N   refuse the next N with exception 4 (slave device failure), applying nothing
 //! unplug S      close the port for S seconds, then open it again (a pseudo-terminal comes
 //!               back at the same link, as a USB adapter comes back at the same udev name)
@@ -17,6 +20,9 @@ pub enum FaultKind {
     Timeout,
     Crc,
     Garbage,
+    Noise,
+    Junk,
+    Cut,
     Exception,
 }
 
@@ -26,6 +32,9 @@ impl FaultKind {
             FaultKind::Timeout => "timeout",
             FaultKind::Crc => "crc",
             FaultKind::Garbage => "garbage",
+            FaultKind::Noise => "noise",
+            FaultKind::Junk => "junk",
+            FaultKind::Cut => "cut",
             FaultKind::Exception => "exception",
         }
     }
@@ -47,6 +56,9 @@ pub fn parse(line: &str) -> Result<Command, String> {
         Some(&"timeout") => FaultKind::Timeout,
         Some(&"crc") => FaultKind::Crc,
         Some(&"garbage") => FaultKind::Garbage,
+        Some(&"noise") => FaultKind::Noise,
+        Some(&"junk") => FaultKind::Junk,
+        Some(&"cut") => FaultKind::Cut,
         Some(&"exception") => FaultKind::Exception,
         Some(&"unplug") => {
             let seconds: f64 =
@@ -54,7 +66,11 @@ pub fn parse(line: &str) -> Result<Command, String> {
             return Duration::try_from_secs_f64(seconds).map(Command::Unplug).map_err(|e| format!("seconds: {e}"));
         }
         Some(&"clear") => return Ok(Command::Clear),
-        _ => return Err(format!("unknown command '{line}' (timeout, crc, garbage, exception N; unplug S; clear)")),
+        _ => {
+            return Err(format!(
+                "unknown command '{line}' (timeout, crc, garbage, noise, junk, cut, exception N; unplug S; clear)"
+            ));
+        }
     };
     Ok(Command::Inject(kind, count(words.get(1))?))
 }
@@ -101,8 +117,23 @@ pub fn mangle(fault: Option<FaultKind>, mut reply: Vec<u8>) -> Option<Vec<u8>> {
         }
         // Noise of the reply's length that starts with no unit address the master expects.
         Some(FaultKind::Garbage) => Some(reply.iter().map(|b| b ^ 0xa5).collect()),
+        // 0 (broadcast) and 248-255 are no slave's address, so the noise never looks like a
+        // reply's start.
+        Some(FaultKind::Noise) => Some(NOISE.iter().copied().chain(reply).collect()),
+        // The header the master waits for, then the rest scrambled (the length byte included).
+        Some(FaultKind::Junk) => {
+            reply.iter_mut().skip(2).for_each(|b| *b ^= 0xa5);
+            Some(reply)
+        }
+        Some(FaultKind::Cut) => {
+            reply.truncate(reply.len() / 2);
+            Some(reply)
+        }
     }
 }
+
+/// What `noise` sends before a reply.
+pub const NOISE: [u8; 3] = [0x00, 0xff, 0xfe];
 
 #[cfg(test)]
 mod tests {
@@ -114,6 +145,9 @@ mod tests {
         assert_eq!(parse("  timeout 1 "), Ok(Command::Inject(FaultKind::Timeout, 1)));
         assert_eq!(parse("unplug 1.5"), Ok(Command::Unplug(Duration::from_millis(1500))));
         assert_eq!(parse("clear"), Ok(Command::Clear));
+        assert_eq!(parse("noise 2"), Ok(Command::Inject(FaultKind::Noise, 2)));
+        assert_eq!(parse("junk 1"), Ok(Command::Inject(FaultKind::Junk, 1)));
+        assert_eq!(parse("cut 5"), Ok(Command::Inject(FaultKind::Cut, 5)));
         for bad in ["", "crc", "crc -1", "unplug", "unplug -2", "melt 3"] {
             assert!(parse(bad).is_err(), "{bad:?}");
         }
@@ -141,5 +175,11 @@ mod tests {
         assert_eq!((&crc[..6], crc[6] != reply[6]), (&reply[..6], true));
         let noise = mangle(Some(FaultKind::Garbage), reply.clone()).unwrap();
         assert_ne!(noise[0], reply[0]);
+        let prefixed = mangle(Some(FaultKind::Noise), reply.clone()).unwrap();
+        assert_eq!((&prefixed[..3], &prefixed[3..]), (&NOISE[..], &reply[..]));
+        let junk = mangle(Some(FaultKind::Junk), reply.clone()).unwrap();
+        assert_eq!((&junk[..2], junk.len()), (&reply[..2], reply.len()));
+        assert!(junk[2..].iter().zip(&reply[2..]).all(|(j, r)| j != r));
+        assert_eq!(mangle(Some(FaultKind::Cut), reply.clone()).unwrap(), &reply[..3]);
     }
 }

@@ -62,6 +62,14 @@ impl std::fmt::Display for Fault {
     }
 }
 
+/// Bytes of a reply to a read of `count` registers: unit, function, byte count, data, CRC.
+pub const fn read_reply_len(count: u16) -> usize {
+    5 + 2 * count as usize
+}
+
+/// Bytes of a reply to a write (function 6 or 16): unit, function, address, value or count, CRC.
+pub const WRITE_REPLY_LEN: usize = 8;
+
 /// One request on the wire and what its reply must look like.
 pub struct Transaction {
     request: ModbusRequest,
@@ -97,6 +105,12 @@ impl Transaction {
         built.expect("a write of at most 123 registers always frames");
         let function = request.func.byte();
         Transaction { request, frame, unit, function, count: 0 }
+    }
+
+    /// The longest reply this request can get: the registers read, or the echo of a write
+    /// (an exception reply is shorter).
+    pub const fn reply_max_len(&self) -> usize {
+        if self.count > 0 { read_reply_len(self.count) } else { WRITE_REPLY_LEN }
     }
 
     /// The request's bytes, CRC included.

@@ -33,7 +33,12 @@ impl LineSettings {
     /// The longest a frame takes once it has started: 256 characters, plus the latency of a
     /// USB adapter or a pseudo-terminal delivering in bursts.
     pub fn frame_time(&self) -> Duration {
-        self.char_time() * 256 + FRAME_LATENCY
+        self.frame_time_of(256)
+    }
+
+    /// The longest a frame of `chars` characters takes once it has started.
+    pub fn frame_time_of(&self, chars: u32) -> Duration {
+        self.char_time() * chars + FRAME_LATENCY
     }
 
     /// `8N1`-style summary, for logs.

@@ -6,6 +6,7 @@
 //! tasks read its inputs or write its outputs).
 
 use super::modbus::Table;
+use super::plan;
 use super::scaling::{Limits, Scale};
 use super::serial::{self, LineSettings};
 use crate::config::{SerialInputSection, SerialOutputSection, SerialSection};
@@ -138,7 +139,67 @@ pub fn from_config(
     loops: &[LoopPlan],
     r: &mut Reporter,
 ) -> Vec<DeviceSettings> {
-    sections.iter().filter_map(|s| device(s, pool, loops, r)).collect()
+    let devices: Vec<(&SerialSection, DeviceSettings)> =
+        sections.iter().filter_map(|s| device(s, pool, loops, r).map(|d| (s, d))).collect();
+    for (li, l) in loops.iter().enumerate() {
+        check_fault_time(l, devices.iter().filter(|(_, d)| d.loops.contains(&li)), r);
+    }
+    devices.into_iter().map(|(_, d)| d).collect()
+}
+
+/// Above this share of a loop's period, its devices' worst-case faulty cycle leaves too
+/// little time for the tasks and the scheduling jitter: a warning.
+pub const FAULT_TIME_WARNING: f64 = 0.75;
+
+impl DeviceSettings {
+    /// The read requests of one cycle.
+    pub fn read_spans(&self) -> Vec<plan::ReadSpan> {
+        let points: Vec<_> = self.inputs.iter().map(|i| (i.table, i.register)).collect();
+        plan::reads(&points)
+    }
+
+    /// The write requests of one cycle.
+    pub fn write_spans(&self) -> Vec<plan::WriteSpan> {
+        let registers: Vec<u16> = self.outputs.iter().map(|o| o.register).collect();
+        plan::writes(&registers)
+    }
+
+    /// The longest one faulty read-and-write cycle takes (see `client`).
+    pub fn worst_case_cycle(&self) -> Duration {
+        super::client::worst_case_cycle(&self.line, self.timeout, &self.read_spans(), &self.write_spans())
+    }
+}
+
+/// A loop's devices are read and written one after another at every tick, so their faulty
+/// cycles add up: a sum not under the period would skip ticks (and lose historian rows) for
+/// as long as the fault lasts, an error; one above [`FAULT_TIME_WARNING`] of it a warning.
+fn check_fault_time<'a>(
+    l: &LoopPlan,
+    devices: impl Iterator<Item = &'a (&'a SerialSection, DeviceSettings)>,
+    r: &mut Reporter,
+) {
+    let devices: Vec<_> = devices.collect();
+    let Some((last, _)) = devices.last() else { return };
+    let worst: Duration = devices.iter().map(|(_, d)| d.worst_case_cycle()).sum();
+    let names: Vec<String> = devices.iter().map(|(_, d)| format!("'{}'", d.name)).collect();
+    let share = worst.as_secs_f64() / l.period.as_secs_f64();
+    let what = format!(
+        "a faulty read-write cycle of serial device {} can take {:.0} ms (time-outs, replies and drains, \
+         see docs/serial.md), {:.0} % of loop '{}''s period of {:?}",
+        names.join(", "),
+        worst.as_secs_f64() * 1e3,
+        share * 100.0,
+        l.name,
+        l.period
+    );
+    if share >= 1.0 {
+        r.error(
+            last.name.span(),
+            format!("{what}: during a fault ticks would be skipped and historian rows lost; shorten the time-out or lengthen the period"),
+        );
+    } else if share > FAULT_TIME_WARNING {
+        tracing::warn!("{what}: little is left for the tasks and scheduling jitter during a fault");
+    }
 }
 
 fn device(s: &SerialSection, pool: &Pool, loops: &[LoopPlan], r: &mut Reporter) -> Option<DeviceSettings> {

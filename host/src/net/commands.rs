@@ -162,7 +162,9 @@ fn set_mode(engine: &mut Engine, loop_name: &str, mode: &str, host: &str) -> Out
         let loops: Vec<&str> = engine.info().loops.iter().map(|l| l.name.as_str()).collect();
         return refused(format!("host '{host}' has no loop '{loop_name}' (loops: {})", loops.join(", ")));
     };
-    engine.set_loop_mode(li, mode);
+    if let Err(why) = engine.set_loop_mode(li, mode) {
+        return refused(why);
+    }
     Outcome { reply: Reply::done(format!("loop '{loop_name}' in {}", mode.name())), mode_set: Some(li) }
 }
 

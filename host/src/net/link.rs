@@ -281,11 +281,14 @@ impl Driver for Link {
         self.receive(engine);
         self.check_ages(engine);
         if self.held[li] && self.inputs_good(engine, li) {
-            self.held[li] = false;
-            if engine.loop_mode(li) == Mode::Manual {
-                engine.set_loop_mode(li, Mode::Auto);
+            if engine.loop_mode(li) == Mode::Auto {
+                self.held[li] = false;
+            } else if engine.set_loop_mode(li, Mode::Auto).is_ok() {
+                self.held[li] = false;
                 tracing::info!("loop '{}' back in auto: its remote inputs are fresh", engine.info().loops[li].name);
             }
+            // Else another source (a faulted serial device) still holds the loop: the link
+            // keeps it and tries again next tick.
         }
         self.was_auto[li] = engine.loop_mode(li) == Mode::Auto;
     }

@@ -94,12 +94,16 @@ fn a_stale_input_holds_its_task_and_puts_the_loop_in_manual() {
     assert_eq!(e.loop_mode(0), Mode::Manual);
     assert_eq!(value(&e, "l.mode"), 0.0);
     assert_eq!(value(&e, "out"), 1.0, "tasks with good inputs go on");
+    // Auto while the input is stale would show auto with the task still held: refused.
+    let why = e.set_loop_mode(0, Mode::Auto).unwrap_err();
+    assert_eq!(why, "loop 'l' stays in manual: input 'x' of instance 'p' is stale (its remote value is not fresh)");
+    assert_eq!((e.loop_mode(0), value(&e, "l.mode")), (Mode::Manual, 0.0));
     // Fresh data: the task runs again; auto comes back when the driver says so.
     e.write_variable(x, &[1.0, 2.0], Quality::Good).unwrap();
     e.step_next();
     assert_eq!(value(&e, "steps"), 4.0);
     assert_eq!(e.loop_mode(0), Mode::Manual);
-    e.set_loop_mode(0, Mode::Auto);
+    e.set_loop_mode(0, Mode::Auto).expect("good inputs");
     assert_eq!(value(&e, "l.mode"), 1.0);
 }
 
