@@ -1,10 +1,11 @@
 //! Two hosts as separate processes, linked over TCP on loopback, run the shipped two-host demo
 //! (configs/two_hosts_*.toml): the plant host runs the process in real time, the controller
 //! host closes the loop through Zenoh and tracks its setpoint. Stopping the plant host cuts the
-//! link: the controller's `y` goes stale, its loop goes to manual with `u` held; when the plant
-//! host is back, the loop returns to auto and tracks again.
+//! link: the controller's `y` goes stale, its loop goes to manual with `u` held (and the
+//! operator's auto is refused); when the plant host is back, the loop returns to auto and
+//! tracks again.
 
-use multicon_tests::hosts::{Host, endpoint, free_port, wait_until};
+use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
 use multicon_tests::workspace_root;
 use std::path::Path;
 use std::time::Duration;
@@ -55,7 +56,8 @@ fn tracking(csv: &Path) -> bool {
 #[test]
 fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
     let dir = tempfile::tempdir().unwrap();
-    let (plant_config, controller_config) = configs(free_port(), free_port());
+    let controller_port = free_port();
+    let (plant_config, controller_config) = configs(free_port(), controller_port);
     let mut plant = Host::start(dir.path(), "plant", &plant_config);
     plant.wait_for_log("zenoh: peer", Duration::from_secs(20));
     let controller = Host::start(dir.path(), "controller", &controller_config);
@@ -83,6 +85,15 @@ fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
     let log = controller.stderr();
     assert!(log.contains("multicon/two_hosts/y: no fresh value for"), "{log}");
     assert!(log.contains("loop 'control' in manual with outputs held"), "{log}");
+    // Auto while y is stale would show auto with the controller held: the operator is refused.
+    let refused = operator(&["mode", "control", "auto", "--connect", &endpoint(controller_port)]);
+    assert!(!refused.status.success(), "auto refused while y is stale");
+    let why = text(&refused.stderr);
+    assert!(
+        why.contains("loop 'control' stays in manual: input 'y' of instance '") && why.contains("is stale"),
+        "{why}"
+    );
+    assert_eq!(History::read(&csv).tail(1, &["control.mode"])[0][0], 0.0, "still manual");
 
     // Restore the link: the plant host runs again, the loop returns to auto and tracks.
     let _plant = Host::start(dir.path(), "plant-again", &plant_config);
