@@ -383,31 +383,53 @@ impl Engine {
     /// Change several parameters at once, at this tick boundary: either every change is
     /// accepted, or none is (changes already applied are undone) and the reason comes back.
     /// Thesis Appendix 2B 3.4 warns of a half-entered set of weightings used part new, part old.
+    ///
+    /// A plugin checks each change against its current parameters, so a set whose end state is
+    /// valid may pass through an invalid one in the order given (raising both limits, the lower
+    /// one first). The result must not depend on that order: a refused change is deferred and
+    /// retried after the others, pass after pass while a pass applies something. If some are
+    /// still refused, everything is undone and the first of them is reported.
     pub fn set_params(&mut self, changes: &[ParamChange]) -> Result<(), String> {
-        let mut targets = Vec::new();
+        let mut pending = Vec::new();
         for c in changes {
-            targets.push(self.locate_param(c)?);
+            pending.push((c, self.locate_param(c)?));
         }
-        let mut applied: Vec<(usize, usize, usize, VarId, Vec<f64>)> = Vec::new();
-        for (c, &(li, k, port, var)) in changes.iter().zip(&targets) {
-            let shape = self.pool.get(var).shape;
-            let old = self.pool.data(var).to_vec();
-            let result = self.loops[li].plan.tasks[k].instance.set_param(port, shape, &c.data);
-            match result {
-                Ok(()) => {
-                    self.pool.set(var, &c.data);
-                    applied.push((li, k, port, var, old));
-                }
-                Err(reason) => {
-                    for (li, k, port, var, old) in applied.into_iter().rev() {
-                        let _ = self.loops[li].plan.tasks[k].instance.set_param(port, shape_of(&self.pool, var), &old);
-                        self.pool.set(var, &old);
-                    }
-                    return Err(format!("{}.{}: {reason}", c.instance, c.param));
+        let mut applied: Vec<(ParamTarget, Vec<f64>)> = Vec::new();
+        loop {
+            let before = pending.len();
+            let mut refused = Vec::new();
+            for (c, target) in pending {
+                let old = self.pool.data(target.3).to_vec();
+                match self.apply_param(target, &c.data) {
+                    Ok(()) => applied.push((target, old)),
+                    Err(reason) => refused.push((c, target, reason)),
                 }
             }
+            let Some((first, _, reason)) = refused.first() else { return Ok(()) };
+            if refused.len() == before {
+                let message = format!("{}.{}: {reason}", first.instance, first.param);
+                self.undo_params(applied);
+                return Err(message);
+            }
+            pending = refused.into_iter().map(|(c, target, _)| (c, target)).collect();
         }
+    }
+
+    /// One parameter to the plugin and, if it accepts, into the pool.
+    fn apply_param(&mut self, (li, k, port, var): ParamTarget, data: &[f64]) -> Result<(), String> {
+        let shape = shape_of(&self.pool, var);
+        self.loops[li].plan.tasks[k].instance.set_param(port, shape, data)?;
+        self.pool.set(var, data);
         Ok(())
+    }
+
+    /// Undo applied changes newest first: each step goes back to a state the plugin already held.
+    fn undo_params(&mut self, applied: Vec<(ParamTarget, Vec<f64>)>) {
+        for (target, old) in applied.into_iter().rev() {
+            if let Err(e) = self.apply_param(target, &old) {
+                tracing::error!("undoing a refused parameter set: the plugin refused its old value: {e}");
+            }
+        }
     }
 
     /// Apply the `[[schedule]]` entries due at or before the tick boundary `due_ns` (ns of run
@@ -447,7 +469,7 @@ impl Engine {
     }
 
     /// Loop, task and port of an instance's parameter, with its pool variable; checks the size.
-    fn locate_param(&self, c: &ParamChange) -> Result<(usize, usize, usize, VarId), String> {
+    fn locate_param(&self, c: &ParamChange) -> Result<ParamTarget, String> {
         for (li, l) in self.loops.iter().enumerate() {
             for (k, task) in l.plan.tasks.iter().enumerate() {
                 if task.instance.name != c.instance {
@@ -749,6 +771,9 @@ impl LoopRuntime {
         }
     }
 }
+
+/// Where a parameter lives: loop, task, port, and its pool variable.
+type ParamTarget = (usize, usize, usize, VarId);
 
 fn shape_of(pool: &Pool, var: VarId) -> multicon_sdk::Shape {
     pool.get(var).shape

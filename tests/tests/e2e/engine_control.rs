@@ -65,6 +65,39 @@ fn a_set_of_parameters_applies_whole_or_not_at_all() {
     assert_eq!(value(&e, "s.ka"), 3.0);
 }
 
+fn limits(engine: &Engine) -> (f64, f64) {
+    (value(engine, "s.lo"), value(engine, "s.hi"))
+}
+
+#[test]
+fn a_set_is_judged_by_its_end_state_not_by_the_order_of_its_changes() {
+    let (mut e, _dir) = engine();
+    let narrow = [change("s", "lo", -1.0), change("s", "hi", 1.0)];
+    e.set_params(&narrow).unwrap();
+    // Raising both limits past each other: lower first would pass through lo 5 > hi 1.
+    let raise = [change("s", "lo", 5.0), change("s", "hi", 10.0)];
+    let mut reversed = raise.clone();
+    reversed.reverse();
+    let mut ends = Vec::new();
+    for order in [&raise, &reversed] {
+        e.set_params(&narrow).unwrap();
+        e.set_params(order).unwrap_or_else(|err| panic!("{order:?} refused: {err}"));
+        e.step_next();
+        ends.push((limits(&e), value(&e, "out")));
+    }
+    assert_eq!(ends[0], ends[1], "both orders end in the same state");
+    assert_eq!(ends[0].0, (5.0, 10.0));
+    // a = 1 is clamped up to the new lower limit: the plugin runs with both changes.
+    assert_eq!(ends[0].1, 5.0);
+    // No order makes lo 20 > hi 10 valid: refused whole, the accepted changes undone.
+    let impossible = [change("s", "ka", 7.0), change("s", "lo", 20.0), change("s", "hi", 10.0)];
+    let err = e.set_params(&impossible).unwrap_err();
+    assert!(err.starts_with("s.lo: limits must satisfy lo <= hi"), "{err}");
+    assert_eq!((limits(&e), value(&e, "s.ka")), ((5.0, 10.0), 1.0), "nothing changed");
+    e.step_next();
+    assert_eq!(value(&e, "out"), 5.0, "the plugin still has the old parameters");
+}
+
 #[test]
 fn only_variables_nothing_local_writes_can_be_written_from_outside() {
     let (mut e, _dir) = engine();

@@ -156,11 +156,20 @@ fn set_is_checked_and_atomic_and_mode_pause_resume_quit_act_on_the_host() {
     assert!(err.contains("nothing was changed"), "{err}");
     assert_eq!(value(&at, "pi.kc"), "2.5");
     assert_eq!(value(&at, "pi.u_min"), "-5");
+    // A set is judged by its end state: from limits [-5, 10], raising both and then lowering
+    // both passes through u_min > u_max in the order typed, and is accepted either way.
+    ok(&["set", "pi.u_max", "10"], &at);
+    ok(&["set", "pi.u_min", "50", "pi.u_max", "80"], &at);
+    assert_eq!((value(&at, "pi.u_min"), value(&at, "pi.u_max")), ("50".into(), "80".into()));
+    ok(&["set", "pi.u_max", "10", "pi.u_min", "-5"], &at);
+    assert_eq!((value(&at, "pi.u_min"), value(&at, "pi.u_max")), ("-5".into(), "10".into()));
+    ok(&["set", "pi.u_max", "100"], &at);
     for (args, reason) in [
         (vec!["set", "pi.nope", "1"], "instance 'pi' (pid) has no parameter 'nope' (parameters: kc, ki"),
         (vec!["set", "pi.u", "1"], "pi.u is an output and read-only"),
         (vec!["set", "nobody.kc", "1"], "no running instance 'nobody'"),
         (vec!["set", "pi.kc", "[1, 2]"], "pi.kc: expected a number, got an array"),
+        (vec!["set", "plant.num", "[0, 0.1, 0.2]"], "plant.num: expected a vector[2], got a vector[3]"),
         (vec!["set", "pi.kc", "fast"], "'fast' is not a value"),
         (vec!["set", "plant.seed", "3"], "plant.seed is fixed once the instance is created"),
         (vec!["mode", "nosuch", "auto"], "host 'ophost' has no loop 'nosuch' (loops: main, fast)"),
