@@ -1,6 +1,7 @@
 //! Helpers for the end-to-end tests: write configs, build C plugins with the system compiler,
 //! run systems, read historian files back.
 
+pub mod forwarder;
 pub mod hosts;
 pub mod serial;
 

@@ -49,14 +49,25 @@ impl ZenohSettings {
     }
 }
 
-/// A Zenoh configuration with multicast scouting off, so only the given endpoints are used.
+/// How soon a lost `connect` link is tried again: first after this, then twice as long each
+/// time up to [`RECONNECT_MAX_MS`]. Zenoh's defaults (1 s up to 4 s) leave a loop in manual for
+/// seconds after its link is back; a retry is one TCP connect on loopback or a LAN.
+pub const RECONNECT_INIT_MS: u64 = 100;
+pub const RECONNECT_MAX_MS: u64 = 500;
+
+/// A Zenoh configuration with multicast scouting off, so only the given endpoints are used,
+/// and connect endpoints retried promptly when their link is lost.
 pub fn session_config(mode: SessionMode, listen: &[String], connect: &[String]) -> Result<zenoh::Config, String> {
     let mut config = zenoh::Config::default();
     let json = |v: &[String]| serde_json::to_string(v).expect("strings serialise");
+    let retry = format!(
+        "{{ period_init_ms: {RECONNECT_INIT_MS}, period_max_ms: {RECONNECT_MAX_MS}, period_increase_factor: 2 }}"
+    );
     let settings = [
         ("mode", format!("\"{}\"", mode.name())),
         ("listen/endpoints", json(listen)),
         ("connect/endpoints", json(connect)),
+        ("connect/retry", retry),
         ("scouting/multicast/enabled", "false".into()),
     ];
     for (key, value) in settings {
@@ -185,6 +196,8 @@ mod tests {
         let config = s.session_config().unwrap();
         let text = format!("{config}");
         assert!(text.contains("127.0.0.1:7447"), "{text}");
+        let retry = config.get_json("connect/retry").unwrap();
+        assert!(retry.contains(&format!("\"period_init_ms\":{RECONNECT_INIT_MS}")), "{retry}");
     }
 
     #[test]

@@ -2,8 +2,11 @@
 //! (configs/two_hosts_*.toml): the plant host runs the process in real time, the controller
 //! host closes the loop through Zenoh and tracks its setpoint. Stopping the plant host cuts the
 //! link: the controller's `y` goes stale, its loop goes to manual with `u` held; when the plant
-//! host is back, the loop returns to auto and tracks again.
+//! host is back, the loop returns to auto and tracks again. The same with both hosts running and
+//! a forwarder between them that cuts the TCP link and restores it, and with the controller host
+//! stopped (SIGSTOP): the plant host's loop keeps its period throughout.
 
+use multicon_tests::forwarder::Forwarder;
 use multicon_tests::hosts::{Host, endpoint, free_port, wait_until};
 use multicon_tests::workspace_root;
 use std::path::Path;
@@ -93,4 +96,82 @@ fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
     let log = controller.stderr();
     assert!(log.contains("multicon/two_hosts/y: fresh value again"), "{log}");
     assert!(log.contains("loop 'control' back in auto"), "{log}");
+}
+
+/// The controller's `u` while in manual: rows after the loop left auto, at least `n` of them.
+fn held_outputs(csv: &Path) -> Vec<f64> {
+    let h = History::read(csv);
+    let (mode, u) = (h.col("control.mode"), h.col("u"));
+    let last_auto = h.rows.iter().rposition(|r| r[mode] == 1.0).unwrap_or(0);
+    h.rows[last_auto + 1..].iter().map(|r| r[u]).collect()
+}
+
+/// The plant host's loop kept its period: one historian row per 50 ms tick, no overrun.
+fn assert_undisturbed(plant_csv: &Path) {
+    let h = History::read(plant_csv);
+    let (t, overruns) = (h.col("t"), h.col("process.overruns"));
+    let gaps: Vec<f64> = h.rows.windows(2).map(|w| w[1][t] - w[0][t]).filter(|d| (d - 0.05).abs() > 1e-9).collect();
+    assert!(h.rows.len() > 100 && gaps.is_empty(), "{} rows, ticks missing: {gaps:?}", h.rows.len());
+    assert!(h.rows.iter().all(|r| r[overruns] == 0.0), "the plant host's loop overran");
+}
+
+fn signal(host: &Host, name: &str) {
+    let status = std::process::Command::new("kill").args([name, &host.pid().to_string()]).status().unwrap();
+    assert!(status.success(), "kill {name}");
+}
+
+#[test]
+fn a_link_cut_between_two_running_hosts_holds_the_loop_until_it_is_restored() {
+    let dir = tempfile::tempdir().unwrap();
+    let plant_port = free_port();
+    let (plant_config, controller_config) = configs(plant_port, free_port());
+    let plant_config =
+        plant_config.replace(r#"variables = ["u", "y"]"#, r#"variables = ["u", "y", "process.overruns"]"#);
+    let plant = Host::start(dir.path(), "plant", &plant_config);
+    plant.wait_for_log("zenoh: peer", Duration::from_secs(20));
+    let link = Forwarder::start(([127, 0, 0, 1], plant_port).into());
+    // The controller reaches the plant host only through the forwarder, and listens nowhere, so
+    // the plant host cannot open a second path to it.
+    let controller_config = controller_config
+        .replace(&format!("connect = [\"{}\"]", endpoint(plant_port)), &format!("connect = [\"{}\"]", link.endpoint()));
+    let controller_config = controller_config
+        .replace(controller_config.lines().find(|l| l.starts_with("listen = ")).expect("a listen line"), "listen = []");
+    let controller = Host::start(dir.path(), "controller", &controller_config);
+    let (csv, plant_csv) = (dir.path().join("two_hosts_controller.csv"), dir.path().join("two_hosts_plant.csv"));
+    wait_until(Duration::from_secs(30), "the loop across the forwarder to track", || {
+        assert!(controller.is_running(), "{}", controller.stderr());
+        tracking(&csv)
+    });
+
+    link.cut();
+    let cut_at = std::time::Instant::now();
+    wait_until(Duration::from_secs(5), "the controller to go to manual", || {
+        History::read(&csv).tail(1, &["control.mode"])[0][0] == 0.0
+    });
+    // Zenoh's default retries (after 1 s, then doubling to 4 s) would come at 1, 3 and 7 s: a
+    // link back at 3.5 s would wait 3.5 s for the next; the host's retry is every 0.5 s.
+    std::thread::sleep((cut_at + Duration::from_millis(3500)).saturating_duration_since(std::time::Instant::now()));
+    assert!(plant.is_running() && controller.is_running(), "both hosts run on while the link is down");
+    let held = held_outputs(&csv);
+    assert!(held.len() >= 50, "3 s in manual is 60 ticks, got {}", held.len());
+    assert!(held.iter().all(|&v| v == held[0]) && held[0] > 0.5, "u is held while y is stale: {held:?}");
+    assert!(controller.stderr().contains("multicon/two_hosts/y: no fresh value for"), "{}", controller.stderr());
+
+    // Restored: Zenoh connects again within its retry period (host/src/net/settings.rs).
+    let connections = link.forwarded();
+    link.restore();
+    let restored = std::time::Instant::now();
+    controller.wait_for_log("loop 'control' back in auto", Duration::from_secs(10));
+    let back = restored.elapsed();
+    assert!(back < Duration::from_secs(2), "fresh data {back:?} after the link came back");
+    assert!(link.forwarded() > connections, "the new session runs through the forwarder");
+    wait_until(Duration::from_secs(30), "the loop to track again", || tracking(&csv));
+
+    // A stalled peer: the controller host stopped for 3 s, then continued.
+    signal(&controller, "-STOP");
+    std::thread::sleep(Duration::from_secs(3));
+    signal(&controller, "-CONT");
+    wait_until(Duration::from_secs(30), "the loop to track after the stall", || tracking(&csv));
+    assert!(plant.is_running(), "{}", plant.stderr());
+    assert_undisturbed(&plant_csv);
 }
