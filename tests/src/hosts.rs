@@ -5,6 +5,7 @@ use crate::multicon_bin;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 /// A TCP port on 127.0.0.1 that nothing listens on right now.
 pub fn free_port() -> u16 {
@@ -14,6 +15,13 @@ pub fn free_port() -> u16 {
 /// `tcp/127.0.0.1:<port>`.
 pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
+}
+
+/// A Zenoh client session to a host listening at `at`, as the operator commands open.
+pub fn client_session(at: &str) -> zenoh::Session {
+    let mode = multicon::net::settings::SessionMode::Client;
+    let config = multicon::net::settings::session_config(mode, &[], &[at.to_string()]).unwrap();
+    zenoh::open(config).wait().expect("a client session to the host")
 }
 
 /// Poll `ready` every 20 ms until it is true; panic with `what` after `timeout`.
@@ -135,6 +143,14 @@ pub fn wait_output(mut child: Child, timeout: Duration, what: &str) -> Output {
         std::thread::sleep(Duration::from_millis(10));
     }
     child.wait_with_output().expect("output")
+}
+
+/// The last complete row of a historian file that a running host is still writing, or None
+/// before its first row.
+pub fn last_row(csv: &Path) -> Option<Vec<f64>> {
+    let text = std::fs::read_to_string(csv).unwrap_or_default();
+    let complete: Vec<&str> = text.split_inclusive('\n').filter(|l| l.ends_with('\n')).skip(1).collect();
+    complete.last().map(|l| l.trim_end().split(',').map(|v| v.parse().expect("a number")).collect())
 }
 
 pub fn text(bytes: &[u8]) -> String {

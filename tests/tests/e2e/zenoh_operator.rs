@@ -3,9 +3,10 @@
 //! answers. The host's main loop ticks every 8 s: replies must not wait for ticks.
 
 use multicon_tests::Csv;
-use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use multicon_tests::hosts::{Host, client_session, endpoint, free_port, operator, text, wait_until};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 fn config(port: u16) -> String {
     format!(
@@ -229,4 +230,37 @@ fn commands_to_a_host_that_does_not_answer_end_with_a_clear_message() {
     assert!(text(&out.stderr).contains(&expected), "{}", text(&out.stderr));
     assert!(started.elapsed() < Duration::from_secs(10), "the time-out must bound the wait");
     assert!(ok(&["ls"], &at).contains("running"), "the host answers again once it runs");
+}
+
+/// Send a raw payload to the host's command key, as a client in another language would; the
+/// host's JSON reply.
+fn raw_command(session: &zenoh::Session, payload: &[u8]) -> serde_json::Value {
+    let replies = session.get("multicon/optest/@cmd/ophost").payload(payload).wait().unwrap();
+    let reply = replies.recv_timeout(Duration::from_secs(5)).unwrap().expect("the host replies");
+    let bytes = reply.result().expect("a reply, not an error").payload().to_bytes();
+    serde_json::from_slice(&bytes).expect("the reply is JSON")
+}
+
+#[test]
+fn a_malformed_or_foreign_command_gets_a_reason_back_and_the_host_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let (host, at) = start(dir.path());
+    let session = client_session(&at);
+    let cases: [(&[u8], &str); 4] = [
+        (b"{\"v\": 1, \"cmd\": ", "not a command request (JSON like {\"v\":1,\"cmd\":\"ls\"}): EOF"),
+        (b"\xff\xfe", "not a command request"),
+        (br#"{"v": 1, "cmd": "dance"}"#, "unknown variant `dance`"),
+        (br#"{"v": 2, "cmd": "ls"}"#, "command protocol version 2 is not understood (this host speaks 1)"),
+    ];
+    for (payload, reason) in cases {
+        let reply = raw_command(&session, payload);
+        assert_eq!(reply["ok"], false, "{reply}");
+        let error = reply["error"].as_str().unwrap_or_default();
+        assert!(error.contains(reason), "{:?}: expected {reason:?} in {error:?}", String::from_utf8_lossy(payload));
+    }
+    assert!(host.stderr().contains("operator command refused: command protocol version 2"), "{}", host.stderr());
+    let reply = raw_command(&session, br#"{"v": 1, "cmd": "hello"}"#);
+    assert_eq!((reply["ok"].clone(), reply["host"]["host"].clone()), (true.into(), "ophost".into()), "{reply}");
+    let clock = value(&at, "clock");
+    wait_until(Duration::from_secs(5), "the host to go on ticking", || value(&at, "clock") != clock);
 }

@@ -5,12 +5,13 @@
 use multicon::net::wire;
 use multicon::pool::Quality;
 use multicon_sdk::Shape;
-use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use multicon_tests::hosts::{Host, client_session, endpoint, free_port, last_row, operator, text, wait_until};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-const PUBLISHER: &str = r#"
+/// A host whose loop writes a ramp `level` and `doubled`; it also listens at ENDPOINT.
+pub const PUBLISHER: &str = r#"
 [system]
 name = "pool"
 
@@ -40,14 +41,8 @@ tasks = ["ramp", "scale"]
 
 [variables]
 offset = 0.5
+gains = [1.0, 2.0]
 "#;
-
-fn session(at: &str) -> zenoh::Session {
-    let config =
-        multicon::net::settings::session_config(multicon::net::settings::SessionMode::Client, &[], &[at.to_string()])
-            .unwrap();
-    zenoh::open(config).wait().expect("a client session to the host")
-}
 
 /// Sockets a process holds, as "tcp LOCAL_ADDRESS" or "udp ..." lines.
 fn sockets(pid: u32) -> Vec<String> {
@@ -98,7 +93,7 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     let at = endpoint(free_port());
     let host = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
     host.wait_for_log("zenoh: peer", Duration::from_secs(20));
-    let session = session(&at);
+    let session = client_session(&at);
     let subscriber = session.declare_subscriber("multicon/pool/**").wait().unwrap();
     let mut seen: BTreeMap<String, Vec<wire::WireValue>> = BTreeMap::new();
     let start = Instant::now();
@@ -123,6 +118,16 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     let single = steps.iter().filter(|s| s.round() == 1.0).count();
     assert!(single * 10 >= steps.len() * 9, "nearly every tick is published: {steps:?}");
     assert!(doubled.iter().all(|v| v.period == 0.02 && v.quality == Quality::Good && v.shape == Shape::scalar()));
+    // The local fast path: `scale` reads `level` in the tick `ramp` wrote it, so the values of
+    // one tick (one time on the wire) give doubled = 2 level, not 2 × the previous tick's level.
+    let levels: BTreeMap<i64, f64> = seen["multicon/pool/level"].iter().map(|v| (v.time_ns, v.data[0])).collect();
+    let same_tick: Vec<(f64, f64)> =
+        doubled.iter().filter_map(|d| Some((*levels.get(&d.time_ns)?, d.data[0]))).collect();
+    assert!(same_tick.len() * 10 >= doubled.len() * 9, "level and doubled share their tick's time");
+    for (level, doubled) in &same_tick {
+        assert_eq!(*doubled, 2.0 * level, "doubled from the same tick's level: {same_tick:?}");
+    }
+    assert!(same_tick.windows(2).all(|w| w[1].0 > w[0].0), "level grows each tick, so a stale read would show");
     let mode = &seen["multicon/pool/main.mode"][0];
     assert_eq!((mode.shape, mode.data[0]), (Shape::flag(), 1.0));
 
@@ -143,7 +148,11 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     for bad in [b"0.9".to_vec(), vector, infinite] {
         session.put("multicon/pool/offset", bad).wait().unwrap();
     }
+    let mut too_long = Vec::new();
+    wire::encode(Shape::vector(3), &[7.0, 8.0, 9.0], Quality::Good, 0, 0.0, &mut too_long);
+    session.put("multicon/pool/gains", too_long).wait().unwrap();
     host.wait_for_log("multicon/pool/offset: 'offset': inf is not a finite number; ignored", Duration::from_secs(5));
+    host.wait_for_log("multicon/pool/gains: 'gains' is a vector[2], got a vector[3]; ignored", Duration::from_secs(5));
     let log = host.stderr();
     assert!(
         log.contains("multicon/pool/offset: malformed value ignored: 3 bytes is shorter than the 32-byte header"),
@@ -151,11 +160,13 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     );
     assert!(log.contains("multicon/pool/offset: 'offset' is a scalar, got a vector[2]; ignored"), "{log}");
     assert!(get("offset").contains("offset = 0.75    # scalar, good"), "the last good value stays");
+    assert!(get("gains").contains("gains = [1, 2]    # vector[2]"), "{}", get("gains"));
     let ticks_before = get("level");
     wait_until(Duration::from_secs(5), "the loop to go on", || get("level") != ticks_before);
 }
 
-const CONSUMER: &str = r#"
+/// A host that connects to ENDPOINT and follows `level` (followed = 1 · level), with a historian.
+pub const CONSUMER: &str = r#"
 [system]
 name = "pool"
 
@@ -195,28 +206,23 @@ fn a_remote_input_goes_stale_while_its_publisher_is_paused_and_its_loop_resumes(
     let _source = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
     let sink = Host::start(dir.path(), "sink", &CONSUMER.replace("ENDPOINT", &at));
     let csv = dir.path().join("sink.csv");
-    let last_row = || {
-        let text = std::fs::read_to_string(&csv).unwrap_or_default();
-        let complete: Vec<&str> = text.split_inclusive('\n').filter(|l| l.ends_with('\n')).skip(1).collect();
-        complete.last().map(|l| l.trim_end().split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
-    };
     wait_until(Duration::from_secs(20), "the sink to follow the source", || {
-        last_row().is_some_and(|r| r[1] > 0.1 && r[2] == r[1] && r[3] == 1.0)
+        last_row(&csv).is_some_and(|r| r[1] > 0.1 && r[2] == r[1] && r[3] == 1.0)
     });
     let command = |cmd: &str| {
         let out = operator(&[cmd, "--host", "source", "--connect", &at]);
         assert!(out.status.success(), "{cmd}: {}", text(&out.stderr));
     };
     command("pause");
-    wait_until(Duration::from_secs(5), "the follower to go to manual", || last_row().is_some_and(|r| r[3] == 0.0));
-    let held = last_row().unwrap()[2];
+    wait_until(Duration::from_secs(5), "the follower to go to manual", || last_row(&csv).is_some_and(|r| r[3] == 0.0));
+    let held = last_row(&csv).unwrap()[2];
     std::thread::sleep(Duration::from_millis(300));
-    let r = last_row().unwrap();
+    let r = last_row(&csv).unwrap();
     assert_eq!((r[2], r[3]), (held, 0.0), "the output is held while the input is stale");
     assert!(sink.stderr().contains("multicon/pool/level: no fresh value for"), "{}", sink.stderr());
     command("resume");
     wait_until(Duration::from_secs(5), "the follower back in auto", || {
-        last_row().is_some_and(|r| r[3] == 1.0 && r[2] > held)
+        last_row(&csv).is_some_and(|r| r[3] == 1.0 && r[2] > held)
     });
     assert!(sink.stderr().contains("loop 'follower' back in auto"), "{}", sink.stderr());
 }
