@@ -21,4 +21,5 @@ mod validation;
 mod zenoh_operator;
 mod zenoh_pool;
 mod zenoh_python;
+mod zenoh_router;
 mod zenoh_two_hosts;
