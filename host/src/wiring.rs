@@ -600,6 +600,23 @@ fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
     }
 }
 
+/// A `[variables]` entry: the initial value alone (`y = 0.0`), or with a unit and a description
+/// (`y = { value = 0.0, unit = "degC", description = "..." }`; a table without `value` is a
+/// transfer function). Returns the value, the unit ("" if none) and the description.
+fn declared_entry(entry: &toml::Value) -> Result<(&toml::Value, String, Option<String>), String> {
+    let toml::Value::Table(table) = entry else { return Ok((entry, String::new(), None)) };
+    let Some(initial) = table.get("value") else { return Ok((entry, String::new(), None)) };
+    let text = |key: &str| match table.get(key) {
+        None => Ok(None),
+        Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+        Some(other) => Err(format!("{key} must be a string, got {}", a_type(other))),
+    };
+    if let Some(unknown) = table.keys().find(|k| !["value", "unit", "description"].contains(&k.as_str())) {
+        return Err(format!("unknown key '{unknown}' (a declared variable has value, unit and description)"));
+    }
+    Ok((initial, text("unit")?.unwrap_or_default(), text("description")?))
+}
+
 /// `[variables]`: initial values of variables that nothing else writes.
 fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
     for (name, value) in &config.variables {
@@ -607,7 +624,9 @@ fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
             r.error(name.span(), format!("'{}' is not a valid variable name", name.get_ref()));
             continue;
         }
-        let (shape, data) = match value_of_own_shape(value.get_ref()) {
+        let declared = declared_entry(value.get_ref())
+            .and_then(|(initial, unit, description)| Ok((value_of_own_shape(initial)?, unit, description)));
+        let ((shape, data), unit, description) = match declared {
             Ok(v) => v,
             Err(e) => {
                 r.error(value.span(), format!("variable '{}': {e}", name.get_ref()));
@@ -618,8 +637,8 @@ fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
             name: name.get_ref().clone(),
             shape,
             data,
-            unit: String::new(),
-            description: "declared in [variables]".into(),
+            unit,
+            description: description.unwrap_or_else(|| "declared in [variables]".into()),
             writer: Writer::Declared,
         };
         if let Err(existing) = pool.add(var) {

@@ -146,6 +146,22 @@ fn a_declared_variable_that_an_output_writes() {
 }
 
 #[test]
+fn a_declared_variable_with_a_unit_and_description_is_checked() {
+    let good = format!("{GOOD}\n[variables]\nt = {{ value = [1.0, 2.0], unit = \"degC\", description = \"room\" }}\n");
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(&good, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let t = system.pool.get(system.pool.id("t").unwrap());
+    assert_eq!((t.unit.as_str(), t.description.as_str(), t.data.as_slice()), ("degC", "room", &[1.0, 2.0][..]));
+    for (entry, reason) in [
+        ("{ value = 1.0, unit = 3 } #!", "variable 't': unit must be a string, got an integer"),
+        ("{ value = 1.0, units = \"K\" } #!", "variable 't': unknown key 'units' (a declared variable has value,"),
+        ("{ value = \"hot\" } #!", "variable 't': a string is not a value"),
+    ] {
+        expect_error(&format!("{GOOD}\n[variables]\nt = {entry}\n"), reason);
+    }
+}
+
+#[test]
 fn reading_what_a_later_task_writes_needs_an_explicit_delay() {
     let config =
         GOOD.replace("alias = { u = { var = \"u\", delay = 1 }, y = \"y\" }", "alias = { u = \"u\", y = \"y\" } #!");

@@ -55,6 +55,9 @@ name = "fast"
 period = "100ms"
 tasks = ["ramp"]
 
+[variables]
+outside = {{ value = 21.5, unit = "degC", description = "room temperature, from the building" }}
+
 [[historian]]
 file = "op.csv"
 loop = "fast"
@@ -118,6 +121,19 @@ fn ls_get_and_watch_show_the_running_pool_promptly() {
     assert!(row("u").contains("output pi.u") && row("u").contains("good"), "{ls}");
     assert!(row("plant.model").contains("transfer function[2/2]"), "{ls}");
     assert!(row("main.mode").contains("flag") && row("main.mode").contains("the host"), "{ls}");
+    let declared: Vec<&str> = row("outside").split("  ").map(str::trim).filter(|c| !c.is_empty()).collect();
+    assert_eq!(
+        declared,
+        [
+            "outside",
+            "scalar",
+            "degC",
+            "remote ([variables], subscribed)",
+            "good",
+            "room temperature, from the building"
+        ],
+        "{ls}"
+    );
     assert!(started.elapsed() < Duration::from_secs(3), "ls took {:?} with an 8 s period", started.elapsed());
 
     assert_eq!(value(&at, "sp"), "1");
