@@ -1,58 +1,132 @@
-//! Cross-process latency of the pool over Zenoh, against raw Zenoh between the same two kinds of
-//! process, in one run. Each sample is a round trip to a child process (this bench binary run
-//! again as an echo): one-way latency is half of it.
+//! One-way cross-process latency of the pool over Zenoh, against raw Zenoh between the same two
+//! kinds of process, in one run. The receiver is a child process (this bench binary run again);
+//! both processes are on one machine and read the same `CLOCK_MONOTONIC`
+//! (`multicon::ffi::clock::now_ns`), so a send time taken in one and an arrival time taken in
+//! the other subtract directly. The child reports each arrival on its stdout pipe, which is not
+//! on the measured path: the next sample starts after the report is in.
 //!
-//! - raw: `put` of a 40-byte payload (the size of a scalar value) → the child takes it from its
-//!   subscriber and `put`s it back → received.
-//! - link: host A ticks (a `signal` writes `ping`), its link publishes every variable the loop
-//!   wrote → host B's link takes `ping` into its pool, B ticks (a `sum` copies it to `pong`), B's
-//!   link publishes → A's link takes `pong` into A's pool. Both hosts poll their links without
-//!   sleeping (yielding between polls), so this is the link's cost; a running host picks up a
-//!   value at its next tick or idle slice (at most ~20 ms later).
+//! - raw: the parent stamps a 40-byte payload (the size of a scalar value) with a sequence number
+//!   and `put`s it; the child takes it from its subscriber and records the arrival time.
+//! - link: host A ticks (a `signal` writes `ping` into A's pool), A's clock is read, then its
+//!   link publishes every variable the loop wrote (through the publisher thread); host B's link
+//!   takes `ping` into B's pool, and B's clock is read. That is the write-to-pool latency a loop
+//!   in B sees, without B's wait for its next tick or idle slice (at most ~20 ms in a running
+//!   host).
 //!
-//! Both use the link's QoS (congestion control drop, no express). Each host publishes every
-//! variable its loop writes (A: 13 keys, B: 9), as a running host does.
+//! Both receivers poll without sleeping (yielding between polls), and both senders use the
+//! link's QoS (congestion control drop, no express). Host A publishes its 13 variables a tick,
+//! as a running host does. `iter_custom` sums the one-way times.
 //!
 //! `cargo bench -p multicon --bench zenoh_latency`
 
 use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
 use multicon::engine::{Driver, Engine};
+use multicon::ffi::clock::now_ns;
 use multicon::net::link::Link;
 use multicon::net::settings::{SessionMode, session_config};
 use multicon::wiring::{BuildOptions, build};
+use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-const ROLE: &str = "MULTICON_BENCH_ECHO";
-const PAYLOAD: [u8; 40] = [7; 40];
+const ROLE: &str = "MULTICON_BENCH_RECEIVER";
+/// A sample not reported within this is counted lost (congestion control drop) and sent again.
+const LOST_AFTER: Duration = Duration::from_millis(200);
 
 fn free_endpoint() -> String {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     format!("tcp/127.0.0.1:{port}")
 }
 
-/// This binary again, as the echo side of `role`, connecting to `endpoint`.
-struct Echo(Child);
+/// This binary again, as the receiving side of `role`, connecting to `endpoint`; its reports,
+/// `<what arrived> <arrival ns>` lines on its stdout, come through a channel.
+struct Receiving {
+    child: Child,
+    reports: Receiver<(String, u64)>,
+}
 
-impl Echo {
-    fn spawn(role: &str, endpoint: &str) -> Echo {
-        let child = Command::new(std::env::current_exe().unwrap())
+impl Receiving {
+    fn spawn(role: &str, endpoint: &str) -> Receiving {
+        let mut child = Command::new(std::env::current_exe().unwrap())
             .env(ROLE, format!("{role} {endpoint}"))
             .stdin(Stdio::null())
+            .stdout(Stdio::piped())
             .spawn()
-            .expect("spawn the echo process");
-        Echo(child)
+            .expect("spawn the receiving process");
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        let (tx, reports) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in stdout.lines().map_while(Result::ok) {
+                let (what, at) = line.split_once(' ').expect("<what> <ns>");
+                if tx.send((what.to_string(), at.parse().expect("ns"))).is_err() {
+                    break;
+                }
+            }
+        });
+        Receiving { child, reports }
+    }
+
+    /// The arrival time of `what`, or None if it is not reported in time (lost on the way).
+    fn arrival(&self, what: &str) -> Option<u64> {
+        let end = Instant::now() + LOST_AFTER;
+        loop {
+            let left = end.saturating_duration_since(Instant::now());
+            match self.reports.recv_timeout(left) {
+                Ok((seen, at)) if seen == what => return Some(at),
+                Ok(_) => {}
+                Err(RecvTimeoutError::Timeout) => return None,
+                Err(RecvTimeoutError::Disconnected) => panic!("the receiving process ended"),
+            }
+        }
     }
 }
 
-impl Drop for Echo {
+impl Drop for Receiving {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
+}
+
+/// Print one arrival for the parent; flushed at once, after the time was taken.
+fn report(what: impl std::fmt::Display, at: u64) {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{what} {at}").and_then(|()| out.flush()).expect("the parent reads the reports");
+}
+
+/// Measure with `send` (returns what was sent and its send time) until the receiver has
+/// reported one arrival, then once per criterion iteration; lost samples are sent again.
+fn one_way(c: &mut Criterion, name: &str, receiver: &Receiving, mut send: impl FnMut() -> (String, u64)) {
+    let start = Instant::now();
+    loop {
+        let (what, _) = send();
+        if receiver.arrival(&what).is_some() {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "{name}: the receiving process never reported");
+    }
+    let mut lost = 0;
+    c.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                loop {
+                    let (what, sent) = send();
+                    if let Some(arrived) = receiver.arrival(&what) {
+                        total += Duration::from_nanos(arrived - sent);
+                        break;
+                    }
+                    lost += 1;
+                }
+            }
+            total
+        })
+    });
+    eprintln!("{name}: samples lost and measured again: {lost}");
 }
 
 fn peer(listen: &[String], connect: &[String]) -> zenoh::Session {
@@ -68,47 +142,30 @@ fn raw(c: &mut Criterion) {
         .congestion_control(zenoh::qos::CongestionControl::Drop)
         .wait()
         .unwrap();
-    let pong = session.declare_subscriber("bench/raw/pong").wait().unwrap();
-    let _echo = Echo::spawn("raw", &endpoint);
-    // Until the child is connected and subscribed, pings are lost.
-    let start = Instant::now();
-    loop {
-        ping.put(&PAYLOAD[..]).wait().unwrap();
-        if pong.recv_timeout(Duration::from_millis(100)).unwrap().is_some() {
-            break;
-        }
-        assert!(start.elapsed() < Duration::from_secs(20), "the raw echo process never answered");
-    }
-    while pong.try_recv().unwrap().is_some() {}
-    c.bench_function("zenoh round trip between two processes, raw put/subscribe", |b| {
-        b.iter_custom(|iters| {
-            let start = Instant::now();
-            for _ in 0..iters {
-                ping.put(&PAYLOAD[..]).wait().unwrap();
-                // Polled as the link polls its subscribers, so both wait the same way.
-                let sent = Instant::now();
-                while pong.try_recv().unwrap().is_none() {
-                    assert!(sent.elapsed() < Duration::from_secs(5), "a pong");
-                    std::thread::yield_now();
-                }
-            }
-            start.elapsed()
-        })
+    let receiver = Receiving::spawn("raw", &endpoint);
+    let mut sequence = 0u64;
+    one_way(c, "zenoh one way between two processes, raw put to subscriber", &receiver, || {
+        sequence += 1;
+        let mut payload = [0u8; 40];
+        payload[..8].copy_from_slice(&sequence.to_le_bytes());
+        let sent = now_ns();
+        ping.put(&payload[..]).wait().unwrap();
+        (sequence.to_string(), sent)
     });
 }
 
-fn raw_echo(endpoint: &str) {
+fn raw_receiver(endpoint: &str) {
     let session = peer(&[], &[endpoint.to_string()]);
-    let pong = session
-        .declare_publisher("bench/raw/pong")
-        .congestion_control(zenoh::qos::CongestionControl::Drop)
-        .wait()
-        .unwrap();
-    // Polled and answered from this thread, as the link's echo host does.
+    // Polled from this thread, as the link's receiving host does.
     let ping = session.declare_subscriber("bench/raw/ping").wait().unwrap();
     loop {
         match ping.try_recv().unwrap() {
-            Some(sample) => pong.put(sample.payload().clone()).wait().unwrap(),
+            Some(sample) => {
+                let arrived = now_ns();
+                let bytes = sample.payload().to_bytes();
+                let sequence = u64::from_le_bytes(bytes[..8].try_into().expect("a stamped payload"));
+                report(sequence, arrived);
+            }
             None => std::thread::yield_now(),
         }
     }
@@ -126,8 +183,6 @@ alias = { y = "ping" }
 name = "a"
 period = "1ms"
 tasks = ["source"]
-[variables]
-pong = 0.0
 "#;
 
 const HOST_B: &str = r#"
@@ -164,13 +219,6 @@ impl Host {
         Host { engine, link }
     }
 
-    /// One tick with the link acting before and after it, as `Engine::run_with` does.
-    fn tick(&mut self) {
-        self.link.before_tick(&mut self.engine, 0, 0.0);
-        self.engine.step_next();
-        self.link.after_tick(&mut self.engine, 0, 0.0);
-    }
-
     fn value(&self, name: &str) -> f64 {
         self.engine.pool.data(self.engine.pool.id(name).unwrap())[0]
     }
@@ -179,54 +227,23 @@ impl Host {
 fn link(c: &mut Criterion) {
     let endpoint = free_endpoint();
     let mut a = Host::new(HOST_A, &format!("listen = [\"{endpoint}\"]\nhost = \"a\""));
-    let _echo = Echo::spawn("link", &endpoint);
-    // A round trip: tick A (ping changes), then take values until B's pong equals it.
-    let round_trip = |a: &mut Host, limit: Duration| -> bool {
-        a.tick();
-        let want = a.value("ping");
-        let start = Instant::now();
-        while a.value("pong") != want {
-            if a.link.receive(&mut a.engine) == 0 {
-                // Spinning would starve Zenoh's own threads on a small machine.
-                std::thread::yield_now();
-            }
-            if start.elapsed() > limit {
-                return false;
-            }
-        }
-        true
-    };
-    let start = Instant::now();
-    while !round_trip(&mut a, Duration::from_millis(100)) {
-        assert!(start.elapsed() < Duration::from_secs(20), "the link echo process never answered");
-    }
-    // A value dropped on the way (congestion control drop, on a busy machine) is counted and
-    // its round trip measured again.
-    let mut lost = 0;
-    c.bench_function("multicon link round trip between two hosts, tick to pool", |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                loop {
-                    let start = Instant::now();
-                    if round_trip(&mut a, Duration::from_millis(200)) {
-                        total += start.elapsed();
-                        break;
-                    }
-                    lost += 1;
-                }
-            }
-            total
-        })
+    let receiver = Receiving::spawn("link", &endpoint);
+    one_way(c, "multicon link one way between two hosts, write in A to B's pool", &receiver, || {
+        // One tick as `Engine::run_with` drives it; the write time is when `ping` is in A's pool.
+        a.link.before_tick(&mut a.engine, 0, 0.0);
+        a.engine.step_next();
+        let written = now_ns();
+        a.link.after_tick(&mut a.engine, 0, 0.0);
+        (a.value("ping").to_string(), written)
     });
-    eprintln!("link round trips lost and measured again: {lost}");
 }
 
-fn link_echo(endpoint: &str) {
+fn link_receiver(endpoint: &str) {
     let mut b = Host::new(HOST_B, &format!("listen = []\nconnect = [\"{endpoint}\"]\nhost = \"b\""));
     loop {
         if b.link.receive(&mut b.engine) > 0 {
-            b.tick();
+            let arrived = now_ns();
+            report(b.value("ping"), arrived);
         } else {
             std::thread::yield_now();
         }
@@ -238,8 +255,8 @@ criterion_group!(benches, raw, link);
 fn main() {
     if let Ok(role) = std::env::var(ROLE) {
         match role.split_once(' ') {
-            Some(("raw", endpoint)) => raw_echo(endpoint),
-            Some(("link", endpoint)) => link_echo(endpoint),
+            Some(("raw", endpoint)) => raw_receiver(endpoint),
+            Some(("link", endpoint)) => link_receiver(endpoint),
             _ => panic!("{ROLE}={role}: expected \"raw|link ENDPOINT\""),
         }
         return;
