@@ -22,6 +22,7 @@ mod validation;
 mod zenoh_operator;
 mod zenoh_pool;
 mod zenoh_python;
+mod zenoh_router;
 mod zenoh_two_hosts;
 
 /// The control crate's reference data (sdk/control/tests/reference/make_reference.py).

@@ -3,9 +3,10 @@
 //! answers. The host's main loop ticks every 8 s: replies must not wait for ticks.
 
 use multicon_tests::Csv;
-use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use multicon_tests::hosts::{Host, client_session, endpoint, free_port, operator, text, wait_until};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 fn config(port: u16) -> String {
     format!(
@@ -53,6 +54,9 @@ alias = {{ y = "clock" }}
 name = "fast"
 period = "100ms"
 tasks = ["ramp"]
+
+[variables]
+outside = {{ value = 21.5, unit = "degC", description = "room temperature, from the building" }}
 
 [[historian]]
 file = "op.csv"
@@ -117,6 +121,19 @@ fn ls_get_and_watch_show_the_running_pool_promptly() {
     assert!(row("u").contains("output pi.u") && row("u").contains("good"), "{ls}");
     assert!(row("plant.model").contains("transfer function[2/2]"), "{ls}");
     assert!(row("main.mode").contains("flag") && row("main.mode").contains("the host"), "{ls}");
+    let declared: Vec<&str> = row("outside").split("  ").map(str::trim).filter(|c| !c.is_empty()).collect();
+    assert_eq!(
+        declared,
+        [
+            "outside",
+            "scalar",
+            "degC",
+            "remote ([variables], subscribed)",
+            "good",
+            "room temperature, from the building"
+        ],
+        "{ls}"
+    );
     assert!(started.elapsed() < Duration::from_secs(3), "ls took {:?} with an 8 s period", started.elapsed());
 
     assert_eq!(value(&at, "sp"), "1");
@@ -156,11 +173,20 @@ fn set_is_checked_and_atomic_and_mode_pause_resume_quit_act_on_the_host() {
     assert!(err.contains("nothing was changed"), "{err}");
     assert_eq!(value(&at, "pi.kc"), "2.5");
     assert_eq!(value(&at, "pi.u_min"), "-5");
+    // A set is judged by its end state: from limits [-5, 10], raising both and then lowering
+    // both passes through u_min > u_max in the order typed, and is accepted either way.
+    ok(&["set", "pi.u_max", "10"], &at);
+    ok(&["set", "pi.u_min", "50", "pi.u_max", "80"], &at);
+    assert_eq!((value(&at, "pi.u_min"), value(&at, "pi.u_max")), ("50".into(), "80".into()));
+    ok(&["set", "pi.u_max", "10", "pi.u_min", "-5"], &at);
+    assert_eq!((value(&at, "pi.u_min"), value(&at, "pi.u_max")), ("-5".into(), "10".into()));
+    ok(&["set", "pi.u_max", "100"], &at);
     for (args, reason) in [
         (vec!["set", "pi.nope", "1"], "instance 'pi' (pid) has no parameter 'nope' (parameters: kc, ki"),
         (vec!["set", "pi.u", "1"], "pi.u is an output and read-only"),
         (vec!["set", "nobody.kc", "1"], "no running instance 'nobody'"),
         (vec!["set", "pi.kc", "[1, 2]"], "pi.kc: expected a number, got an array"),
+        (vec!["set", "plant.num", "[0, 0.1, 0.2]"], "plant.num: expected a vector[2], got a vector[3]"),
         (vec!["set", "pi.kc", "fast"], "'fast' is not a value"),
         (vec!["set", "plant.seed", "3"], "plant.seed is fixed once the instance is created"),
         (vec!["mode", "nosuch", "auto"], "host 'ophost' has no loop 'nosuch' (loops: main, fast)"),
@@ -220,4 +246,37 @@ fn commands_to_a_host_that_does_not_answer_end_with_a_clear_message() {
     assert!(text(&out.stderr).contains(&expected), "{}", text(&out.stderr));
     assert!(started.elapsed() < Duration::from_secs(10), "the time-out must bound the wait");
     assert!(ok(&["ls"], &at).contains("running"), "the host answers again once it runs");
+}
+
+/// Send a raw payload to the host's command key, as a client in another language would; the
+/// host's JSON reply.
+fn raw_command(session: &zenoh::Session, payload: &[u8]) -> serde_json::Value {
+    let replies = session.get("multicon/optest/@cmd/ophost").payload(payload).wait().unwrap();
+    let reply = replies.recv_timeout(Duration::from_secs(5)).unwrap().expect("the host replies");
+    let bytes = reply.result().expect("a reply, not an error").payload().to_bytes();
+    serde_json::from_slice(&bytes).expect("the reply is JSON")
+}
+
+#[test]
+fn a_malformed_or_foreign_command_gets_a_reason_back_and_the_host_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let (host, at) = start(dir.path());
+    let session = client_session(&at);
+    let cases: [(&[u8], &str); 4] = [
+        (b"{\"v\": 1, \"cmd\": ", "not a command request (JSON like {\"v\":1,\"cmd\":\"ls\"}): EOF"),
+        (b"\xff\xfe", "not a command request"),
+        (br#"{"v": 1, "cmd": "dance"}"#, "unknown variant `dance`"),
+        (br#"{"v": 2, "cmd": "ls"}"#, "command protocol version 2 is not understood (this host speaks 1)"),
+    ];
+    for (payload, reason) in cases {
+        let reply = raw_command(&session, payload);
+        assert_eq!(reply["ok"], false, "{reply}");
+        let error = reply["error"].as_str().unwrap_or_default();
+        assert!(error.contains(reason), "{:?}: expected {reason:?} in {error:?}", String::from_utf8_lossy(payload));
+    }
+    assert!(host.stderr().contains("operator command refused: command protocol version 2"), "{}", host.stderr());
+    let reply = raw_command(&session, br#"{"v": 1, "cmd": "hello"}"#);
+    assert_eq!((reply["ok"].clone(), reply["host"]["host"].clone()), (true.into(), "ophost".into()), "{reply}");
+    let clock = value(&at, "clock");
+    wait_until(Duration::from_secs(5), "the host to go on ticking", || value(&at, "clock") != clock);
 }
