@@ -21,7 +21,7 @@
 //! tasks = ["plant", "pid"]
 //!
 //! [variables]                   # variables nothing writes: their initial values
-//! sp = 1.0                      # or { value = 1.0, unit = "degC", description = "..." }
+//! sp = 1.0                      # or { value = 1.0, unit = "degC", description = "...", remote = true }
 //!
 //! [[historian]]
 //! file = "run.csv"

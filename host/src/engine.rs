@@ -607,9 +607,14 @@ impl Engine {
             }
             // A stale or bad input holds the task (its outputs keep their values) and puts the
             // loop in manual; what brought the input in decides when to return to auto.
-            let untrusted =
-                sources[k].iter().map(|&src| source_var(snapshots, src)).find(|&v| pool.quality(v) != Quality::Good);
-            if let Some(var) = untrusted {
+            // Readers on other hosts are told the held outputs are no better than that input
+            // (`Pool::reported_quality`); tasks here still read them as before.
+            let untrusted = sources[k].iter().map(|&src| source_var(snapshots, src)).filter(|&v| pool.holds_readers(v));
+            if let Some(var) = untrusted.max_by_key(|&v| pool.quality(v)) {
+                let quality = pool.quality(var);
+                for &out in &plan.tasks[k].outputs {
+                    pool.set_held_by(out, quality);
+                }
                 if !held[k] {
                     held[k] = true;
                     tracing::warn!(
@@ -630,6 +635,9 @@ impl Engine {
             }
             if held[k] {
                 held[k] = false;
+                for &out in &plan.tasks[k].outputs {
+                    pool.set_held_by(out, Quality::Good);
+                }
                 tracing::info!("instance '{}' (loop '{}'): inputs good again", plan.tasks[k].instance.name, plan.name);
             }
             let task_started = clock::now_ns();
@@ -744,10 +752,7 @@ impl Engine {
     pub fn untrusted_input(&self, li: usize) -> Option<(&str, VarId)> {
         let l = &self.loops[li];
         l.plan.tasks.iter().zip(&l.sources).find_map(|(task, sources)| {
-            let var = sources
-                .iter()
-                .map(|&src| source_var(&l.snapshots, src))
-                .find(|&v| self.pool.quality(v) != Quality::Good)?;
+            let var = sources.iter().map(|&src| source_var(&l.snapshots, src)).find(|&v| self.pool.holds_readers(v))?;
             Some((task.instance.name.as_str(), var))
         })
     }

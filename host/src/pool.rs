@@ -51,7 +51,8 @@ pub struct Variable {
 
 /// How far a variable's value can be trusted. Values that come from outside the host (the
 /// network, process I/O) can go stale or bad; a task with such an input is not stepped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Ordered from best to worst, so `max` is the worse of two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default)]
 pub enum Quality {
     #[default]
     Good,
@@ -75,6 +76,12 @@ impl Quality {
 pub struct Pool {
     vars: Vec<Variable>,
     quality: Vec<Quality>,
+    /// Per variable: the worst untrusted input of the task that holds it this tick (Good while
+    /// its writer runs). Reported outside the host only, see [`Pool::reported_quality`].
+    held_by: Vec<Quality>,
+    /// Per variable: false for one declared `hold_readers = false`, whose readers run on it
+    /// whatever its quality (a plant model or an actuator reading a valve position).
+    holds: Vec<bool>,
     by_name: HashMap<String, VarId>,
 }
 
@@ -88,6 +95,8 @@ impl Pool {
         self.by_name.insert(var.name.clone(), id);
         self.vars.push(var);
         self.quality.push(Quality::Good);
+        self.held_by.push(Quality::Good);
+        self.holds.push(true);
         Ok(id)
     }
 
@@ -114,6 +123,28 @@ impl Pool {
 
     pub fn set_quality(&mut self, id: VarId, quality: Quality) {
         self.quality[id] = quality;
+    }
+
+    /// Whether the tasks reading the variable are held now: it is stale or bad, and not declared
+    /// `hold_readers = false`.
+    pub fn holds_readers(&self, id: VarId) -> bool {
+        self.quality[id] != Quality::Good && self.holds[id]
+    }
+
+    pub fn set_holds_readers(&mut self, id: VarId, holds: bool) {
+        self.holds[id] = holds;
+    }
+
+    /// The quality told to readers outside the host (published, `get`, `ls`): the variable's
+    /// own, or worse when its writer is held by an input that is stale or bad. Inside the loop
+    /// tasks go by [`Pool::quality`] alone and read a held value as they did before the hold.
+    pub fn reported_quality(&self, id: VarId) -> Quality {
+        self.quality[id].max(self.held_by[id])
+    }
+
+    /// Mark an output as held by an input of quality `cause` (Good: its writer runs again).
+    pub fn set_held_by(&mut self, id: VarId, cause: Quality) {
+        self.held_by[id] = cause;
     }
 
     pub fn set_scalar(&mut self, id: VarId, value: f64) {

@@ -11,7 +11,7 @@ use crate::config::{Config, HistorianSection, InstanceSection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::duration;
 use crate::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, PortMeta};
-use crate::pool::{Pool, VarId, Variable, Writer};
+use crate::pool::{Pool, Quality, VarId, Variable, Writer};
 use multicon_sdk::{Kind, Role, Shape, transfer_function_data};
 use std::collections::{HashMap, HashSet};
 use std::ops::Range;
@@ -164,7 +164,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
 
     let mut pool = Pool::default();
     register_writers(&prepared, &mut pool, &mut r);
-    register_declared(&config, &mut pool, &mut r);
+    register_declared(&config, zenoh.is_some(), &mut pool, &mut r);
     crate::io::settings::declare_variables(&config.serial, &mut pool, &mut r);
     let bindings = bind_inputs(&prepared, &mut pool, &maybe_written, &mut r);
 
@@ -600,56 +600,106 @@ fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
     }
 }
 
-/// A `[variables]` entry: the initial value alone (`y = 0.0`), or with a unit and a description
-/// (`y = { value = 0.0, unit = "degC", description = "..." }`; a table without `value` is a
-/// transfer function). Returns the value, the unit ("" if none) and the description.
-fn declared_entry(entry: &toml::Value) -> Result<(&toml::Value, String, Option<String>), String> {
-    let toml::Value::Table(table) = entry else { return Ok((entry, String::new(), None)) };
-    let Some(initial) = table.get("value") else { return Ok((entry, String::new(), None)) };
+/// A `[variables]` entry as written.
+struct DeclaredEntry<'a> {
+    initial: &'a toml::Value,
+    unit: String,
+    description: Option<String>,
+    /// `remote = true`: published by another host, so not good until its first value arrives.
+    remote: bool,
+    /// `hold_readers = false`: its readers run on it while it is stale or bad.
+    holds_readers: bool,
+}
+
+const DECLARED_KEYS: [&str; 5] = ["value", "unit", "description", "remote", "hold_readers"];
+
+/// A `[variables]` entry: the initial value alone (`y = 0.0`), or a table with `value` and any
+/// of `unit`, `description`, `remote`, `hold_readers` (a table without `value` is a transfer
+/// function).
+fn declared_entry(entry: &toml::Value) -> Result<DeclaredEntry<'_>, String> {
+    let alone =
+        |initial| DeclaredEntry { initial, unit: String::new(), description: None, remote: false, holds_readers: true };
+    let toml::Value::Table(table) = entry else { return Ok(alone(entry)) };
+    let Some(initial) = table.get("value") else { return Ok(alone(entry)) };
     let text = |key: &str| match table.get(key) {
         None => Ok(None),
         Some(toml::Value::String(s)) => Ok(Some(s.clone())),
         Some(other) => Err(format!("{key} must be a string, got {}", a_type(other))),
     };
-    if let Some(unknown) = table.keys().find(|k| !["value", "unit", "description"].contains(&k.as_str())) {
-        return Err(format!("unknown key '{unknown}' (a declared variable has value, unit and description)"));
+    let flag = |key: &str, default: bool| match table.get(key) {
+        None => Ok(default),
+        Some(toml::Value::Boolean(b)) => Ok(*b),
+        Some(other) => Err(format!("{key} must be true or false, got {}", a_type(other))),
+    };
+    if let Some(unknown) = table.keys().find(|k| !DECLARED_KEYS.contains(&k.as_str())) {
+        return Err(format!("unknown key '{unknown}' (a declared variable has {})", DECLARED_KEYS.join(", ")));
     }
-    Ok((initial, text("unit")?.unwrap_or_default(), text("description")?))
+    let (remote, holds_readers) = (flag("remote", false)?, flag("hold_readers", true)?);
+    if remote && !holds_readers {
+        return Err("remote = true holds the readers until the first value; hold_readers = false never does".into());
+    }
+    let (unit, description) = (text("unit")?.unwrap_or_default(), text("description")?);
+    Ok(DeclaredEntry { initial, unit, description, remote, holds_readers })
 }
 
-/// `[variables]`: initial values of variables that nothing else writes.
-fn register_declared(config: &Config, pool: &mut Pool, r: &mut Reporter) {
+/// `[variables]`: initial values of variables that nothing else writes. A `remote` one starts
+/// stale ("never received"): the tasks reading it are held and their loop starts in manual
+/// until the Zenoh link takes its first fresh value, so no controller acts on the initial value.
+fn register_declared(config: &Config, zenoh: bool, pool: &mut Pool, r: &mut Reporter) {
     for (name, value) in &config.variables {
         if !valid_variable_name(name.get_ref()) {
             r.error(name.span(), format!("'{}' is not a valid variable name", name.get_ref()));
             continue;
         }
-        let declared = declared_entry(value.get_ref())
-            .and_then(|(initial, unit, description)| Ok((value_of_own_shape(initial)?, unit, description)));
-        let ((shape, data), unit, description) = match declared {
+        let declared =
+            declared_entry(value.get_ref()).and_then(|entry| Ok((value_of_own_shape(entry.initial)?, entry)));
+        let ((shape, data), entry) = match declared {
             Ok(v) => v,
             Err(e) => {
                 r.error(value.span(), format!("variable '{}': {e}", name.get_ref()));
                 continue;
             }
         };
+        let over_zenoh = entry.remote || !entry.holds_readers;
         let var = Variable {
             name: name.get_ref().clone(),
             shape,
             data,
-            unit,
-            description: description.unwrap_or_else(|| "declared in [variables]".into()),
+            unit: entry.unit,
+            description: entry.description.unwrap_or_else(|| "declared in [variables]".into()),
             writer: Writer::Declared,
         };
-        if let Err(existing) = pool.add(var) {
-            r.error(
+        match pool.add(var) {
+            Ok(_) if over_zenoh && !zenoh => r.error(
+                value.span(),
+                format!(
+                    "variable '{}': remote and hold_readers are about values from other hosts, but this \
+                     config has no [zenoh] section",
+                    name.get_ref()
+                ),
+            ),
+            Ok(id) => {
+                if entry.remote {
+                    pool.set_quality(id, Quality::Stale);
+                }
+                pool.set_holds_readers(id, entry.holds_readers);
+            }
+            Err(existing) if entry.remote => r.error(
+                value.span(),
+                format!(
+                    "variable '{}' is remote (published by another host) but {} writes it here",
+                    name.get_ref(),
+                    pool.get(existing).writer.describe()
+                ),
+            ),
+            Err(existing) => r.error(
                 name.span(),
                 format!(
                     "variable '{}' is declared in [variables] but {} writes it already",
                     name.get_ref(),
                     pool.get(existing).writer.describe()
                 ),
-            );
+            ),
         }
     }
 }

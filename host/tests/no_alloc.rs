@@ -20,10 +20,15 @@ const COUNTED: usize = 300;
 /// Run `config_file` with a historian, a Rerun recorder and, with `zenoh`, a Zenoh link on a
 /// loopback port, and count the control thread's allocations over [`COUNTED`] ticks.
 fn allocations_per_counted_ticks(config_file: &str, zenoh: bool) {
+    allocations_per_counted_ticks_of(config_file, zenoh, |text| text);
+}
+
+/// The same with the config's text changed by `edit` first; returns the engine after the run.
+fn allocations_per_counted_ticks_of(config_file: &str, zenoh: bool, edit: impl Fn(String) -> String) -> Engine {
     let probe = allocation_counter::measure(|| drop(std::hint::black_box(vec![1u64; 4])));
     assert_eq!(probe.count_total, 1, "the counting allocator is not installed");
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(config_file);
-    let mut text = std::fs::read_to_string(&path).unwrap();
+    let mut text = edit(std::fs::read_to_string(&path).unwrap());
     if zenoh {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         text += &format!("\n[zenoh]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n");
@@ -63,6 +68,7 @@ fn allocations_per_counted_ticks(config_file: &str, zenoh: bool) {
         (0, 0),
         "{config_file}: {COUNTED} ticks allocated on the control thread"
     );
+    engine
 }
 
 #[test]
@@ -73,6 +79,20 @@ fn the_default_job_ticks_without_allocating() {
 #[test]
 fn a_tick_that_publishes_over_zenoh_does_not_allocate_either() {
     allocations_per_counted_ticks("default.toml", true);
+}
+
+#[test]
+fn a_tick_that_holds_a_task_and_publishes_its_outputs_stale_does_not_allocate() {
+    // `sp` comes from another host and never arrives: every tick holds `error` (and so `pi`
+    // runs on the held `e`), and the link publishes `e` as stale.
+    let remote_setpoint = |text: String| {
+        text.replace(r#"alias = { y = "sp" }"#, r#"alias = { y = "sp_local" }"#)
+            + "\n[variables]\nsp = { value = 1.0, remote = true }\n"
+    };
+    let engine = allocations_per_counted_ticks_of("default.toml", true, remote_setpoint);
+    let e = engine.pool.id("e").unwrap();
+    assert_eq!(engine.pool.reported_quality(e), multicon::pool::Quality::Stale, "e is held, published stale");
+    assert_eq!(engine.loop_mode(0), multicon_sdk::Mode::Manual);
 }
 
 #[test]

@@ -86,7 +86,7 @@ fn variables(engine: &Engine, keys: &KeySpace) -> Vec<VariableInfo> {
                 Writer::Declared => "remote ([variables], subscribed)".into(),
                 w => w.describe(),
             },
-            quality: engine.pool.quality(id).name().into(),
+            quality: engine.pool.reported_quality(id).name().into(),
         })
         .collect()
 }

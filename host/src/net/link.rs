@@ -4,11 +4,14 @@
 //!   parameters, its mode and overrun count) is published on its key. Within the process the
 //!   loop's fast path is unchanged: later tasks of a tick read the pool directly.
 //! - Variables declared in `[variables]` (the ones no local instance writes) are subscribed;
-//!   received values enter the pool between ticks through [`Engine::write_variable`].
+//!   received values enter the pool between ticks through [`Engine::write_variable`]. One
+//!   declared `remote = true` starts stale (never received), so its readers start held.
 //! - A received value that is older than `stale_after` periods is flagged stale: the engine then
 //!   holds the tasks reading it and puts their loop in manual. When every remote input of a loop
 //!   this link put in manual is fresh again, the link puts it back in auto (a loop the operator
 //!   put in manual stays there).
+//! - The outputs of a task held by a stale or bad input are published with that input's
+//!   quality ([`crate::pool::Pool::reported_quality`]), so no reader elsewhere takes them as fresh.
 //! - Between ticks the link answers `get` queries on `<prefix>/<system>/**` with the current
 //!   values, and operator commands on `<prefix>/<system>/@cmd/<host>` (see [`super::commands`]).
 //!
@@ -164,7 +167,8 @@ impl Link {
             return false;
         }
         if was != Quality::Good && quality == Quality::Good {
-            tracing::info!("{}: fresh value again", remote.key);
+            let again = if remote.last.is_some() { "again" } else { "(the first received)" };
+            tracing::info!("{}: fresh value {again}", remote.key);
         }
         let remote = &mut self.remote[r];
         remote.last = Some((value.time_ns, value.period));
@@ -204,7 +208,7 @@ impl Link {
     }
 
     fn inputs_good(&self, engine: &Engine, li: usize) -> bool {
-        self.remote_inputs[li].iter().all(|&r| engine.pool.quality(self.remote[r].var) == Quality::Good)
+        self.remote_inputs[li].iter().all(|&r| !engine.pool.holds_readers(self.remote[r].var))
     }
 
     /// Publish what loop `li` writes.
@@ -219,7 +223,7 @@ impl Link {
             batch.ends.clear();
             for &var in vars {
                 let v = pool.get(var);
-                wire::append(v.shape, &v.data, pool.quality(var), now, period, &mut batch.bytes);
+                wire::append(v.shape, &v.data, pool.reported_quality(var), now, period, &mut batch.bytes);
                 batch.ends.push(batch.bytes.len());
             }
         });
@@ -237,7 +241,7 @@ impl Link {
                 }
                 let v = engine.pool.get(id);
                 let (time, period) = self.written[id];
-                wire::encode(v.shape, &v.data, engine.pool.quality(id), time, period, &mut self.buf);
+                wire::encode(v.shape, &v.data, engine.pool.reported_quality(id), time, period, &mut self.buf);
                 if let Err(e) = query.reply(key.clone(), self.buf.as_slice()).wait() {
                     tracing::warn!("{key}: reply to a get not sent: {e}");
                 }
@@ -362,6 +366,9 @@ fn declare_subscribers(
         let key = settings.keys.variable(&v.name);
         let subscriber =
             session.declare_subscriber(key.clone()).wait().map_err(|e| declare_error("subscriber", &key, &e))?;
+        if engine.pool.quality(var) == Quality::Stale {
+            tracing::info!("{key}: remote, never received: the tasks reading it hold until its first fresh value");
+        }
         remote.push(Remote { var, key, subscriber, consumer_period: shortest_period(&readers, periods), last: None });
     }
     Ok((remote, remote_inputs))

@@ -162,6 +162,42 @@ fn a_declared_variable_with_a_unit_and_description_is_checked() {
 }
 
 #[test]
+fn a_remote_variable_starts_stale_and_needs_zenoh_and_no_local_writer() {
+    let zenoh = "\n[zenoh]\nlisten = []\n";
+    let good = format!(
+        "{GOOD}{zenoh}\n[variables]\nt = {{ value = 1.0, remote = true }}\nk = {{ value = 2.0 }}\n\
+         h = {{ value = 3.0, hold_readers = false }}\n"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let mut system = build(&good, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let quality = |name: &str| system.pool.quality(system.pool.id(name).unwrap());
+    assert_eq!(quality("t"), multicon::pool::Quality::Stale, "a remote variable is not good before it arrives");
+    assert_eq!(quality("k"), multicon::pool::Quality::Good, "without the flag a declared variable is good");
+    let t = system.pool.id("t").unwrap();
+    assert!(system.pool.holds_readers(t), "the readers of a remote variable are held until it arrives");
+    let h = system.pool.id("h").unwrap();
+    system.pool.set_quality(h, multicon::pool::Quality::Stale);
+    assert!(!system.pool.holds_readers(h), "hold_readers = false: its readers run on it while it is stale");
+    for (extra, entry, reason) in [
+        (
+            "",
+            "t = { value = 1.0, remote = true } #!",
+            "variable 't': remote and hold_readers are about values from other hosts, but this config has no [zenoh]",
+        ),
+        (
+            zenoh,
+            "y = { value = 0.0, remote = true } #!",
+            "variable 'y' is remote (published by another host) but output plant.y writes it here",
+        ),
+        (zenoh, "t = { value = 1.0, remote = \"yes\" } #!", "variable 't': remote must be true or false, got a string"),
+        ("", "t = { value = 1.0, hold_readers = false } #!", "this config has no [zenoh] section"),
+        (zenoh, "t = { value = 1.0, remote = true, hold_readers = false } #!", "hold_readers = false never does"),
+    ] {
+        expect_error(&format!("{GOOD}{extra}\n[variables]\n{entry}\n"), reason);
+    }
+}
+
+#[test]
 fn reading_what_a_later_task_writes_needs_an_explicit_delay() {
     let config =
         GOOD.replace("alias = { u = { var = \"u\", delay = 1 }, y = \"y\" }", "alias = { u = \"u\", y = \"y\" } #!");

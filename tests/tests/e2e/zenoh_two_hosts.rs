@@ -5,7 +5,9 @@
 //! operator's auto is refused); when the plant host is back, the loop returns to auto and
 //! tracks again. The same with both hosts running and a forwarder between them that cuts the
 //! TCP link and restores it, and with the controller host stopped (SIGSTOP): the plant host's
-//! loop keeps its period throughout.
+//! loop keeps its period throughout. A controller host started before its plant host waits in
+//! manual without winding up (`y` is `remote = true`), and while its PI is held a reader on the
+//! network gets `u` with quality stale.
 
 use multicon_tests::forwarder::Forwarder;
 use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
@@ -56,19 +58,40 @@ fn tracking(csv: &Path) -> bool {
         && h.tail(20, &["sp", "y", "control.mode"]).iter().all(|r| (r[1] - r[0]).abs() < 0.02 && r[2] == 1.0)
 }
 
-#[test]
-fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
+/// The shipped two-host demo running, plant host first, its loop tracking.
+struct Demo {
+    dir: tempfile::TempDir,
+    controller_port: u16,
+    plant_config: String,
+    plant: Host,
+    controller: Host,
+    /// The controller's historian file.
+    csv: std::path::PathBuf,
+}
+
+fn start_demo() -> Demo {
     let dir = tempfile::tempdir().unwrap();
     let controller_port = free_port();
     let (plant_config, controller_config) = configs(free_port(), controller_port);
-    let mut plant = Host::start(dir.path(), "plant", &plant_config);
+    let plant = Host::start(dir.path(), "plant", &plant_config);
     plant.wait_for_log("zenoh: peer", Duration::from_secs(20));
     let controller = Host::start(dir.path(), "controller", &controller_config);
     let csv = dir.path().join("two_hosts_controller.csv");
-    wait_until(Duration::from_secs(30), "the loop across two processes to track its setpoint", || {
+    wait_tracking(&controller, &csv, "the loop across two processes to track its setpoint");
+    Demo { dir, controller_port, plant_config, plant, controller, csv }
+}
+
+/// Wait (30 s at most) until the controller's loop tracks, the controller host running.
+fn wait_tracking(controller: &Host, csv: &Path, what: &str) {
+    wait_until(Duration::from_secs(30), what, || {
         assert!(controller.is_running(), "{}", controller.stderr());
-        tracking(&csv)
+        tracking(csv)
     });
+}
+
+#[test]
+fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
+    let Demo { dir, controller_port, plant_config, mut plant, controller, csv } = start_demo();
     // The plant host ran on the controller's valve: its own history has it.
     let plant_history = History::read(&dir.path().join("two_hosts_plant.csv"));
     let last = plant_history.tail(1, &["u", "y"])[0].clone();
@@ -80,9 +103,7 @@ fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
         History::read(&csv).tail(1, &["control.mode"])[0][0] == 0.0
     });
     std::thread::sleep(Duration::from_millis(500));
-    let h = History::read(&csv);
-    let (mode, u) = (h.col("control.mode"), h.col("u"));
-    let held: Vec<f64> = h.rows.iter().filter(|r| r[mode] == 0.0).map(|r| r[u]).collect();
+    let held = held_outputs(&csv);
     assert!(held.len() >= 8, "half a second in manual is 10 ticks, got {}", held.len());
     assert!(held.iter().all(|&v| v == held[0]) && held[0] > 0.5, "u is held while y is stale: {held:?}");
     let log = controller.stderr();
@@ -100,13 +121,11 @@ fn a_loop_closed_across_two_processes_tracks_and_holds_while_the_link_is_cut() {
 
     // Restore the link: the plant host runs again, the loop returns to auto and tracks.
     let _plant = Host::start(dir.path(), "plant-again", &plant_config);
-    wait_until(Duration::from_secs(30), "the loop to return to auto and track again", || {
-        assert!(controller.is_running(), "{}", controller.stderr());
-        tracking(&csv)
-    });
+    wait_tracking(&controller, &csv, "the loop to return to auto and track again");
     let log = controller.stderr();
     assert!(log.contains("multicon/two_hosts/y: fresh value again"), "{log}");
-    assert!(log.contains("loop 'control' back in auto"), "{log}");
+    // At the start, on the first `y`, and now.
+    assert_eq!(log.matches("loop 'control' back in auto").count(), 2, "{log}");
 }
 
 /// The controller's `u` while in manual: rows after the loop left auto, at least `n` of them.
@@ -149,10 +168,7 @@ fn a_link_cut_between_two_running_hosts_holds_the_loop_until_it_is_restored() {
         .replace(controller_config.lines().find(|l| l.starts_with("listen = ")).expect("a listen line"), "listen = []");
     let controller = Host::start(dir.path(), "controller", &controller_config);
     let (csv, plant_csv) = (dir.path().join("two_hosts_controller.csv"), dir.path().join("two_hosts_plant.csv"));
-    wait_until(Duration::from_secs(30), "the loop across the forwarder to track", || {
-        assert!(controller.is_running(), "{}", controller.stderr());
-        tracking(&csv)
-    });
+    wait_tracking(&controller, &csv, "the loop across the forwarder to track");
 
     link.cut();
     let cut_at = std::time::Instant::now();
@@ -170,9 +186,12 @@ fn a_link_cut_between_two_running_hosts_holds_the_loop_until_it_is_restored() {
 
     // Restored: Zenoh connects again within its retry period (host/src/net/settings.rs).
     let connections = link.forwarded();
+    // The loop went to auto once at the start already, when the first `y` arrived.
+    let back_in_auto = || controller.stderr().matches("loop 'control' back in auto").count();
+    let returns_before = back_in_auto();
     link.restore();
     let restored = std::time::Instant::now();
-    controller.wait_for_log("loop 'control' back in auto", Duration::from_secs(10));
+    wait_until(Duration::from_secs(10), "the loop back in auto", || back_in_auto() > returns_before);
     let back = restored.elapsed();
     assert!(back < Duration::from_secs(2), "fresh data {back:?} after the link came back");
     assert!(link.forwarded() > connections, "the new session runs through the forwarder");
@@ -185,4 +204,80 @@ fn a_link_cut_between_two_running_hosts_holds_the_loop_until_it_is_restored() {
     wait_until(Duration::from_secs(30), "the loop to track after the stall", || tracking(&csv));
     assert!(plant.is_running(), "{}", plant.stderr());
     assert_undisturbed(&plant_csv);
+}
+
+/// `y` is `remote = true` in the controller's config: a controller host started before its
+/// plant host waits in manual with `u` at its initial value (a PI on y = 0 would wind up to
+/// its limit in half a second) and refuses the operator's auto until the first `y` arrives;
+/// then its loop goes to auto by itself and tracks.
+#[test]
+fn a_controller_started_before_its_plant_waits_in_manual_without_winding_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let controller_port = free_port();
+    let (plant_config, controller_config) = configs(free_port(), controller_port);
+    let controller = Host::start(dir.path(), "controller", &controller_config);
+    let csv = dir.path().join("two_hosts_controller.csv");
+    wait_until(Duration::from_secs(30), "a second of the controller's ticks", || {
+        assert!(controller.is_running(), "{}", controller.stderr());
+        History::read(&csv).rows.len() >= 20
+    });
+    let h = History::read(&csv);
+    let (mode, u) = (h.col("control.mode"), h.col("u"));
+    let initial_u = h.rows[0][u];
+    assert!(h.rows.iter().all(|r| r[mode] == 0.0), "manual from the first row while y never arrived");
+    assert!(h.rows.iter().all(|r| r[u] == initial_u), "u held at its initial value {initial_u}: no windup");
+    let refused = operator(&["mode", "control", "auto", "--connect", &endpoint(controller_port)]);
+    assert!(!refused.status.success(), "auto refused before y ever arrived");
+    let why = text(&refused.stderr);
+    assert!(why.contains("input 'y' of instance 'pi' is stale"), "{why}");
+    assert!(controller.stderr().contains("multicon/two_hosts/y: remote, never received"), "{}", controller.stderr());
+
+    let _plant = Host::start(dir.path(), "plant", &plant_config);
+    wait_tracking(&controller, &csv, "the loop to go to auto and track once the plant is there");
+    let log = controller.stderr();
+    assert!(log.contains("multicon/two_hosts/y: fresh value (the first received)"), "{log}");
+    assert!(log.contains("loop 'control' back in auto"), "{log}");
+}
+
+/// One value of `u` as the controller host publishes it, read by the documented layout: the
+/// quality byte (offset 4: 0 good, 1 stale, 2 bad) and the scalar (offset 32).
+fn next_u(
+    subscriber: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+) -> (u8, f64) {
+    let sample = subscriber.recv_timeout(Duration::from_secs(5)).unwrap().expect("u is published every tick");
+    let bytes = sample.payload().to_bytes();
+    assert_eq!(bytes.len(), 40, "a scalar value");
+    (bytes[4], f64::from_le_bytes(bytes[32..40].try_into().unwrap()))
+}
+
+/// While the plant host is gone the controller's PI is held: a reader of `u` on the network
+/// gets it with quality stale (and `multicon get` says so), good again once the PI runs.
+#[test]
+fn outputs_held_by_a_stale_input_are_published_stale() {
+    use zenoh::Wait;
+    let Demo { dir, controller_port, plant_config, mut plant, controller, csv } = start_demo();
+    let session = multicon_tests::hosts::client_session(&endpoint(controller_port));
+    let subscriber = session.declare_subscriber("multicon/two_hosts/u").wait().unwrap();
+    let (quality, _) = next_u(&subscriber);
+    assert_eq!(quality, 0, "the running PI's u is good");
+
+    assert!(plant.terminate(Duration::from_secs(10)).success(), "{}", plant.stderr());
+    let start = std::time::Instant::now();
+    while next_u(&subscriber).0 != 1 {
+        assert!(start.elapsed() < Duration::from_secs(5), "u never arrived stale after the plant host stopped");
+    }
+    let held: Vec<(u8, f64)> = (0..10).map(|_| next_u(&subscriber)).collect();
+    assert!(held.iter().all(|&(q, v)| q == 1 && v == held[0].1), "held u, published stale: {held:?}");
+    assert_eq!(History::read(&csv).tail(1, &["control.mode"])[0][0], 0.0, "the loop is in manual");
+    let get = operator(&["get", "u", "--connect", &endpoint(controller_port)]);
+    assert!(text(&get.stdout).contains(", stale, "), "get reports the held u stale: {}", text(&get.stdout));
+
+    let _plant = Host::start(dir.path(), "plant-again", &plant_config);
+    let start = std::time::Instant::now();
+    while next_u(&subscriber).0 != 0 {
+        assert!(start.elapsed() < Duration::from_secs(30), "u never good again after the plant host returned");
+    }
+    wait_tracking(&controller, &csv, "the loop to track again");
+    let after: Vec<u8> = (0..10).map(|_| next_u(&subscriber).0).collect();
+    assert!(after.iter().all(|&q| q == 0), "u good while the PI runs: {after:?}");
 }
