@@ -10,7 +10,7 @@
 //! network gets `u` with quality stale.
 
 use multicon_tests::forwarder::Forwarder;
-use multicon_tests::hosts::{Host, endpoint, free_port, operator, text, wait_until};
+use multicon_tests::hosts::{Host, endpoint, free_port, last_row, operator, text, wait_until};
 use multicon_tests::workspace_root;
 use std::path::Path;
 use std::time::Duration;
@@ -251,7 +251,8 @@ fn next_u(
 }
 
 /// While the plant host is gone the controller's PI is held: a reader of `u` on the network
-/// gets it with quality stale (and `multicon get` says so), good again once the PI runs.
+/// gets it with quality stale (and `multicon get` says so), good again once the PI runs; a
+/// third host's loop reading `u` goes to manual meanwhile, and back to auto.
 #[test]
 fn outputs_held_by_a_stale_input_are_published_stale() {
     use zenoh::Wait;
@@ -260,17 +261,28 @@ fn outputs_held_by_a_stale_input_are_published_stale() {
     let subscriber = session.declare_subscriber("multicon/two_hosts/u").wait().unwrap();
     let (quality, _) = next_u(&subscriber);
     assert_eq!(quality, 0, "the running PI's u is good");
+    let monitor = Host::start(dir.path(), "monitor", &monitor_config(controller_port));
+    let monitor_csv = dir.path().join("monitor.csv");
+    let monitor_mode = || last_row(&monitor_csv).map(|r| r[2]);
+    wait_until(Duration::from_secs(20), "the third host's loop in auto on u", || monitor_mode() == Some(1.0));
 
     assert!(plant.terminate(Duration::from_secs(10)).success(), "{}", plant.stderr());
     let start = std::time::Instant::now();
     while next_u(&subscriber).0 != 1 {
-        assert!(start.elapsed() < Duration::from_secs(5), "u never arrived stale after the plant host stopped");
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "u never arrived stale after the plant host stopped: {}",
+            controller.stderr()
+        );
     }
     let held: Vec<(u8, f64)> = (0..10).map(|_| next_u(&subscriber)).collect();
     assert!(held.iter().all(|&(q, v)| q == 1 && v == held[0].1), "held u, published stale: {held:?}");
     assert_eq!(History::read(&csv).tail(1, &["control.mode"])[0][0], 0.0, "the loop is in manual");
     let get = operator(&["get", "u", "--connect", &endpoint(controller_port)]);
     assert!(text(&get.stdout).contains(", stale, "), "get reports the held u stale: {}", text(&get.stdout));
+    wait_until(Duration::from_secs(5), "the third host's loop to go to manual on the stale u", || {
+        monitor_mode() == Some(0.0)
+    });
 
     let _plant = Host::start(dir.path(), "plant-again", &plant_config);
     let start = std::time::Instant::now();
@@ -280,4 +292,39 @@ fn outputs_held_by_a_stale_input_are_published_stale() {
     wait_tracking(&controller, &csv, "the loop to track again");
     let after: Vec<u8> = (0..10).map(|_| next_u(&subscriber).0).collect();
     assert!(after.iter().all(|&q| q == 0), "u good while the PI runs: {after:?}");
+    wait_until(Duration::from_secs(5), "the third host's loop back in auto", || monitor_mode() == Some(1.0));
+    assert!(monitor.is_running(), "{}", monitor.stderr());
+    assert!(monitor.stderr().contains("input 'u' is stale"), "{}", monitor.stderr());
+}
+
+/// A third host that reads the controller's `u` in a loop of its own (a copy of it).
+fn monitor_config(controller_port: u16) -> String {
+    format!(
+        r#"
+[system]
+name = "two_hosts"
+[run]
+clock = "realtime"
+[zenoh]
+host = "monitor"
+listen = []
+connect = ["{}"]
+stale_after = 4
+[[instance]]
+name = "copy"
+plugin = "sum"
+alias = {{ a = "u", y = "u_seen" }}
+[[loop]]
+name = "watch"
+period = "50ms"
+tasks = ["copy"]
+[variables]
+u = 0.0
+[[historian]]
+file = "monitor.csv"
+loop = "watch"
+variables = ["u_seen", "watch.mode"]
+"#,
+        endpoint(controller_port)
+    )
 }
