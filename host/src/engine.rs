@@ -605,8 +605,9 @@ impl Engine {
             if faulted[k].is_some() {
                 continue;
             }
-            // A stale or bad input holds the task (its outputs keep their values) and puts the
-            // loop in manual; what brought the input in decides when to return to auto.
+            // A stale or bad input (not declared `hold_readers = false`) holds the task (its
+            // outputs keep their values) and puts the loop in manual; what brought the input in
+            // decides when to return to auto.
             // Readers on other hosts are told the held outputs are no better than that input
             // (`Pool::reported_quality`); tasks here still read them as before.
             let untrusted = sources[k].iter().map(|&src| source_var(snapshots, src)).filter(|&v| pool.holds_readers(v));

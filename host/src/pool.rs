@@ -136,8 +136,9 @@ impl Pool {
     }
 
     /// The quality told to readers outside the host (published, `get`, `ls`): the variable's
-    /// own, or worse when its writer is held by an input that is stale or bad. Inside the loop
-    /// tasks go by [`Pool::quality`] alone and read a held value as they did before the hold.
+    /// own, or worse when its writer is held by an input that is stale or bad. Inside the host
+    /// tasks go by the variable's own quality ([`Pool::holds_readers`]) and read a held value as
+    /// they did before the hold.
     pub fn reported_quality(&self, id: VarId) -> Quality {
         self.quality[id].max(self.held_by[id])
     }
