@@ -160,11 +160,22 @@ impl Link {
             return false;
         }
         let was = engine.pool.quality(remote.var);
-        let quality =
-            if self.too_old(r, value.time_ns, value.period, now_ns()) { Quality::Stale } else { value.quality };
+        let too_old = self.too_old(r, value.time_ns, value.period, now_ns());
+        let quality = if too_old { Quality::Stale } else { value.quality };
         if let Err(e) = engine.write_variable(remote.var, &value.data, quality) {
             tracing::warn!("{}: {e}; ignored", remote.key);
             return false;
+        }
+        if !too_old && was == Quality::Good && engine.pool.holds_readers(remote.var) {
+            // Fresh, but held upstream. If this host is the process side of a loop closed across
+            // hosts, the two sides now hold each other for good: say how to break the cycle.
+            tracing::warn!(
+                "{}: arrives fresh but its publisher reports it {} (its writer is held); the tasks \
+                 reading it are held. If this host is the process side of a loop closed across \
+                 hosts, declare it `hold_readers = false` (docs/zenoh.md, Staleness)",
+                remote.key,
+                quality.name()
+            );
         }
         if was != Quality::Good && quality == Quality::Good {
             let again = if remote.last.is_some() { "again" } else { "(the first received)" };

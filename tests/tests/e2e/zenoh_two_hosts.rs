@@ -295,6 +295,13 @@ fn outputs_held_by_a_stale_input_are_published_stale() {
     wait_until(Duration::from_secs(5), "the third host's loop back in auto", || monitor_mode() == Some(1.0));
     assert!(monitor.is_running(), "{}", monitor.stderr());
     assert!(monitor.stderr().contains("input 'u' is stale"), "{}", monitor.stderr());
+    // It was fresh but held upstream: the monitor says how a process side would break the cycle.
+    assert!(
+        monitor.stderr().contains("multicon/two_hosts/u: arrives fresh but its publisher reports it stale"),
+        "{}",
+        monitor.stderr()
+    );
+    assert!(monitor.stderr().contains("hold_readers = false"), "{}", monitor.stderr());
 }
 
 /// A third host that reads the controller's `u` in a loop of its own (a copy of it).
