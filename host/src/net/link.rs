@@ -170,7 +170,7 @@ impl Link {
             // Fresh, but held upstream. If this host is the process side of a loop closed across
             // hosts, the two sides now hold each other for good: say how to break the cycle.
             tracing::warn!(
-                "{}: arrives fresh but its publisher reports it {} (its writer is held); the tasks \
+                "{}: arrives fresh but its publisher reports it {} (held or failed upstream); the tasks \
                  reading it are held. If this host is the process side of a loop closed across \
                  hosts, declare it `hold_readers = false` (docs/zenoh.md, Staleness)",
                 remote.key,
