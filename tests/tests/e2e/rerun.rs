@@ -536,3 +536,37 @@ fn spawn_starts_the_rerun_on_path_and_streams_to_it() {
     assert!(status.success(), "{}", log_text());
     assert_eq!(rows(&dump(&received), "/main/plant/y").len(), 10);
 }
+
+/// The shipped Fig. 2.8 run, recorded: the Smith predictor's residual filter G_f reaches the
+/// viewer as a transfer function, once at the start (kf = 0: G_f = 1) and once when the schedule
+/// turns it to kf = 0.95 at 3600 s, with the Bode plot and pole of (1 - kf)/(1 - kf z^-1)
+/// (python-control's, and the pole at kf).
+#[test]
+fn the_smith_predictors_residual_filter_reaches_the_viewer_when_the_schedule_changes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/fig2_8.toml")).unwrap();
+    let rrd = dir.path().join("fig2_8.rrd");
+    let config = format!("{shipped}\n[rerun]\nsave = \"{}\"\n", rrd.display());
+    run_recorded(&config, dir.path(), ClockKind::Simulated, Duration::from_secs(4000));
+    verify(&rrd);
+    let d = dump(&rrd);
+
+    let logged = rows(&d, "/main/smith/gf");
+    let times: Vec<f64> = logged.iter().map(|r| r["time"].as_f64().unwrap()).collect();
+    assert_eq!(times, [0.0, 3600.0], "at the start and at the scheduled change only");
+    for (row, kf) in logged.iter().zip([0.0, 0.95]) {
+        let (num, den) = (numbers(&row["num"]), numbers(&row["den"]));
+        assert!(
+            (num[0] - (1.0 - kf)).abs() < 1e-12 && (den[1] + kf).abs() < 1e-12,
+            "G_f at kf = {kf}: {num:?} / {den:?}"
+        );
+    }
+    let poles = column(&d, "/main/smith/gf/pole_zero", "poles_re");
+    assert!((poles[1][0] - 0.95).abs() < 1e-12, "the filter's pole at kf: {poles:?}");
+    let worst: Value =
+        serde_json::from_str(&rrd_tool(&["python-control", rrd.to_str().unwrap(), "/main/smith/gf"])).unwrap();
+    assert_eq!(worst["compared"], 2);
+    for what in ["magnitude", "phase"] {
+        assert!(worst[what].as_f64().unwrap() < 1e-9, "{what} differs from python-control by {}", worst[what]);
+    }
+}
