@@ -115,6 +115,63 @@ impl PortSpec {
     }
 }
 
+/// The index a step uses for the port called `name`: among the inputs for [`Role::Input`], among
+/// the outputs for [`Role::Output`] (what [`StepContext::input`] and [`StepContext::output`]
+/// take), and in the whole port table for [`Role::Parameter`] (what [`Act::set_param`] receives).
+///
+/// Meant for `const` items, where a misspelt name or a port of another role stops the build:
+///
+/// ```
+/// use multicon_sdk::{PortSpec, Role, Shape, port};
+/// const PORTS: &[PortSpec] = &[
+///     PortSpec::input("u", Shape::scalar()),
+///     PortSpec::output("y", Shape::scalar()),
+///     PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]),
+/// ];
+/// const U: usize = port(PORTS, Role::Input, "u");
+/// const Y: usize = port(PORTS, Role::Output, "y");
+/// const GAIN: usize = port(PORTS, Role::Parameter, "gain");
+/// assert_eq!((U, Y, GAIN), (0, 0, 2));
+/// ```
+///
+/// ```compile_fail
+/// use multicon_sdk::{PortSpec, Role, Shape, port};
+/// const PORTS: &[PortSpec] = &[PortSpec::input("u", Shape::scalar())];
+/// const Y: usize = port(PORTS, Role::Output, "u"); // "u" is an input: the build fails
+/// ```
+pub const fn port(ports: &[PortSpec], role: Role, name: &str) -> usize {
+    let mut i = 0;
+    let mut of_role = 0;
+    while i < ports.len() {
+        let p = &ports[i];
+        let same_role = p.role as u32 == role as u32;
+        if same_role && str_eq(p.name, name) {
+            return if matches!(role, Role::Parameter) { i } else { of_role };
+        }
+        if same_role {
+            of_role += 1;
+        }
+        i += 1;
+    }
+    panic!("no port of this name and role in the port table")
+}
+
+/// `a == b` in a `const` context.
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
 /// What a plugin says about itself.
 #[derive(Debug, Clone, Copy)]
 pub struct PluginInfo {

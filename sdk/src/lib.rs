@@ -39,7 +39,7 @@ pub mod harness;
 pub mod raw;
 mod value;
 
-pub use act::{Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, raw_slice};
+pub use act::{Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, port, raw_slice};
 pub use value::{
     Kind, Mode, ModelOutput, Shape, TfRef, ValueRef, state_from_bytes, state_to_bytes, transfer_function_data,
 };

@@ -3,6 +3,7 @@
 //! * [`Filter`] — real-time difference-equation filter (used by the `tf` ACT);
 //!   allocation-free and deterministic step; [`Coefficients`] as a user gave them.
 //! * [`poly`] — polynomial helpers (ascending / descending conventions).
+//! * [`diophantine`] — `C = E D + z^-k F`, the identity behind every k-step predictor.
 //! * [`DiscreteTf`] — `z^-d N(z^-1)/D(z^-1)`: frequency response, poles, zeros.
 //! * [`ContinuousTf`], [`fopdt`], [`sopdt`] — exact ZOH discretization with
 //!   fractional dead time (modified z-transform).
@@ -13,6 +14,7 @@
 
 mod c2d;
 mod coefficients;
+mod diophantine;
 mod error;
 mod filter;
 mod margins;
@@ -22,6 +24,7 @@ mod tf;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
 pub use coefficients::{Coefficients, Polynomial};
+pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;
 pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};

@@ -44,6 +44,24 @@ pub fn mul(a: &[f64], b: &[f64]) -> Vec<f64> {
     out
 }
 
+/// `c` without its trailing zero coefficients (an ascending polynomial's true degree); at
+/// least one coefficient is kept.
+pub fn trim(c: &[f64]) -> &[f64] {
+    let end = c.iter().rposition(|&x| x != 0.0).map_or(1, |i| i + 1);
+    &c[..end.min(c.len())]
+}
+
+/// The value at z^-1 = 1 (the steady-state gain of a polynomial in z^-1): the sum of the
+/// coefficients.
+pub fn at_one(c: &[f64]) -> f64 {
+    c.iter().sum()
+}
+
+/// `Δ c = (1 - z^-1) c(z^-1)`, ascending.
+pub fn delta(c: &[f64]) -> Vec<f64> {
+    mul(c, &[1.0, -1.0])
+}
+
 /// Evaluate an ascending polynomial `Σ c[k] x^k` at a complex `x` (Horner).
 pub fn eval_ascending(c: &[f64], x: Complex<f64>) -> Complex<f64> {
     c.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &ck| acc * x + ck)
