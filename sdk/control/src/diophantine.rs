@@ -83,7 +83,11 @@ impl LongDivision {
     /// Start again with a new `C` and `D` of the same lengths as at creation, without
     /// allocating (an adaptive model changes its coefficients, not its orders).
     pub fn reset(&mut self, c: &[f64], d: &[f64]) -> Result<(), ControlError> {
-        if d.len() != self.d.len() || c.len() > self.f_len + 1 || d[0] == 0.0 || !c.iter().chain(d).all(|x| x.is_finite()) {
+        if d.len() != self.d.len()
+            || c.len() > self.f_len + 1
+            || d[0] == 0.0
+            || !c.iter().chain(d).all(|x| x.is_finite())
+        {
             return Err(ControlError::InvalidParameter {
                 name: "Diophantine",
                 value: d.len() as f64,

@@ -8,6 +8,7 @@
 //! * [`ContinuousTf`], [`fopdt`], [`sopdt`] — exact ZOH discretization with
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
+//! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 
 #![forbid(unsafe_code)]
@@ -20,6 +21,7 @@ mod filter;
 mod margins;
 mod noise;
 pub mod poly;
+mod response;
 mod tf;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
@@ -30,4 +32,5 @@ pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
+pub use response::step_response;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
