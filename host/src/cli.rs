@@ -1,6 +1,7 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
-//! and `emulate csth`, a process I/O device on a serial line (see `io::command`).
+//! `emulate csth`, a process I/O device on a serial line (see `io::command`), and `reproduce`,
+//! the thesis's figures and claims as a report (see `reproduce::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -74,6 +75,9 @@ enum Command {
     /// (docs/serial.md).
     #[command(subcommand)]
     Emulate(crate::io::command::EmulateCommand),
+    /// Reproduce the thesis's figures: run their scenario configs on simulated time, redraw the
+    /// figures, judge the claims, and write a report (HTML and Markdown) with the verdicts.
+    Reproduce(crate::reproduce::command::ReproduceArgs),
 }
 
 #[derive(Args, Debug)]
@@ -129,6 +133,7 @@ pub fn main() -> ExitCode {
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
+        Command::Reproduce(args) => crate::reproduce::command::run(args),
     }
 }
 

@@ -99,3 +99,97 @@ const fn quality_code(quality: Quality) -> u8 {
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
 }
+
+/// A historian file read back: its header and its rows as numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// Read the file at `path` (see [`Table::parse`]).
+    pub fn read(path: &Path) -> Result<Table, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Table::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parse the historian's format: a header line (fields quoted as [`csv_field`] writes them),
+    /// then one line of numbers per row, as many as the header has fields.
+    pub fn parse(text: &str) -> Result<Table, String> {
+        let mut lines = text.lines();
+        let header = split_header(lines.next().ok_or("empty file: no header")?)?;
+        let rows = lines
+            .enumerate()
+            .map(|(i, line)| {
+                let row: Vec<f64> = line
+                    .split(',')
+                    .map(|f| f.parse::<f64>().map_err(|_| format!("line {}: not a number: {f:?}", i + 2)))
+                    .collect::<Result<_, _>>()?;
+                if row.len() != header.len() {
+                    return Err(format!("line {}: {} fields, the header has {}", i + 2, row.len(), header.len()));
+                }
+                Ok(row)
+            })
+            .collect::<Result<_, String>>()?;
+        Ok(Table { header, rows })
+    }
+
+    /// The values of column `name`, one per row.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.header.iter().position(|h| h == name)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+}
+
+/// Header fields: plain, or quoted with `""` for a quote inside.
+fn split_header(line: &str) -> Result<Vec<String>, String> {
+    let mut fields = Vec::new();
+    let mut chars = line.chars().peekable();
+    loop {
+        let mut field = String::new();
+        if chars.peek() == Some(&'"') {
+            chars.next();
+            loop {
+                match chars.next() {
+                    Some('"') if chars.peek() == Some(&'"') => {
+                        chars.next();
+                        field.push('"');
+                    }
+                    Some('"') => break,
+                    Some(c) => field.push(c),
+                    None => return Err("header: a quoted field is not closed".into()),
+                }
+            }
+        }
+        while let Some(&c) = chars.peek() {
+            if c == ',' {
+                break;
+            }
+            field.push(c);
+            chars.next();
+        }
+        fields.push(field);
+        if chars.next().is_none() {
+            return Ok(fields);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_reads_back_what_the_historian_writes() {
+        let names = ["t", "y", "odd,name", "say \"hi\""];
+        let header: Vec<String> = names.iter().map(|n| csv_field(n)).collect();
+        let text = format!("{}\n0.0,1.5,-2,3e-3\n8.0,0.1,0.2,0.30000000000000004\n", header.join(","));
+        let table = Table::parse(&text).unwrap();
+        assert_eq!(table.header, names);
+        assert_eq!(table.column("say \"hi\"").unwrap(), [3e-3, 0.30000000000000004]);
+        assert_eq!(table.column("missing"), None);
+        assert!(Table::parse("t,y\n0,1,2\n").unwrap_err().contains("line 2: 3 fields, the header has 2"));
+        assert!(Table::parse("t,y\n0,x\n").unwrap_err().contains("not a number: \"x\""));
+    }
+}

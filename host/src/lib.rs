@@ -13,11 +13,14 @@
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
+//! - [`chart`]: line charts of (x, y) series as PNG (plotters), for reports.
+//! - [`reproduce`]: the thesis's figures and claims, run, judged and drawn as a report.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
 
 pub mod analysis;
+pub mod chart;
 pub mod cli;
 pub mod config;
 pub mod diag;
@@ -33,6 +36,7 @@ pub mod observe;
 pub mod pool;
 mod progress;
 pub mod recorder;
+pub mod reproduce;
 pub mod schedule;
 pub mod stats;
 pub mod wiring;

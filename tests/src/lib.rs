@@ -69,7 +69,7 @@ pub fn run_sim(config: &str, dir: &Path, until: Duration) -> RunReport {
     engine.run(&options)
 }
 
-/// A historian file: its header and its rows parsed as numbers.
+/// A historian file: its header and its rows parsed as numbers (the host's reader, panicking).
 pub struct Csv {
     pub header: Vec<String>,
     pub rows: Vec<Vec<f64>>,
@@ -77,21 +77,11 @@ pub struct Csv {
 
 impl Csv {
     pub fn read(path: &Path) -> Csv {
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        Csv::parse(&text)
+        Csv::from(multicon::historian::Table::read(path).unwrap_or_else(|e| panic!("{e}")))
     }
 
     pub fn parse(text: &str) -> Csv {
-        let mut lines = text.lines();
-        let header: Vec<String> = lines.next().expect("a header").split(',').map(str::to_string).collect();
-        let rows = lines
-            .map(|l| {
-                l.split(',')
-                    .map(|f| f.parse::<f64>().unwrap_or_else(|_| panic!("not a number: {f:?} in {l:?}")))
-                    .collect()
-            })
-            .collect();
-        Csv { header, rows }
+        Csv::from(multicon::historian::Table::parse(text).unwrap_or_else(|e| panic!("{e}")))
     }
 
     pub fn column(&self, name: &str) -> Vec<f64> {
@@ -102,6 +92,43 @@ impl Csv {
             .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header));
         self.rows.iter().map(|r| r[i]).collect()
     }
+}
+
+impl From<multicon::historian::Table> for Csv {
+    fn from(t: multicon::historian::Table) -> Csv {
+        Csv { header: t.header, rows: t.rows }
+    }
+}
+
+/// The claims tables of the shipped configs (configs/claims/).
+pub fn catalogue() -> multicon::reproduce::Catalogue {
+    multicon::reproduce::Catalogue::load(&workspace_root().join("configs")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Run a figure's configs as `multicon reproduce` does (in this process, on simulated time) and
+/// judge its claims table; every row's value is printed (`--nocapture`). Panics unless the
+/// figure can run here.
+pub fn reproduce_figure(name: &str) -> multicon::reproduce::Reproduced {
+    use multicon::reproduce::{self, Status};
+    let catalogue = catalogue();
+    let entry = catalogue.find(name).unwrap_or_else(|| panic!("no figure {name}: {}", catalogue.known()));
+    let search = reproduce::plugin_path(&[]);
+    let status = reproduce::status(entry, &catalogue.configs, &search);
+    assert_eq!(status, Status::Ready, "{name}: {}", status.describe());
+    let dir = tempfile::tempdir().expect("temp dir");
+    let reproduced =
+        reproduce::reproduce(entry, &catalogue.configs, &search, dir.path()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    for j in reproduced.setup.iter().chain(&reproduced.claims) {
+        eprintln!("{name}: {}: {} [{}]", j.row.label, reproduce::report::value_and_expectation(j), j.verdict.text());
+    }
+    reproduced
+}
+
+/// A figure's claims all hold as its table says (reproduced, or differs for the reason noted),
+/// and so do its setup rows and run checks.
+pub fn assert_figure_reproduces(name: &str) {
+    let failures = reproduce_figure(name).failures();
+    assert!(failures.is_empty(), "{name}:\n{}", failures.join("\n"));
 }
 
 /// The `multicon` binary that `cargo test` built next to the test programs.

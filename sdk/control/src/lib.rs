@@ -10,6 +10,7 @@
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
+//! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
 
 #![forbid(unsafe_code)]
 
@@ -20,6 +21,7 @@ mod error;
 mod filter;
 mod margins;
 mod noise;
+pub mod performance;
 pub mod poly;
 mod response;
 mod tf;

@@ -1,10 +1,13 @@
 //! The shipped scenario configs (configs/*.toml), run on simulated time, against what the thesis
 //! concludes from the experiments they reproduce. Measured values are printed (`--nocapture`)
-//! and quoted in the comments; each threshold says why it sits where it does.
+//! and quoted in the comments; each threshold says why it sits where it does. The thesis's
+//! figures that `multicon reproduce` redraws are checked from their claims tables
+//! (configs/claims/), the rows its report judges.
 
 use multicon::engine::{Engine, RunOptions};
 use multicon::wiring::ClockKind;
-use multicon_tests::{Csv, build, workspace_root};
+use multicon_control::performance;
+use multicon_tests::{Csv, assert_figure_reproduces, build, workspace_root};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -39,151 +42,22 @@ fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
 }
 
 fn rms(x: &[f64]) -> f64 {
-    (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+    performance::rms(x).expect("finite samples")
 }
 
 fn iae(x: &[f64]) -> f64 {
-    x.iter().map(|v| v.abs()).sum()
-}
-
-/// The extreme of each half-cycle of `e`: runs of one sign whose extreme reaches `min` in
-/// magnitude, neighbouring runs of the same sign merged (noise splits a run near zero).
-fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
-    fn close(run_extreme: f64, min: f64, extremes: &mut Vec<f64>) {
-        if run_extreme.abs() < min {
-            return;
-        }
-        match extremes.last_mut() {
-            Some(last) if last.signum() == run_extreme.signum() => {
-                if run_extreme.abs() > last.abs() {
-                    *last = run_extreme;
-                }
-            }
-            _ => extremes.push(run_extreme),
-        }
-    }
-    let mut extremes = Vec::new();
-    let mut run_extreme = 0.0f64;
-    for &v in e {
-        if v.signum() != run_extreme.signum() && run_extreme != 0.0 {
-            close(run_extreme, min, &mut extremes);
-            run_extreme = 0.0;
-        }
-        if v.abs() > run_extreme.abs() {
-            run_extreme = v;
-        }
-    }
-    close(run_extreme, min, &mut extremes);
-    extremes
-}
-
-/// Step response of a loop: the error right after a setpoint step (the step itself is the first
-/// extreme). Decay ratio: the second overshoot over the first (one period apart), 0 if the
-/// response does not swing back a second time.
-struct StepResponse {
-    overshoot: f64,
-    decay_ratio: f64,
-}
-
-fn step_response(e_after_step: &[f64], step: f64, min: f64) -> StepResponse {
-    let x = half_cycle_extremes(e_after_step, min);
-    // x[0] is the step (e = -step), x[1] the first overshoot, x[3] the second.
-    let overshoot = x.get(1).map_or(0.0, |v| v / step);
-    let decay_ratio = match (x.get(1), x.get(3)) {
-        (Some(first), Some(second)) => second / first,
-        _ => 0.0,
-    };
-    StepResponse { overshoot, decay_ratio }
+    performance::iae(x).expect("finite samples")
 }
 
 // ---------------------------------------------------------------------------------------------
 // Fig. 2.8: PI + Smith predictor, thermocouple 1 -> 2 -> 3, model fixed at #1; kf = 0 for the
-// first 450 periods, 0.95 from then on (one run, as in the thesis).
-
-/// Sample indices (T = 8 s) of the fig2_8 schedule: each half runs thermocouple k from
-/// SEGMENT*(k-1); in each segment the setpoint is up (+2 degC) from +10 to +80 periods.
-const SEGMENT: usize = 150;
-const HALF: usize = 3 * SEGMENT;
-const UP: usize = 10;
-const DOWN: usize = 80;
-
-struct Fig28 {
-    /// IAE of each thermocouple's segment, from its first setpoint step on.
-    iae: [f64; 3],
-    /// Each segment's response to its up-step.
-    response: Vec<StepResponse>,
-    /// RMS error over the last 10 periods before the setpoint comes back down, per segment.
-    settled_rms: [f64; 3],
-}
-
-/// The shipped run, cut in its two halves: (kf = 0, kf = 0.95).
-fn fig2_8() -> (Fig28, Fig28) {
-    let csv = run_shipped("fig2_8", as_is);
-    let (e, tc, kf) = (error(&csv, "y", "sp"), csv.column("tc"), csv.column("smith.kf"));
-    assert_eq!(e.len(), 2 * HALF);
-    assert!(kf[..HALF].iter().all(|&k| k == 0.0) && kf[HALF..].iter().all(|&k| k == 0.95), "the schedule");
-    let half = |h: usize, kf: f64| {
-        let at = |k: usize| h * HALF + k * SEGMENT;
-        assert_eq!((tc[at(1) - 1], tc[at(1)], tc[at(2)], tc[at(3) - 1]), (1.0, 2.0, 3.0, 3.0));
-        let segment = |k: usize| &e[at(k)..at(k + 1)];
-        let fig = Fig28 {
-            iae: [0, 1, 2].map(|k| iae(&segment(k)[UP..])),
-            // Half-cycles below 0.1 degC (5 % of the step, 5 noise standard deviations) are noise.
-            response: (0..3).map(|k| step_response(&segment(k)[UP..DOWN], 2.0, 0.1)).collect(),
-            settled_rms: [0, 1, 2].map(|k| rms(&segment(k)[DOWN - 10..DOWN])),
-        };
-        for (k, r) in fig.response.iter().enumerate() {
-            eprintln!(
-                "fig2_8, kf = {kf}: thermocouple {}: IAE {:.1} degC·samples, overshoot {:.0} %, decay ratio {:.2}, settled RMS {:.3} degC",
-                k + 1,
-                fig.iae[k],
-                100.0 * r.overshoot,
-                r.decay_ratio,
-                fig.settled_rms[k]
-            );
-        }
-        fig
-    };
-    (half(0, 0.0), half(1, 0.95))
-}
+// first 450 periods, 0.95 from then on (one run, as in the thesis). The claims, their windows and
+// thresholds, each with why it sits where it does, are configs/claims/fig2_8.toml: the same rows
+// `multicon reproduce` judges in its report.
 
 #[test]
 fn fig2_8_the_residual_filter_turns_a_marginally_stable_loop_into_a_settling_one() {
-    let (without, with) = fig2_8();
-    // Without the filter. Tuned for #1 (no mismatch): a well damped response. Measured: no
-    // overshoot above the 0.1 degC noise threshold, no second swing.
-    assert!(without.response[0].overshoot < 0.1 && without.response[0].decay_ratio < 0.25, "thermocouple 1");
-    // "The performance of the servo control worsens" as the delay grows. Measured IAE 35.9, 66.2, 116.7.
-    assert!(without.iae[0] < without.iae[1] && without.iae[1] < without.iae[2], "IAE {:?}", without.iae);
-    // "For thermocouple #3 ... only marginally stable": the oscillation does not decay. A quarter-
-    // decay tuning has a decay ratio of 0.25; 0.8 and above is an oscillation that barely decays or
-    // grows. Measured 1.17 (+1.75, then +2.05 degC one period later), overshoot 88 %.
-    let tc3 = &without.response[2];
-    assert!(tc3.decay_ratio > 0.8, "decay ratio {:.2}", tc3.decay_ratio);
-    assert!(tc3.overshoot > 0.5, "overshoot {:.2}", tc3.overshoot);
-    // Still swinging when the setpoint comes back: RMS 1.1 degC over those 10 periods.
-    assert!(without.settled_rms[2] > 0.5, "{}", without.settled_rms[2]);
-
-    // With kf = 0.95 from period 450. "Marked improvement for the thermocouple #3 case":
-    // measured overshoot 13 %, no second swing above the noise (decay ratio 0).
-    let tc3 = &with.response[2];
-    assert!(tc3.overshoot < 0.25, "overshoot {:.2}", tc3.overshoot);
-    assert!(tc3.decay_ratio < 0.25, "decay ratio {:.2}", tc3.decay_ratio);
-    // Within a 0.1 degC band (5 % of the step) 60 periods after the step; the measurement noise
-    // alone is 0.02 degC RMS. Measured 0.057 degC.
-    assert!(with.settled_rms[2] < 0.1, "settled RMS {:.3}", with.settled_rms[2]);
-    // With the right model the filter costs nothing: thermocouple 1 again without overshoot or a
-    // second swing, settled to the noise (measured 0.018 degC RMS). Its IAE (25.7) is not
-    // comparable with the first half's 35.9: the segment starts where thermocouple 3's swing
-    // left the tank, 0.5 degC above the setpoint when it steps.
-    let tc1 = &with.response[0];
-    assert!(
-        tc1.overshoot < 0.1 && tc1.decay_ratio < 0.25,
-        "thermocouple 1: {:.2}, {:.2}",
-        tc1.overshoot,
-        tc1.decay_ratio
-    );
-    assert!(with.settled_rms[0] < 0.05, "settled RMS {:.3}", with.settled_rms[0]);
+    assert_figure_reproduces("fig2_8");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -297,24 +171,11 @@ fn second_feedforward_takes_the_inlet_temperature_step(csv: &Csv) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Fig. 2.1: tightly tuned PID, delay 4 -> 7 samples.
+// Fig. 2.1: tightly tuned PID, delay 4 -> 7 samples. Claims: configs/claims/fig2_1.toml.
 
 #[test]
 fn fig2_1_tight_pid_is_fine_until_the_delay_grows_then_the_oscillation_grows() {
-    let csv = run_shipped("fig2_1", as_is);
-    let e = error(&csv, "y", "sp");
-    let tc = csv.column("tc");
-    assert_eq!((tc[129], tc[130]), (2.0, 3.0), "the switch is at period 130");
-    // Windows of 50 periods (about four oscillation periods) after the switch.
-    let windows: Vec<f64> = (0..5).map(|w| rms(&e[130 + 50 * w..180 + 50 * w])).collect();
-    eprintln!("fig2_1: RMS before the switch {:.3} degC, after: {windows:.3?}", rms(&e[100..130]));
-    // "Very good control up to period 130": settled within 0.25 degC RMS (a quarter of the 1 degC
-    // setpoint steps) over the 30 periods before the switch. Measured 0.15 (noise 0.02 included).
-    assert!(rms(&e[100..130]) < 0.25);
-    // "At that point, the control becomes unstable": the error grows window after window (measured
-    // 0.23, 0.46, 0.87, 1.68, 3.33 degC) with no disturbance after the switch but the switch itself.
-    assert!(windows.windows(2).all(|w| w[1] > 1.3 * w[0]), "{windows:?}");
-    assert!(windows[4] > 5.0 * windows[0], "{windows:?}");
+    assert_figure_reproduces("fig2_1");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,0 +1,121 @@
+//! Running a figure's config on simulated time, in this process, as the scenario tests do: its
+//! first historian writes a CSV file, which is read back with the units its ports declare.
+
+use crate::engine::{Engine, RunOptions};
+use crate::historian::Table;
+use crate::pool::column_names;
+use crate::wiring::{ClockKind, System};
+use multicon_sdk::Role;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// One run of a config, as its historian recorded it.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// The run's name in its figure's table.
+    pub run: String,
+    pub table: Table,
+    /// Column → the unit its variable's ports declare (absent: none).
+    units: HashMap<String, String>,
+    /// The historian loop's period, in seconds.
+    pub period: f64,
+    /// Faults of tasks during the run (each names the instance).
+    pub faults: Vec<String>,
+    /// Changes of a `[[schedule]]` that a plugin refused.
+    pub refused: Vec<String>,
+    /// Wall time of the run.
+    pub wall: Duration,
+}
+
+impl Recording {
+    /// A recording from a table (tests, and files read back).
+    pub fn from_table(run: &str, table: Table, units: HashMap<String, String>, period: f64) -> Recording {
+        Recording {
+            run: run.into(),
+            table,
+            units,
+            period,
+            faults: Vec::new(),
+            refused: Vec::new(),
+            wall: Duration::ZERO,
+        }
+    }
+
+    /// The values of a column, or an error listing the recorded ones.
+    pub fn column(&self, name: &str) -> Result<Vec<f64>, String> {
+        self.table.column(name).ok_or_else(|| {
+            format!("no column '{name}' in run '{}' (recorded: {})", self.run, self.table.header.join(", "))
+        })
+    }
+
+    /// The unit a column's ports declare ("" when none does).
+    pub fn unit(&self, column: &str) -> &str {
+        self.units.get(column).map_or("", String::as_str)
+    }
+
+    pub fn samples(&self) -> usize {
+        self.table.rows.len()
+    }
+}
+
+/// Build and run the config at `config` for its `run.duration` on simulated time, its first
+/// historian's file replaced by `csv`.
+pub fn run_config(run: &str, config: &Path, plugin_path: &[PathBuf], csv: &Path) -> Result<Recording, String> {
+    let system = crate::cli::load(Some(config), plugin_path)?;
+    let until = system.duration.ok_or_else(|| format!("{}: sets no run.duration", config.display()))?;
+    let Some(historian) = system.historians.first() else {
+        return Err(format!("{}: has no [[historian]]: a figure's run must record its signals", config.display()));
+    };
+    let period = system.loops[historian.loop_index].period.as_secs_f64();
+    let units = column_units(&system, &historian.variables);
+    let mut engine = Engine::new(system, Some(csv)).map_err(|e| format!("{}: {e:#}", config.display()))?;
+    let options = RunOptions {
+        clock: ClockKind::Simulated,
+        until: Some(until),
+        stop: Arc::new(AtomicBool::new(false)),
+        progress: false,
+    };
+    let started = Instant::now();
+    let report = engine.run(&options);
+    let wall = started.elapsed();
+    drop(engine);
+    let table = Table::read(csv)?;
+    Ok(Recording {
+        run: run.into(),
+        table,
+        units,
+        period,
+        faults: report.loops.iter().flat_map(|l| l.faults.iter().cloned()).collect(),
+        refused: report.schedule_refused,
+        wall,
+    })
+}
+
+/// The unit of each recorded column: its variable's (the writer port's), or else the first unit
+/// a port reading it declares (a setpoint from a generic signal source takes the unit of the
+/// controller input it feeds only if that input declares one).
+fn column_units(system: &System, variables: &[usize]) -> HashMap<String, String> {
+    let mut read_as: HashMap<usize, &str> = HashMap::new();
+    for task in system.loops.iter().flat_map(|l| &l.tasks) {
+        let inputs = task.instance.library.ports.iter().filter(|p| p.role == Role::Input);
+        for (binding, port) in task.inputs.iter().zip(inputs) {
+            if !port.unit.is_empty() {
+                read_as.entry(binding.var).or_insert(&port.unit);
+            }
+        }
+    }
+    let mut units = HashMap::new();
+    for &id in variables {
+        let var = system.pool.get(id);
+        let unit = if var.unit.is_empty() { read_as.get(&id).copied().unwrap_or("") } else { &var.unit };
+        if !unit.is_empty() {
+            for column in column_names(&var.name, var.shape) {
+                units.insert(column, unit.to_string());
+            }
+        }
+    }
+    units
+}
