@@ -38,9 +38,12 @@ fn drawing(e: impl std::fmt::Display) -> String {
     format!("drawing failed: {e}")
 }
 
+/// An axis's (first, last) value.
+type Range = (f64, f64);
+
 /// The ranges a panel shows: given, or the finite data's with 5 % room above and below (a flat
 /// series gets ±1, or ±10 % of its value).
-fn ranges(panel: &Panel) -> Result<((f64, f64), (f64, f64)), String> {
+fn ranges(panel: &Panel) -> Result<(Range, Range), String> {
     let finite = || panel.series.iter().flat_map(|s| &s.points).filter(|(x, y)| x.is_finite() && y.is_finite());
     let extent = |values: &mut dyn Iterator<Item = f64>| {
         values.fold(None, |r: Option<(f64, f64)>, v| Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v)))))

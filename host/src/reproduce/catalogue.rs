@@ -317,10 +317,10 @@ impl Entry {
         let (setup, claims) = (rows(setup, "setup")?, rows(claim, "claim")?);
         let mut names = HashSet::new();
         for row in setup.iter().chain(&claims) {
-            if let Some(n) = &row.name {
-                if !names.insert(n.as_str()) {
-                    return Err(format!("row name '{n}' is given twice"));
-                }
+            if let Some(n) = &row.name
+                && !names.insert(n.as_str())
+            {
+                return Err(format!("row name '{n}' is given twice"));
             }
         }
         let kinds = setup
@@ -329,14 +329,14 @@ impl Entry {
             .map(|(i, r)| ("setup", i, r))
             .chain(claims.iter().enumerate().map(|(i, r)| ("claim", i, r)));
         for (kind, i, row) in kinds {
-            if let Some(r) = row.expect.as_ref().and_then(Expectation::reference) {
-                if !names.contains(r) {
-                    return Err(format!(
-                        "[[{kind}]] {} ('{}'): expect refers to '{r}', which no row is named",
-                        i + 1,
-                        row.label
-                    ));
-                }
+            if let Some(r) = row.expect.as_ref().and_then(Expectation::reference)
+                && !names.contains(r)
+            {
+                return Err(format!(
+                    "[[{kind}]] {} ('{}'): expect refers to '{r}', which no row is named",
+                    i + 1,
+                    row.label
+                ));
             }
         }
         let mut files = HashSet::new();
@@ -373,10 +373,10 @@ impl Row {
         if from >= to {
             return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
         }
-        if let Some(n) = &s.name {
-            if n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-                return Err(format!("name '{n}': letters, digits and _ only"));
-            }
+        if let Some(n) = &s.name
+            && (n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        {
+            return Err(format!("name '{n}': letters, digits and _ only"));
         }
         let params = Params { step: s.step, noise: s.noise, band: s.band, chunk: s.chunk };
         Ok(Row {
@@ -449,5 +449,57 @@ fn check_plot(
             let series = series.into_iter().map(|s| PointSeries { label: s.label, points: s.points }).collect();
             Ok(Plot::Measures { file, title, x_label, x_unit, y_label, series })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> Catalogue {
+        Catalogue::load(&crate::reproduce::built_in_configs()).unwrap()
+    }
+
+    #[test]
+    fn entries_are_in_the_theses_order_and_found_by_name_or_number() {
+        let c = shipped();
+        let names: Vec<&str> = c.entries.iter().map(|e| e.name.as_str()).collect();
+        let pos = |n: &str| names.iter().position(|&x| x == n).unwrap();
+        assert!(pos("fig2_1") < pos("fig2_8") && pos("fig2_8") < pos("fig3_4"));
+        assert!(pos("fig3_9") < pos("fig3_22") && pos("fig3_22") < pos("fig4_3") && pos("fig4_3") < pos("fig4_13"));
+        for name in ["fig2_8", "2.8", "fig2.8", "Fig. 2.8", "fig. 2.8"] {
+            assert_eq!(c.find(name).map(|e| e.name.as_str()), Some("fig2_8"), "{name}");
+        }
+        assert_eq!(c.find("3.13").map(|e| e.name.as_str()), Some("fig3_9"));
+        assert!(c.find("2.9").is_none() && c.find("fig9_9").is_none());
+        assert!(c.known().starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_4 (Fig. 3.4, 3.5)"));
+    }
+
+    fn check(text: &str) -> Result<Entry, String> {
+        Entry::check("t".into(), "t.toml".into(), toml::from_str(text).map_err(|e| e.to_string())?)
+    }
+
+    const HEAD: &str = "[figure]\nnumbers = [\"9.1\"]\ncaptions = [\"c\"]\nsection = \"9\"\nacts = []\nsays = \"s\"\n";
+
+    #[test]
+    fn a_table_names_its_runs_and_rows_consistently() {
+        let one = format!("{HEAD}[[run]]\nname = \"a\"\nconfig = \"a.toml\"\n");
+        let row = "[[claim]]\nlabel = \"l\"\nsignal = \"y\"\nwindow = [0, 10]\nmeasure = \"rms\"\n";
+        assert_eq!(check(&format!("{one}{row}")).unwrap().claims[0].run, "a", "the only run by default");
+        let two = format!("{one}[[run]]\nname = \"b\"\nconfig = \"b.toml\"\n");
+        assert!(check(&format!("{two}{row}")).unwrap_err().contains("say which run (`run = ...`): the entry has 2"));
+        let elsewhere = format!("{one}{row}run = \"c\"\n");
+        assert!(check(&elsewhere).unwrap_err().contains("no [[run]] named 'c'"));
+        assert!(check(HEAD).unwrap_err().contains("missing field `run`"));
+        let captions = one.replace("captions = [\"c\"]", "captions = []");
+        assert!(check(&captions).unwrap_err().contains("one caption per figure number"));
+        let twice = format!("{one}{row}name = \"x\"\n{row}name = \"x\"\n");
+        assert!(check(&twice).unwrap_err().contains("row name 'x' is given twice"));
+        let plot = format!(
+            "{one}[[plot]]\nkind = \"measures\"\nfile = \"m.png\"\ntitle = \"t\"\nx_label = \"x\"\ny_label = \"y\"\nseries = [{{ label = \"s\", points = [[1, \"nope\"]] }}]\n"
+        );
+        assert!(check(&plot).unwrap_err().contains("names row 'nope', which no row is named"));
+        let typo = format!("{one}{row}windw = [0, 1]\n");
+        assert!(check(&typo).unwrap_err().contains("unknown field `windw`"));
     }
 }

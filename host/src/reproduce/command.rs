@@ -72,7 +72,7 @@ pub fn run(args: ReproduceArgs) -> ExitCode {
         let status = status(entry, &configs, &search);
         if !matches!(status, Status::Ready | Status::NoClaims) {
             println!("{:<8} {}: {}", entry.name, entry.title(), status.describe());
-            outcomes.push(Outcome::NotRun { entry: entry.clone(), status });
+            outcomes.push(Outcome::NotRun { entry: Box::new(entry.clone()), status });
             continue;
         }
         let one = Instant::now();

@@ -15,7 +15,7 @@ pub enum Outcome {
     /// Run and judged, its charts drawn.
     Done { reproduced: Box<Reproduced>, drawn: Vec<Drawn> },
     /// Not run: why (an ACT or a config is missing).
-    NotRun { entry: Entry, status: Status },
+    NotRun { entry: Box<Entry>, status: Status },
 }
 
 impl Outcome {

@@ -25,7 +25,7 @@ impl Signal {
     /// between spaces (column names hold dots and brackets: `smith.kf`, `u_f[0]`).
     pub fn parse(text: &str) -> Result<Signal, String> {
         let words: Vec<&str> = text.split_whitespace().collect();
-        if words.is_empty() || words.len() % 2 == 0 {
+        if words.is_empty() || words.len().is_multiple_of(2) {
             return Err(format!("signal {text:?}: write `column`, or columns joined by ` - ` or ` + `"));
         }
         let mut terms = Vec::new();

@@ -181,7 +181,7 @@ pub fn settling_time(x: &[f64], band: f64) -> Result<usize, MeasureError> {
 /// one chunk's RMS to the previous one's (above 1: every chunk larger than the one before).
 pub fn growth(x: &[f64], chunk: usize) -> Result<f64, MeasureError> {
     finite(x)?;
-    if chunk == 0 || x.len() < 2 * chunk || x.len() % chunk != 0 {
+    if chunk == 0 || x.len() < 2 * chunk || !x.len().is_multiple_of(chunk) {
         return Err(MeasureError::Growth(format!(
             "a window of {} samples is not two or more chunks of {chunk}",
             x.len()
