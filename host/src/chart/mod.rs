@@ -16,11 +16,13 @@ pub use render::render;
 /// One image: a title over panels stacked vertically.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chart {
+    /// Drawn centred above the panels.
     pub title: String,
     /// Width of the image, in pixels.
     pub width: u32,
     /// Height of each panel, in pixels (the title adds its own).
     pub panel_height: u32,
+    /// Top to bottom.
     pub panels: Vec<Panel>,
 }
 
@@ -29,6 +31,7 @@ pub struct Chart {
 pub struct Panel {
     pub x: Axis,
     pub y: Axis,
+    /// Drawn in order (the last on top), coloured from [`PALETTE`], labelled in a row above.
     pub series: Vec<Series>,
     /// Vertical lines across the panel at these x, labelled.
     pub marks: Vec<Mark>,
@@ -38,8 +41,11 @@ pub struct Panel {
 /// is the data's unless given.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Axis {
+    /// What the axis shows ("exit temperature").
     pub label: String,
+    /// Its unit as ports declare it ("degC"); empty: none.
     pub unit: String,
+    /// (first, last) value shown; `None`: the data's.
     pub range: Option<(f64, f64)>,
     /// Labels at whole numbers only (an index: a thermocouple, a model delay).
     pub discrete: bool,
@@ -61,7 +67,9 @@ impl Axis {
 /// the line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
+    /// The legend's text.
     pub label: String,
+    /// (x, y) points.
     pub points: Vec<(f64, f64)>,
     pub style: Style,
 }
@@ -78,14 +86,18 @@ pub enum Style {
 /// A vertical line at `x` with a label (e.g. "TC #2" where the thermocouple switches).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mark {
+    /// Where, on the x axis.
     pub x: f64,
+    /// Written at the top of the line.
     pub label: String,
 }
 
 /// A chart drawn: the PNG file's bytes, its size, and where each panel's data went.
 #[derive(Debug, Clone)]
 pub struct Rendered {
+    /// The PNG file's bytes (8-bit RGB).
     pub png: Vec<u8>,
+    /// The image's size in pixels.
     pub width: u32,
     pub height: u32,
     /// One per panel, in order.

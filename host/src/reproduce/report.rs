@@ -89,6 +89,15 @@ fn verdict_rows(outcomes: &[Outcome], links: &Links) -> Vec<Vec<Vec<Inline>>> {
     for outcome in outcomes {
         let title = outcome.entry().title();
         match outcome {
+            Outcome::Done { reproduced, .. } if !reproduced.claims.iter().any(|j| j.row.expect.is_some()) => {
+                rows.push(vec![
+                    vec![text(&title)],
+                    vec![text("—")],
+                    vec![text("—")],
+                    vec![text("—")],
+                    vec![Inline::Tagged { class: "not-built".into(), text: Status::NoClaims.describe() }],
+                ]);
+            }
             Outcome::Done { reproduced, .. } => {
                 for j in reproduced.claims.iter().filter(|j| j.row.expect.is_some()) {
                     let mut verdict = vec![verdict_inline(j.verdict)];
@@ -329,10 +338,14 @@ pub struct JsonReport {
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct JsonEntry {
     pub name: String,
+    /// The thesis's figure numbers.
     pub figures: Vec<String>,
+    /// "ready", or why it was not run (as `--list` says).
     pub status: String,
     pub runs: Vec<JsonRun>,
+    /// Each run check and whether it passed.
     pub run_checks: Vec<(String, bool)>,
+    /// Setup rows, then claims, in table order.
     pub rows: Vec<JsonRow>,
     pub plots: Vec<JsonPlot>,
 }
@@ -344,7 +357,9 @@ pub struct JsonRun {
     /// The historian's file, in the report's folder.
     pub csv: String,
     pub samples: usize,
+    /// The historian loop's period, s.
     pub period: f64,
+    /// Wall time of the run, s.
     pub wall_s: f64,
     pub faults: Vec<String>,
 }
@@ -358,17 +373,23 @@ pub struct JsonRow {
     pub run: String,
     pub signal: String,
     pub window: (usize, usize),
+    /// The measure as the report names it.
     pub measure: String,
+    /// The measured value, or `error` says why there is none.
     pub value: Option<f64>,
     pub error: Option<String>,
+    /// The value's unit.
     pub unit: String,
+    /// The expected relation, as the report shows it.
     pub expect: Option<String>,
     pub verdict: Verdict,
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct JsonPlot {
+    /// The PNG, in the report's folder.
     pub file: String,
+    /// Its size in pixels.
     pub width: u32,
     pub height: u32,
     pub panels: Vec<JsonPanel>,
@@ -376,7 +397,9 @@ pub struct JsonPlot {
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct JsonPanel {
+    /// Where the panel's data landed in pixels.
     pub frame: Frame,
+    /// What each series is, in drawing order.
     pub series: Vec<Source>,
 }
 
@@ -398,6 +421,9 @@ pub fn json(outcomes: &[Outcome]) -> JsonReport {
             match o {
                 Outcome::NotRun { status, .. } => entry.status = status.describe(),
                 Outcome::Done { reproduced, drawn } => {
+                    if reproduced.claims.is_empty() {
+                        entry.status = Status::NoClaims.describe();
+                    }
                     entry.runs = reproduced
                         .runs
                         .iter()

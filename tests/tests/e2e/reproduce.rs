@@ -329,6 +329,8 @@ fn a_figure_whose_config_runs_but_has_no_claims_yet_is_listed_as_such() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: JsonReport = serde_json::from_str(&read(&out_dir.join("report.json"))).unwrap();
     assert_eq!((report.entries[0].runs.len(), report.entries[0].rows.len()), (1, 0));
+    assert!(report.entries[0].status.contains("no claims table yet"), "{}", report.entries[0].status);
+    assert!(read(&out_dir.join("index.md")).contains("| Fig. 2.1 | — | — | — | runs, but no claims table yet"));
 }
 
 /// The thesis's text, where the workplace keeps it: `MULTICON_THESIS`, or `shared/` beside the
