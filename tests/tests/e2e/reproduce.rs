@@ -181,14 +181,16 @@ fn the_charts_draw_the_series_the_historians_recorded() {
                     };
                     let share = drawn_share(&rgb, w, h, &panel.frame, &points, color);
                     // The last series is drawn over the others: all of it shows. An earlier one is
-                    // covered where a later one runs over it (a setpoint under its measurement).
-                    let need = if k == last { 0.99 } else { 0.6 };
+                    // covered where a later one runs over it (a setpoint under its measurement:
+                    // 96 % and 98 % of Figs 2.1's and 2.8's setpoints show).
+                    let need = if k == last { 0.99 } else { 0.9 };
                     assert!(share >= need, "{} '{}': {:.3} of its points drawn", plot.file, source.label, share);
-                    // The check tells a series from a wrong one: shifted by a tenth of the axis.
+                    // The check tells a series from a wrong one: shifted by a tenth of the axis, it
+                    // meets its own line only where that crosses (at most 12 % of the points here).
                     let shift = 0.1 * (panel.frame.y_range.1 - panel.frame.y_range.0);
                     let wrong: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
                     let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, color);
-                    assert!(miss < 0.5 * share, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
+                    assert!(miss < 0.3, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
                     checked += 1;
                 }
             }
