@@ -9,6 +9,8 @@
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
+//! * [`estimation`] — recursive least squares (UDU or plain) with forgetting policies, trace
+//!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 
 #![forbid(unsafe_code)]
@@ -17,6 +19,7 @@ mod c2d;
 mod coefficients;
 mod diophantine;
 mod error;
+pub mod estimation;
 mod filter;
 mod margins;
 mod noise;
