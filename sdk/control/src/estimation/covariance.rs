@@ -81,7 +81,7 @@ pub struct Covariance {
 impl Covariance {
     /// P = p0·I for `n` parameters. `p0` must be positive and finite.
     pub fn new(kind: Factorization, n: usize, p0: f64) -> Result<Covariance, ControlError> {
-        check_p0(p0)?;
+        super::positive("p0", p0)?;
         let d = if kind == Factorization::Udu { vec![0.0; n] } else { Vec::new() };
         let mut c = Covariance {
             kind,
@@ -121,6 +121,7 @@ impl Covariance {
     }
 
     /// Prepare an update with regressor `phi`: returns s = φᵀ P φ. Does not change P.
+    #[allow(clippy::needless_range_loop)] // matrix indices read clearer than zipped iterators
     pub fn prepare(&mut self, phi: &[f64]) -> f64 {
         let n = self.n;
         assert_eq!(phi.len(), n, "regressor length");
@@ -172,6 +173,7 @@ impl Covariance {
 
     /// Update P with forgetting factor `lambda` for the prepared regressor and write the gain
     /// k = P φ/(λ + φᵀ P φ) into `gain`.
+    #[allow(clippy::needless_range_loop)]
     pub fn update(&mut self, lambda: f64, gain: &mut [f64]) {
         let n = self.n;
         assert_eq!(gain.len(), n, "gain length");
@@ -320,15 +322,6 @@ impl Covariance {
             }
         }
         Ok(())
-    }
-}
-
-/// `p0` must be a positive finite number.
-pub(crate) fn check_p0(p0: f64) -> Result<(), ControlError> {
-    if p0 > 0.0 && p0.is_finite() {
-        Ok(())
-    } else {
-        Err(ControlError::InvalidParameter { name: "p0", value: p0, reason: "must be positive and finite" })
     }
 }
 

@@ -21,6 +21,7 @@
 //! The trace **upper bound** (see [`crate::estimation::RlsSettings::trace_max`]) uses the same
 //! [`lambda_for_trace`]: λ is never smaller than what keeps trace P(t) at the bound.
 
+use super::positive;
 use crate::error::ControlError;
 
 /// A forgetting policy.
@@ -58,13 +59,6 @@ impl Forgetting {
                 Ok(())
             } else {
                 Err(ControlError::InvalidParameter { name, value: v, reason: "must be in (0, 1]" })
-            }
-        };
-        let positive = |name: &'static str, v: f64| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(ControlError::InvalidParameter { name, value: v, reason: "must be positive and finite" })
             }
         };
         match *self {

@@ -54,7 +54,7 @@ impl DeadZone {
                 reason: "must be >= 0 and finite",
             });
         }
-        if !(self.upper > self.lower) {
+        if self.upper.is_nan() || self.upper <= self.lower {
             return Err(ControlError::InvalidParameter {
                 name: "db_h",
                 value: self.upper,
@@ -74,15 +74,6 @@ impl DeadZone {
         } else {
             Verdict::Update
         }
-    }
-}
-
-/// c must be positive and finite.
-pub(crate) fn check_norm_c(c: f64) -> Result<(), ControlError> {
-    if c > 0.0 && c.is_finite() {
-        Ok(())
-    } else {
-        Err(ControlError::InvalidParameter { name: "norm_c", value: c, reason: "must be positive and finite" })
     }
 }
 

@@ -25,3 +25,12 @@ pub use covariance::{Covariance, CovarianceFault, Factorization};
 pub use forgetting::{DEFAULT_LAMBDA_MIN, Forgetting, lambda_for_trace};
 pub use gate::{DeadZone, Verdict, normalization};
 pub use rls::{DEFAULT_TRACE_FAULT, DEFAULT_TRACE_MAX, Fault, Outcome, Rls, RlsSettings, Update};
+
+/// `value` must be positive and finite; the error names the parameter.
+fn positive(name: &'static str, value: f64) -> Result<(), crate::ControlError> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(crate::ControlError::InvalidParameter { name, value, reason: "must be positive and finite" })
+    }
+}

@@ -15,9 +15,10 @@
 //! A fault freezes θ at its last good value and is latched until [`Rls::clear_fault`]; after a
 //! fault of the covariance (or of θ) the estimator restarts from P0.
 
-use super::covariance::{Covariance, CovarianceFault, Factorization, check_p0};
+use super::covariance::{Covariance, CovarianceFault, Factorization};
 use super::forgetting::{Forgetting, lambda_for_trace};
-use super::gate::{DeadZone, Verdict, check_norm_c, normalization};
+use super::gate::{DeadZone, Verdict, normalization};
+use super::positive;
 use crate::error::{ControlError, check_finite};
 
 /// The knobs of an [`Rls`] estimator.
@@ -64,7 +65,7 @@ impl RlsSettings {
     /// 0 < trace_reset < trace P0 = n p0 ≤ trace_max < trace_fault, a constant-trace target
     /// within the bound, and each knob in its own range.
     pub fn check(&self, n: usize) -> Result<(), ControlError> {
-        check_p0(self.p0)?;
+        positive("p0", self.p0)?;
         self.forgetting.check()?;
         let bad = |name, value, reason| Err(ControlError::InvalidParameter { name, value, reason });
         let trace0 = n as f64 * self.p0;
@@ -86,11 +87,11 @@ impl RlsSettings {
         {
             return bad("trace_reset", reset, "must be positive and below trace P0 = number of parameters x p0");
         }
-        if !(self.trace_fault > self.trace_max.unwrap_or(trace0).max(trace0)) {
+        if self.trace_fault.is_nan() || self.trace_fault <= self.trace_max.unwrap_or(trace0).max(trace0) {
             return bad("trace_fault", self.trace_fault, "must be above trace_max and trace P0");
         }
         if let Some(c) = self.normalization {
-            check_norm_c(c)?;
+            positive("norm_c", c)?;
         }
         if let Some(dz) = self.dead_zone {
             dz.check()?;

@@ -99,12 +99,6 @@ fn gaussian(n: usize, std: f64, seed: u64) -> Vec<f64> {
         .collect()
 }
 
-fn uniform(n: usize, half_width: f64, seed: u64) -> Vec<f64> {
-    let mut r = rng(seed);
-    let d = Uniform::new_inclusive(-half_width, half_width).unwrap();
-    (0..n).map(|_| d.sample(&mut r)).collect()
-}
-
 /// η = T/Δ w: equation noise that the band-pass Δ/T makes white again.
 fn carima_noise(w: &[f64], t: &[f64]) -> Vec<f64> {
     let mut eta = vec![0.0; w.len()];
@@ -440,4 +434,334 @@ fn a_million_samples_without_excitation_and_with_outlier_bursts_stay_finite_boun
             });
         }
     });
+}
+
+#[test]
+fn udu_and_plain_give_the_same_estimate_and_covariance_to_rounding() {
+    // Same data, every forgetting policy, with normalisation and dead-zone: the two forms are
+    // one recursion in exact arithmetic. Measured difference after 3000 noisy samples: about
+    // 1e-14 of |θ| and of max |P|; the bound leaves a factor of a hundred.
+    let plant = second_order();
+    let n_samples = 3000;
+    let u = prbs(n_samples, 1.0, 21);
+    let y: Vec<f64> = plant
+        .simulate(&u, &vec![0.0; n_samples], &vec![0.0; n_samples])
+        .iter()
+        .zip(gaussian(n_samples, 0.05, 22))
+        .map(|(y, e)| y + e)
+        .collect();
+    for (label, settings) in configurations() {
+        if settings.factorization == Factorization::Plain {
+            continue;
+        }
+        let run = |factorization| {
+            let mut est = estimator(&plant, delta(), RlsSettings { factorization, ..settings });
+            let outcomes: Vec<Outcome> = (0..n_samples).map(|t| est.step(y[t], u[t], 0.0, true).outcome).collect();
+            (est, outcomes)
+        };
+        let ((udu, o1), (plain, o2)) = (run(Factorization::Udu), run(Factorization::Plain));
+        assert_eq!(o1, o2, "{label}: the same samples updated");
+        let theta_diff = max_abs_diff(udu.theta(), plain.theta());
+        let (p1, p2) = (p_matrix(&udu), p_matrix(&plain));
+        let p_diff = (&p1 - &p2).abs().max() / p1.abs().max();
+        assert!(theta_diff < 1e-12 && p_diff < 1e-12, "{label}: theta {theta_diff:e}, P {p_diff:e}");
+    }
+}
+
+#[test]
+fn a_non_finite_sample_faults_freezes_theta_and_clearing_restarts_the_histories() {
+    let plant = fopdt();
+    let n_samples = 400;
+    let u = prbs(n_samples, 1.0, 31);
+    let y = plant.simulate(&u, &vec![0.0; n_samples], &vec![0.0; n_samples]);
+    let mut est = estimator(&plant, delta(), bare(Factorization::Udu, 0.98));
+    for t in 0..200 {
+        est.step(y[t], u[t], 0.0, true);
+    }
+    let frozen = est.theta().to_vec();
+    assert_eq!(est.step(f64::NAN, u[200], 0.0, true).outcome, Outcome::Faulted);
+    assert_eq!(est.fault(), Some(Fault::Data));
+    for t in 201..300 {
+        assert_eq!(est.step(y[t], u[t], 0.0, true).outcome, Outcome::Faulted, "latched");
+    }
+    assert_eq!(est.theta(), &frozen[..], "theta frozen while faulted");
+    let trace = est.rls().trace();
+    est.clear_fault();
+    assert_eq!(est.rls().trace(), trace, "a data fault keeps P");
+    // The histories restarted at the first finite sample (t = 201) and are warm by now.
+    assert_eq!(est.step(y[300], u[300], 0.0, true).outcome, Outcome::Updated);
+    // Cleared at once, the first update waits for the warm-up after the restart.
+    est.step(f64::NAN, u[301], 0.0, true);
+    est.clear_fault();
+    let warm_up = plant.structure().warm_up();
+    for t in 302..302 + warm_up {
+        assert_eq!(est.step(y[t], u[t], 0.0, true).outcome, Outcome::Idle, "t = {t}");
+    }
+    assert_eq!(est.step(y[302 + warm_up], u[302 + warm_up], 0.0, true).outcome, Outcome::Updated);
+    assert!(est.step(1.0, f64::INFINITY, 0.0, true).outcome == Outcome::Faulted, "u is checked too");
+    assert!(est.step(1.0, 1.0, f64::NAN, true).outcome == Outcome::Faulted, "and v");
+}
+
+#[test]
+fn a_covariance_fault_freezes_theta_and_clearing_restarts_from_p0() {
+    // A covariance that lost positive definiteness (D or P's diagonal ≤ 0), planted through the
+    // state, is caught at the next update.
+    for factorization in [Factorization::Udu, Factorization::Plain] {
+        let plant = fopdt();
+        let mut est = identify(&plant, bare(factorization, 0.98), 100, 41);
+        let theta = est.theta().to_vec();
+        let mut s = est.state();
+        // Layout: version, θ (2), covariance (3: U's u12 then D1, D2, or P11, P12, P22), ...
+        let first_diagonal = if factorization == Factorization::Udu { 4 } else { 3 };
+        s[first_diagonal] = -1.0;
+        est.set_state(&s).unwrap();
+        let update = est.step(1.0, 1.0, 0.0, true);
+        assert_eq!(update.outcome, Outcome::Faulted, "{factorization:?}");
+        assert!(matches!(est.fault(), Some(Fault::Covariance(CovarianceFault::NotPositiveDefinite { .. }))));
+        assert_eq!(est.theta(), &theta[..], "theta frozen");
+        est.clear_fault();
+        assert_eq!(p_matrix(&est), DMatrix::identity(2, 2) * 10.0, "{factorization:?}: P = P0");
+        assert!(est.fault().is_none());
+    }
+    // A trace past trace_fault: λ = 0.9 with no excitation and no protection.
+    let settings = RlsSettings { trace_fault: 1e6, ..bare(Factorization::Udu, 0.9) };
+    let mut est = estimator(&fopdt(), delta(), settings);
+    let mut t = 0;
+    while est.fault().is_none() {
+        est.step(0.0, 0.0, 0.0, true);
+        t += 1;
+    }
+    // trace 20/0.9^k passes 10^6 at update k = ceil(ln(5e4)/ln(1/0.9)) = 103, the samples
+    // counted from 1 after the warm-up of 3.
+    assert_eq!(t, 3 + 103, "the sample that passed the bound");
+    assert!(matches!(est.fault(), Some(Fault::Trace(tr)) if tr > 1e6));
+    est.clear_fault();
+    assert_eq!(est.rls().trace(), 20.0);
+}
+
+#[test]
+fn padasips_blow_up_is_reproduced_unprotected_caught_by_the_fault_and_prevented_by_each_protection() {
+    // matousc89/padasip#5: RLS with forgetting μ = 0.99 on a zero input reached 1e224 and then
+    // NaN, because P ← P/μ each sample when x = 0. The same estimator here with no protection
+    // and the fault bound out of the way (trace_fault = f64::MAX): trace P = 20/0.99^k passes
+    // 1e224 at update k = ln(1e224/20)/ln(1/0.99) ≈ 51 021 and overflows at ≈ 70 324, where
+    // the fault stops it before anything non-finite comes out.
+    let unprotected = RlsSettings { trace_fault: f64::MAX, ..bare(Factorization::Udu, 0.99) };
+    let mut est = estimator(&fopdt(), delta(), unprotected);
+    let (mut passed_1e224, mut t) = (None, 0usize);
+    while est.fault().is_none() {
+        let update = est.step(0.0, 0.0, 0.0, true);
+        assert!(update.error.is_finite() && est.theta().iter().all(|v| v.is_finite()));
+        if passed_1e224.is_none() && est.rls().trace() > 1e224 {
+            passed_1e224 = Some(t);
+        }
+        t += 1;
+        assert!(t < 100_000, "no fault");
+    }
+    let updates = |trace: f64| (trace / 20.0).ln() / (1.0f64 / 0.99).ln();
+    let passed = passed_1e224.expect("the trace passed 1e224") as f64;
+    // Within two samples of the analytic count (the warm-up of 3 before the first update).
+    assert!((passed - 3.0 - updates(1e224)).abs() < 2.0, "passed 1e224 at {passed}");
+    assert!((t as f64 - 3.0 - updates(f64::MAX)).abs() < 2.0, "faulted at {t}: {:?}", est.fault());
+    assert_eq!(est.theta(), &[0.0, 0.0], "theta frozen at its last (finite) value");
+
+    // Each protection alone, over the same 10⁵ zero samples.
+    let dead_zone = RlsSettings { dead_zone: Some(DeadZone::THESIS), ..unprotected };
+    let bound = RlsSettings { trace_max: Some(1e4), ..unprotected };
+    let ydstie = RlsSettings { forgetting: Forgetting::THESIS, ..unprotected };
+    let constant_trace =
+        RlsSettings { forgetting: Forgetting::ConstantTrace { target: 20.0, lambda_min: 0.9 }, ..unprotected };
+    for (label, settings, expected_trace) in [
+        ("dead-zone (P untouched)", dead_zone, 20.0),
+        ("trace bound", bound, 1e4),
+        ("Ydstie (no error, no forgetting)", ydstie, 20.0),
+        ("constant trace", constant_trace, 20.0),
+    ] {
+        let mut est = estimator(&fopdt(), delta(), settings);
+        for _ in 0..100_000 {
+            est.step(0.0, 0.0, 0.0, true);
+        }
+        assert!(est.fault().is_none(), "{label}");
+        let trace = est.rls().trace();
+        assert!((trace - expected_trace).abs() <= 1e-9 * expected_trace, "{label}: trace {trace}");
+    }
+    // Normalisation alone does not: x = 0 gives n = c and P/λ all the same. It bounds what a
+    // large signal does to θ, not what silence does to P.
+    let normalized = RlsSettings { normalization: Some(1.0), trace_fault: 1e10, ..unprotected };
+    let mut est = estimator(&fopdt(), delta(), normalized);
+    for _ in 0..100_000 {
+        est.step(0.0, 0.0, 0.0, true);
+    }
+    assert!(matches!(est.fault(), Some(Fault::Trace(_))));
+}
+
+#[test]
+fn outliers_are_kept_out_of_theta_and_of_later_regressors_and_a_lasting_change_is_accepted() {
+    let plant = fopdt();
+    let settings =
+        RlsSettings { dead_zone: Some(DeadZone { lower: 0.0, upper: 2.0 }), ..bare(Factorization::Udu, 0.98) };
+    let n_samples = 2000;
+    let u = prbs(n_samples, 1.0, 51);
+    let y = plant.simulate(&u, &vec![0.0; n_samples], &vec![0.0; n_samples]);
+    let mut clean = estimator(&plant, delta(), settings);
+    let mut spiked = estimator(&plant, delta(), settings);
+    let mut in_history = Vec::new();
+    for t in 0..n_samples {
+        let spike = if (1500..1503).contains(&t) { 50.0 } else { 0.0 };
+        let a = clean.step(y[t], u[t], 0.0, true);
+        let b = spiked.step(y[t] + spike, u[t], 0.0, true);
+        if spike != 0.0 {
+            assert_eq!((a.outcome, b.outcome), (Outcome::Updated, Outcome::Outlier), "t = {t}");
+            // The filtered value entering y's history is the prediction, not the spike.
+            in_history.push((t, b.prediction));
+        }
+        if t == 1503 {
+            // The regressor holds −prediction where the spike would have been.
+            assert_eq!(spiked.regressor()[0], -in_history[2].1);
+        }
+    }
+    // Noise-free and converged by t = 1500 (0.98^1500 = 7e-14: the prior is forgotten), the prediction equals
+    // the clean measurement to rounding, so the spiked run learns what the clean one learns.
+    assert!(max_abs_diff(clean.theta(), spiked.theta()) < 1e-12, "{:?} vs {:?}", clean.theta(), spiked.theta());
+    assert!(max_abs_diff(spiked.theta(), &plant.theta()) < 1e-10);
+
+    // A lasting change (the gain quadruples at t = 300, errors past the upper bound): after
+    // outlier_limit = 3 rejected samples the fourth is accepted, y's history is rebuilt from the
+    // measurements, and the estimator converges to the new process.
+    let changed = Plant { b: vec![plant.b[0] * 4.0], ..plant.clone() };
+    let mut y2 = vec![0.0; n_samples];
+    for t in 1..n_samples {
+        let b = if t < 300 { plant.b[0] } else { changed.b[0] };
+        let u_delayed = if t >= plant.d { u[t - plant.d] } else { 0.0 };
+        y2[t] = -plant.a[0] * y2[t - 1] + b * u_delayed;
+    }
+    let big = RlsSettings { dead_zone: Some(DeadZone { lower: 0.0, upper: 0.05 }), ..settings };
+    let mut est = ArxEstimator::new(plant.structure(), delta(), &plant.theta(), big, 3).unwrap();
+    let outcomes: Vec<Outcome> = (0..n_samples).map(|t| est.step(y2[t], u[t], 0.0, true).outcome).collect();
+    let first = outcomes.iter().position(|o| *o == Outcome::Outlier).expect("the change is seen");
+    assert!(first >= 300, "no outlier before the change: {first}");
+    // Runs of consecutive outliers: at most limit + 1 = 4 (the fourth is the accepted change,
+    // after which the upper bound is lifted), and at least one run reached it.
+    let runs: Vec<usize> = outcomes.split(|o| *o != Outcome::Outlier).map(|r| r.len()).filter(|l| *l > 0).collect();
+    assert!(runs.iter().all(|l| *l <= 4) && runs.contains(&4), "outlier runs {runs:?}");
+    assert!(max_abs_diff(est.theta(), &changed.theta()) < 1e-10, "{:?} vs {:?}", est.theta(), changed.theta());
+}
+
+#[test]
+fn constant_trace_keeps_the_trace_the_bound_caps_it_and_resetting_wakes_p_up() {
+    let plant = second_order();
+    let n_samples = 2000;
+    let u = prbs(n_samples, 1.0, 61);
+    let y = plant.simulate(&u, &vec![0.0; n_samples], &carima_noise(&gaussian(n_samples, 0.05, 62), &[1.0]));
+    let run = |settings: RlsSettings, each: &mut dyn FnMut(&ArxEstimator, &Update)| {
+        let mut est = estimator(&plant, delta(), settings);
+        for t in 0..n_samples {
+            let update = est.step(y[t], u[t], 0.0, true);
+            each(&est, &update);
+        }
+        est
+    };
+    // Constant trace at 40 = trace P0: every update keeps it (λ within (0.5, 1] here).
+    let ct = RlsSettings {
+        forgetting: Forgetting::ConstantTrace { target: 40.0, lambda_min: 0.5 },
+        ..bare(Factorization::Udu, 1.0)
+    };
+    run(ct, &mut |est, u| {
+        if u.lambda > 0.5 {
+            assert!((est.rls().trace() - 40.0).abs() < 1e-11, "trace {}", est.rls().trace());
+        }
+    });
+    // λ = 0.8 winds P up in the directions a slow input (a PRBS bit every 50 samples) leaves
+    // unexcited; the bound holds the trace at 100.
+    let mut at_bound = 0;
+    let capped = RlsSettings { trace_max: Some(100.0), ..bare(Factorization::Plain, 0.8) };
+    let slow: Vec<f64> = (0..n_samples).map(|t| u[t / 50]).collect();
+    let y_slow = plant.simulate(&slow, &vec![0.0; n_samples], &carima_noise(&gaussian(n_samples, 0.05, 63), &[1.0]));
+    let mut est = estimator(&plant, delta(), capped);
+    for t in 0..n_samples {
+        let u = est.step(y_slow[t], slow[t], 0.0, true);
+        let est = &est;
+        let trace = est.rls().trace();
+        assert!(trace <= 100.0 * (1.0 + 1e-12), "trace {trace}");
+        if u.outcome == Outcome::Updated && u.lambda > 0.8 {
+            at_bound += 1;
+            assert!((trace - 100.0).abs() < 1e-10, "raised λ {} puts the trace at the bound: {trace}", u.lambda);
+        }
+    }
+    assert!(at_bound > 100, "the bound was active: {at_bound}");
+    // With λ = 1 the trace falls as 1/N: reset to P0 whenever it drops below 1.
+    let mut resets = 0;
+    let resetting = RlsSettings { trace_reset: Some(1.0), ..bare(Factorization::Udu, 1.0) };
+    let mut last = f64::INFINITY;
+    run(resetting, &mut |est, u| {
+        let trace = est.rls().trace();
+        if u.outcome == Outcome::Reset {
+            resets += 1;
+            assert!(last >= 1.0 && trace == 40.0, "reset from {last} to {trace}");
+        } else {
+            assert!(trace >= 1.0);
+        }
+        last = trace;
+    });
+    assert!(resets >= 2, "{resets} resets");
+}
+
+#[test]
+fn ydstie_lambda_is_the_formula_on_the_normalised_error() {
+    let plant = fopdt();
+    let settings = RlsSettings {
+        forgetting: Forgetting::Ydstie { sigma: 0.05, lambda_min: 0.6 },
+        normalization: Some(1.0),
+        ..bare(Factorization::Udu, 1.0)
+    };
+    let n_samples = 300;
+    let u = prbs(n_samples, 5.0, 71);
+    let y = plant.simulate(&u, &vec![0.0; n_samples], &carima_noise(&gaussian(n_samples, 0.2, 72), &[1.0]));
+    let mut est = estimator(&plant, delta(), settings);
+    let mut clamped = 0;
+    for t in 0..n_samples {
+        let p = p_matrix(&est);
+        let update = est.step(y[t], u[t], 0.0, true);
+        if update.outcome != Outcome::Updated {
+            continue;
+        }
+        let phi = est.regressor();
+        let n = phi.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let x = DVector::from_iterator(2, phi.iter().map(|v| v / n));
+        let s = (x.transpose() * &p * &x)[0];
+        let en = update.error / n;
+        let expected = (1.0 - en * en / (0.05 * (1.0 + s))).clamp(0.6, 1.0);
+        clamped += usize::from(expected == 0.6);
+        assert!((update.lambda - expected).abs() < 1e-13, "t = {t}: {} vs {expected}", update.lambda);
+    }
+    assert!(clamped > 0, "λ_min was reached");
+}
+
+#[test]
+fn a_restored_estimator_continues_bit_for_bit() {
+    let plant = Plant { c: vec![0.3], dv: 1, ..second_order() };
+    let settings = RlsSettings { dead_zone: Some(DeadZone { lower: 0.01, upper: 3.0 }), ..RlsSettings::THESIS };
+    let n_samples = 600;
+    let u = prbs(n_samples, 1.0, 81);
+    let v = prbs(n_samples, 1.0, 82);
+    let y = plant.simulate(&u, &v, &carima_noise(&gaussian(n_samples, 0.05, 83), &[1.0, -0.5]));
+    for factorization in [Factorization::Udu, Factorization::Plain] {
+        let settings = RlsSettings { factorization, ..settings };
+        let filter = DataFilter::BandPass(vec![1.0, -0.5]);
+        let make = || ArxEstimator::new(plant.structure(), filter.clone(), &[0.0; 5], settings, 2).unwrap();
+        let mut a = make();
+        for t in 0..300 {
+            // A spike run left pending at the save.
+            let spike = if t >= 298 { 40.0 } else { 0.0 };
+            a.step(y[t] + spike, u[t], v[t], true);
+        }
+        let mut b = make();
+        b.set_state(&a.state()).unwrap();
+        for t in 300..n_samples {
+            let (ua, ub) = (a.step(y[t], u[t], v[t], true), b.step(y[t], u[t], v[t], true));
+            assert_eq!(format!("{ua:?}"), format!("{ub:?}"), "{factorization:?} t = {t}");
+        }
+        assert_eq!(a.state(), b.state());
+        assert!(b.set_state(&a.state()[1..]).is_err());
+    }
 }
