@@ -101,3 +101,10 @@ fn the_csth_smith_pi_loop_ticks_without_allocating() {
     // log line when it applies.
     allocations_per_counted_ticks("fig2_8.toml", false);
 }
+
+#[test]
+fn the_identification_loop_with_two_estimators_ticks_without_allocating() {
+    // Two csth plants and two rls estimators (one with a measured disturbance): the estimator's
+    // step, with its Bierman update and outlier guard, allocates nothing.
+    allocations_per_counted_ticks("identify_csth.toml", false);
+}

@@ -75,8 +75,8 @@ const PORTS: &[PortSpec] = &[
         .describe("P0 = p0 I: initial covariance, and what resets and covariance faults restart from (thesis 10)"),
     PortSpec::parameter("forgetting", Shape::scalar())
         .default(&[1.0])
-        .describe("0: constant lambda, 1: Ydstie's variable forgetting (sigma), 2: constant trace"),
-    PortSpec::parameter("lambda", Shape::scalar())
+        .describe("0: constant lambda_constant, 1: Ydstie's variable forgetting (sigma), 2: constant trace"),
+    PortSpec::parameter("lambda_constant", Shape::scalar())
         .default(&[1.0])
         .describe("constant forgetting factor, 0 < lambda <= 1"),
     PortSpec::parameter("sigma", Shape::scalar())
@@ -103,7 +103,9 @@ const PORTS: &[PortSpec] = &[
     PortSpec::parameter("norm_c", Shape::scalar())
         .default(&[1.0])
         .describe("the normalisation's floor c > 0 (thesis 1)"),
-    PortSpec::parameter("dead_zone", Shape::flag()).default(&[1.0]).describe("the dead-zone on the normalised error"),
+    PortSpec::parameter("dead_zone_on", Shape::flag())
+        .default(&[1.0])
+        .describe("the dead-zone (db_l, db_h) on the normalised error"),
     PortSpec::parameter("db_l", Shape::scalar())
         .default(&[0.1])
         .describe("|e^n| <= db_l: no update, P untouched (thesis 0.1)"),
@@ -154,7 +156,7 @@ const PORT_THETA: usize = table_index(Role::Output, OUT_THETA);
 const PORT_MODEL: usize = table_index(Role::Output, OUT_MODEL);
 const PORT_P0: usize = port(PORTS, Role::Parameter, "p0");
 const PORT_FORGETTING: usize = port(PORTS, Role::Parameter, "forgetting");
-const PORT_LAMBDA: usize = port(PORTS, Role::Parameter, "lambda");
+const PORT_LAMBDA: usize = port(PORTS, Role::Parameter, "lambda_constant");
 const PORT_SIGMA: usize = port(PORTS, Role::Parameter, "sigma");
 const PORT_LAMBDA_MIN: usize = port(PORTS, Role::Parameter, "lambda_min");
 const PORT_TRACE_TARGET: usize = port(PORTS, Role::Parameter, "trace_target");
@@ -163,7 +165,7 @@ const PORT_TRACE_RESET: usize = port(PORTS, Role::Parameter, "trace_reset");
 const PORT_TRACE_FAULT: usize = port(PORTS, Role::Parameter, "trace_fault");
 const PORT_NORMALIZE: usize = port(PORTS, Role::Parameter, "normalize");
 const PORT_NORM_C: usize = port(PORTS, Role::Parameter, "norm_c");
-const PORT_DEAD_ZONE: usize = port(PORTS, Role::Parameter, "dead_zone");
+const PORT_DEAD_ZONE: usize = port(PORTS, Role::Parameter, "dead_zone_on");
 const PORT_DB_L: usize = port(PORTS, Role::Parameter, "db_l");
 const PORT_DB_H: usize = port(PORTS, Role::Parameter, "db_h");
 const PORT_OUTLIER_LIMIT: usize = port(PORTS, Role::Parameter, "outlier_limit");
@@ -210,7 +212,7 @@ impl Knobs {
         Ok(Knobs {
             p0: params.scalar("p0")?,
             forgetting: params.scalar("forgetting")?,
-            lambda: params.scalar("lambda")?,
+            lambda: params.scalar("lambda_constant")?,
             sigma: params.scalar("sigma")?,
             lambda_min: params.scalar("lambda_min")?,
             trace_target: params.scalar("trace_target")?,
@@ -219,7 +221,7 @@ impl Knobs {
             trace_fault: params.get("trace_fault")?.scalar(),
             normalize: params.flag("normalize")?,
             norm_c: params.scalar("norm_c")?,
-            dead_zone: params.flag("dead_zone")?,
+            dead_zone: params.flag("dead_zone_on")?,
             db_l: params.scalar("db_l")?,
             db_h: params.get("db_h")?.scalar(),
             udu: params.flag("udu")?,

@@ -53,6 +53,13 @@ fn feed(h: &mut Harness<Rls>, u: f64, y: f64) {
 }
 
 #[test]
+fn port_names_are_unique() {
+    for (i, p) in PORTS.iter().enumerate() {
+        assert!(PORTS[..i].iter().all(|q| q.name != p.name), "two ports are called '{}'", p.name);
+    }
+}
+
+#[test]
 fn ports_are_sized_by_the_orders_and_c_shows_one_zero_without_v() {
     let h = harness(&[("na", Shape::scalar(), &[2.0]), ("nb", Shape::scalar(), &[3.0])]);
     assert_eq!(h.output(OUT_A).len(), 2);
@@ -72,9 +79,9 @@ fn the_estimate_of_a_noise_free_plant_is_its_model_and_the_model_output_is_z_d1_
     // Ydstie with no noise forgets nothing, so the prior leaves P(t) P0^-1 (θ0 − θ): about
     // 1e-3 of θ after 2000 samples; constant λ = 0.95 forgets it (λ^N = 1e-44): rounding.
     let mut h = harness(&[
-        ("dead_zone", Shape::flag(), &[0.0]),
+        ("dead_zone_on", Shape::flag(), &[0.0]),
         ("forgetting", Shape::scalar(), &[0.0]),
-        ("lambda", Shape::scalar(), &[0.95]),
+        ("lambda_constant", Shape::scalar(), &[0.95]),
     ]);
     let u = prbs(2000);
     let y = plant(&u);
@@ -131,10 +138,10 @@ fn a_covariance_fault_restarts_from_p0_when_auto_clears_it() {
     // No protection, λ = 0.9, no excitation: trace 20/0.9^k passes trace_fault = 1e6.
     let mut h = harness(&[
         ("forgetting", Shape::scalar(), &[0.0]),
-        ("lambda", Shape::scalar(), &[0.9]),
+        ("lambda_constant", Shape::scalar(), &[0.9]),
         ("trace_max", Shape::scalar(), &[0.0]),
         ("trace_fault", Shape::scalar(), &[1e6]),
-        ("dead_zone", Shape::flag(), &[0.0]),
+        ("dead_zone_on", Shape::flag(), &[0.0]),
     ]);
     for _ in 0..200 {
         feed(&mut h, 50.0, 35.0);
@@ -158,7 +165,10 @@ fn bad_parameters_are_refused_with_a_reason_and_nothing_changes() {
         Harness::<Rls>::new(&params, 8.0).err().unwrap_or_default()
     };
     assert!(create(&[("forgetting", Shape::scalar(), &[3.0])]).contains("forgetting must be 0"));
-    assert!(create(&[("forgetting", Shape::scalar(), &[0.0]), ("lambda", Shape::scalar(), &[1.5])]).contains("lambda"));
+    assert!(
+        create(&[("forgetting", Shape::scalar(), &[0.0]), ("lambda_constant", Shape::scalar(), &[1.5])])
+            .contains("lambda")
+    );
     assert!(create(&[("db_h", Shape::scalar(), &[0.05])]).contains("db_h"));
     assert!(create(&[("trace_max", Shape::scalar(), &[5.0])]).contains("trace_max"));
     assert!(create(&[("a0", Shape::vector(2), &[0.5, 0.1])]).contains("a0 needs 1"));

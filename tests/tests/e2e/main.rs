@@ -12,6 +12,7 @@ mod anti_windup;
 mod cli;
 mod closed_loop;
 mod engine_control;
+mod estimation;
 mod faults;
 mod rerun;
 mod scenarios;
