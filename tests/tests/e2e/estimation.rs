@@ -2,36 +2,12 @@
 //! stirred-tank heater (configs/identify_csth.toml) against the plant's exact ZOH model
 //! (`csth.model`), with and without measurement noise, and the fault protocol in a run.
 
-use multicon::engine::{Engine, RunOptions, RunReport};
-use multicon::wiring::ClockKind;
-use multicon_tests::{Csv, build, workspace_root};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
-use std::time::Duration;
-
-/// Run `config` on simulated time for `until` with its (first) historian written to a temporary
-/// file; the report and the file read back.
-fn run(config: &str, until: Duration) -> (RunReport, Csv) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let system = build(config, dir.path()).unwrap_or_else(|e| panic!("config does not build:\n{e}"));
-    let csv = dir.path().join("run.csv");
-    let mut engine = Engine::new(system, Some(&csv)).expect("engine");
-    let options = RunOptions {
-        clock: ClockKind::Simulated,
-        until: Some(until),
-        stop: Arc::new(AtomicBool::new(false)),
-        progress: false,
-    };
-    (engine.run(&options), Csv::read(&csv))
-}
+use crate::scenarios::{run_config, run_shipped};
+use multicon_tests::Csv;
 
 /// Run configs/identify_csth.toml after `edit`; its historian read back.
 fn identify(edit: impl Fn(String) -> String) -> Csv {
-    let path = workspace_root().join("configs/identify_csth.toml");
-    let text = edit(std::fs::read_to_string(&path).expect("identify_csth.toml"));
-    let (report, csv) = run(&text, Duration::from_secs(8000));
-    assert!(report.loops.iter().all(|l| l.faults.is_empty()), "{:?}", report.loops);
-    csv
+    run_shipped("identify_csth", edit)
 }
 
 fn last(csv: &Csv, column: &str) -> f64 {
@@ -118,6 +94,8 @@ fn a_covariance_fault_in_a_run_freezes_the_estimate_and_the_operators_auto_resta
     let config = r#"
 [system]
 name = "rls_fault"
+[run]
+duration = "1600s"
 [[instance]]
 name = "plant"
 plugin = "csth"
@@ -141,8 +119,8 @@ file = "run.csv"
 loop = "main"
 variables = ["rls.fault", "rls.trace", "rls.theta", "rls.estimating"]
 "#;
-    let (report, csv) = run(config, Duration::from_secs(1600));
-    assert!(report.loops[0].faults.is_empty(), "the estimator's fault is its output, not a task fault");
+    // No task faults (run_config checks): the estimator's fault is its output.
+    let csv = run_config(config, "rls_fault");
     let fault = csv.column("rls.fault");
     let first = fault.iter().position(|f| *f == 1.0).expect("the trace passed trace_fault");
     assert_eq!(first, 2 + 103 - 1);

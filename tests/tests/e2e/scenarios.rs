@@ -10,11 +10,17 @@ use std::sync::atomic::AtomicBool;
 
 /// Run configs/`name`.toml, after `edit` on its text, for its own duration; its historian is
 /// written to a temporary file and read back.
-fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
+pub(crate) fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
     let path = workspace_root().join("configs").join(format!("{name}.toml"));
     let text = edit(std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())));
+    run_config(&text, name)
+}
+
+/// Run config `text` (called `name` in messages) for its own duration, with no task faulting;
+/// its historian is written to a temporary file and read back.
+pub(crate) fn run_config(text: &str, name: &str) -> Csv {
     let dir = tempfile::tempdir().expect("temp dir");
-    let system = build(&text, dir.path()).unwrap_or_else(|e| panic!("{name}.toml does not build:\n{e}"));
+    let system = build(text, dir.path()).unwrap_or_else(|e| panic!("{name}.toml does not build:\n{e}"));
     let until = system.duration.unwrap_or_else(|| panic!("{name}.toml sets no run.duration"));
     let csv = dir.path().join("run.csv");
     let mut engine = Engine::new(system, Some(&csv)).expect("engine");
