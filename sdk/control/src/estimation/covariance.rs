@@ -202,11 +202,14 @@ impl Covariance {
             }
             Factorization::Plain => {
                 let alpha = lambda + self.s;
+                // Reciprocals: n(n+1) divisions would cost more than the rest of the update.
+                let (inv_alpha, inv_lambda) = (1.0 / alpha, 1.0 / lambda);
                 for i in 0..n {
                     let gi = self.g[i];
-                    gain[i] = gi / alpha;
+                    gain[i] = gi * inv_alpha;
+                    let ki = gi * inv_alpha;
                     for j in i..n {
-                        let p = (self.m[i * n + j] - gi * self.g[j] / alpha) / lambda;
+                        let p = (self.m[i * n + j] - ki * self.g[j]) * inv_lambda;
                         self.m[i * n + j] = p;
                         self.m[j * n + i] = p;
                     }
@@ -228,8 +231,9 @@ impl Covariance {
     }
 
     /// The positive-definiteness checks a step can afford: D (UDU) or P's diagonal (plain)
-    /// positive and finite, and a finite trace (which catches a non-finite U).
-    pub fn check(&self) -> Result<(), CovarianceFault> {
+    /// positive and finite, and a finite `trace` (this covariance's [`Covariance::trace`],
+    /// which catches a non-finite U).
+    pub fn check(&self, trace: f64) -> Result<(), CovarianceFault> {
         let n = self.n;
         let diagonal = (0..n).map(|i| if self.kind == Factorization::Udu { self.d[i] } else { self.m[i * n + i] });
         for (index, value) in diagonal.enumerate() {
@@ -237,7 +241,7 @@ impl Covariance {
                 return Err(CovarianceFault::NotPositiveDefinite { index, value });
             }
         }
-        if !self.trace().is_finite() {
+        if !trace.is_finite() {
             return Err(CovarianceFault::TraceNotFinite);
         }
         Ok(())
@@ -373,7 +377,7 @@ mod tests {
                 }
                 let trace: f64 = (0..n).map(|i| p[i * n + i]).sum();
                 assert!((c.trace() - trace).abs() <= 1e-12 * trace);
-                c.check().unwrap();
+                c.check(c.trace()).unwrap();
             }
         }
     }
@@ -398,7 +402,7 @@ mod tests {
             let at = if kind == Factorization::Udu { 3 } else { 0 };
             s[at] = -1.0;
             d.set_state(&s).unwrap();
-            assert_eq!(d.check(), Err(CovarianceFault::NotPositiveDefinite { index: 0, value: -1.0 }));
+            assert_eq!(d.check(d.trace()), Err(CovarianceFault::NotPositiveDefinite { index: 0, value: -1.0 }));
         }
         assert!(Covariance::new(Factorization::Udu, 2, 0.0).is_err());
     }

@@ -295,7 +295,7 @@ impl Rls {
             *next = theta + k * en;
         }
         self.trace = self.cov.trace();
-        let fault = if let Err(c) = self.cov.check() {
+        let fault = if let Err(c) = self.cov.check(self.trace) {
             Some(Fault::Covariance(c))
         } else if self.trace > self.settings.trace_fault {
             Some(Fault::Trace(self.trace))
