@@ -425,9 +425,12 @@ fn a_million_samples_without_excitation_and_with_outlier_bursts_stay_finite_boun
                             // Without it the outliers are learnt from; the twin without bursts
                             // (a tenth as long, which contains two bursts' worth of time) shows
                             // them move θ, which is why the dead-zone is there.
-                            let (calm, ..) = silent_run(*settings, level, false, 100_000);
+                            let (calm, calm0, _) = silent_run(*settings, level, false, 100_000);
                             let (bursty, ..) = silent_run(*settings, level, true, 100_000);
                             assert_ne!(calm.theta(), bursty.theta(), "{label}, level {level}");
+                            // And the noise alone moves it (drift: learning from nothing),
+                            // where the dead-zone's runs above stay bit for bit.
+                            assert_ne!(calm.theta(), &calm0[..], "{label}, level {level}: no drift?");
                         }
                     }
                 }
