@@ -4,6 +4,9 @@
 //!   allocation-free and deterministic step; [`Coefficients`] as a user gave them.
 //! * [`poly`] — polynomial helpers (ascending / descending conventions).
 //! * [`diophantine`] — `C = E D + z^-k F`, the identity behind every k-step predictor.
+//! * [`augmented`] — RAC's augmented process Z = P Y + Q U(t−k), its controller orders and the
+//!   locus of its zeros as Q = λΔ grows (thesis sections 3.4, 3.5).
+//! * [`ProjectionEstimator`] — the normalised projection estimator with dead-zone (section 3.3).
 //! * [`DiscreteTf`] — `z^-d N(z^-1)/D(z^-1)`: frequency response, poles, zeros.
 //! * [`ContinuousTf`], [`fopdt`], [`sopdt`] — exact ZOH discretization with
 //!   fractional dead time (modified z-transform).
@@ -13,6 +16,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod augmented;
 mod c2d;
 mod coefficients;
 mod diophantine;
@@ -21,6 +25,7 @@ mod filter;
 mod margins;
 mod noise;
 pub mod poly;
+mod projection;
 mod response;
 mod tf;
 
@@ -32,5 +37,6 @@ pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
+pub use projection::{DeadZone, Guard, ProjectionEstimator, Update, dead_zone_for_fractional_error};
 pub use response::step_response;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
