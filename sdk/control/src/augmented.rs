@@ -47,6 +47,29 @@ pub fn augmented_polynomials(
     (a_aug, b_aug)
 }
 
+/// The augmented process as a transfer function from U(t) to Z(t), delays as leading zeros:
+/// numerator `z^-(1+d) Pn Qd B + z^-k Pd Qn A`, denominator `A' = Pd Qd A`, for the process
+/// `A y = B U(t−1−d)` (`a` with its leading 1) and a model delay `k` (either may be the longer).
+/// The lengths depend only on the inputs' lengths.
+pub fn augmented_transfer(
+    a: &[f64],
+    b: &[f64],
+    d: usize,
+    k: usize,
+    p: (&[f64], &[f64]),
+    q: (&[f64], &[f64]),
+) -> (Vec<f64>, Vec<f64>) {
+    let ((pn, pd), (qn, qd)) = (p, q);
+    let shifted = |delay: usize, c: Vec<f64>| {
+        let mut out = vec![0.0; delay];
+        out.extend(c);
+        out
+    };
+    let process = shifted(1 + d, poly::mul(&poly::mul(pn, qd), b));
+    let weighting = shifted(k, poly::mul(&poly::mul(pd, qn), a));
+    (poly::add(&process, &weighting), poly::mul(&poly::mul(pd, qd), a))
+}
+
 /// Coefficient counts of the polynomials a RAC instance is built from (their padded lengths:
 /// the orders an on-line change may use). `q_num = 0` stands for Q = 0, which adds nothing to B'.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -215,6 +238,18 @@ mod tests {
         assert_eq!(a_aug, [1.0, -0.7]);
         let want = [2.9, -1.9, 1.4];
         assert!(b_aug.iter().zip(want).all(|(x, w)| (x - w).abs() < 1e-15), "{b_aug:?}");
+    }
+
+    #[test]
+    fn the_transfer_function_is_z_to_the_minus_k_times_b_prime_over_a_prime() {
+        // The same process seen with the model delay k = 1 (two samples short): the transfer
+        // function's numerator is z^-1 B' with B' = z^-2 B + Q A.
+        let (a, b, q) = ([1.0, -0.7], [0.9, 1.5], ([2.0, -2.0], [1.0]));
+        let (num, den) = augmented_transfer(&a, &b, 2, 1, (&[1.0], &[1.0]), (&q.0, &q.1));
+        let (_, b_aug) = augmented_polynomials(&a, &b, 2, (&[1.0], &[1.0]), (&q.0, &q.1));
+        assert_eq!(num[0], 0.0);
+        assert_eq!(&num[1..], &b_aug[..]);
+        assert_eq!(den, [1.0, -0.7]);
     }
 
     #[test]
