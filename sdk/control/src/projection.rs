@@ -162,8 +162,16 @@ impl ProjectionEstimator {
             if !(gain.is_finite() && x.iter().all(|v| (gain * v).is_finite())) {
                 return Err(ControlError::Numerical("the projection update is not finite"));
             }
+            let before = self.guard.map(|g| self.theta[g.index]);
             for (t, v) in self.theta.iter_mut().zip(x) {
                 *t += gain * v;
+            }
+            // A guarded update aims at the bound itself; rounding may land a few ulps short of it.
+            if let (Some(g), Some(before)) = (self.guard, before)
+                && guarded
+                && self.theta[g.index].abs() < g.min_abs
+            {
+                self.theta[g.index] = before.signum() * g.min_abs;
             }
         }
         Ok(Update { error, zeta2, in_dead_zone, guarded })
@@ -302,7 +310,7 @@ mod tests {
         let mut est = ProjectionEstimator::new(&[0.1], DZ, Some(g)).unwrap();
         let u = est.update(-1.0, &[1.0]).unwrap();
         assert!(u.guarded && u.zeta2 > 0.0);
-        assert!((est.theta()[0] - 0.05).abs() < 1e-12, "stops on the bound: {}", est.theta()[0]);
+        assert!(est.theta()[0] >= 0.05 && est.theta()[0] - 0.05 < 1e-12, "stops on the bound: {}", est.theta()[0]);
         // Already on the bound and pushed further: no update (to rounding: θ sits on the bound
         // to 1e-12, so the ζ² that reaches it may come out as a few ulps rather than 0).
         let u = est.update(-1.0, &[1.0]).unwrap();

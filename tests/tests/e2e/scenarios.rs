@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 
 /// Run configs/`name`.toml, after `edit` on its text, for its own duration; its historian is
 /// written to a temporary file and read back.
-fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
+pub(crate) fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
     let path = workspace_root().join("configs").join(format!("{name}.toml"));
     let text = edit(std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())));
     let dir = tempfile::tempdir().expect("temp dir");
@@ -29,20 +29,20 @@ fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
     Csv::read(&csv)
 }
 
-fn as_is(text: String) -> String {
+pub(crate) fn as_is(text: String) -> String {
     text
 }
 
 /// `measured - setpoint`, sample by sample.
-fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
+pub(crate) fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
     csv.column(measured).iter().zip(csv.column(setpoint)).map(|(y, sp)| y - sp).collect()
 }
 
-fn rms(x: &[f64]) -> f64 {
+pub(crate) fn rms(x: &[f64]) -> f64 {
     (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
 }
 
-fn iae(x: &[f64]) -> f64 {
+pub(crate) fn iae(x: &[f64]) -> f64 {
     x.iter().map(|v| v.abs()).sum()
 }
 
