@@ -61,6 +61,9 @@ enum Command {
         #[command(flatten)]
         path: PluginPathArgs,
     },
+    /// Zeros of the RAC's augmented process as Q = λΔ/Qd grows (thesis Figs. 3.3, 3.10), and the
+    /// smallest λ beyond which they are all stable.
+    Locus(LocusArgs),
     /// List the plugins on the plugin path, or show one plugin's ports.
     Plugins {
         name: Option<String>,
@@ -107,6 +110,42 @@ struct RunArgs {
 }
 
 #[derive(Args, Debug)]
+struct LocusArgs {
+    /// The process's B = b1 + b2 z^-1 + ... (docs/adaptive.md), comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    num: Vec<f64>,
+    /// The process's A = 1 + a1 z^-1 + ..., its leading coefficient included.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    den: Vec<f64>,
+    /// The process's delay in samples beyond the hold: y = z^-(d+1) B/A U.
+    #[arg(long, default_value_t = 0)]
+    delay: usize,
+    /// The RAC's model delay (its `delay` parameter), at most --delay.
+    #[arg(long = "model-delay", default_value_t = 0)]
+    model_delay: usize,
+    /// Qd of Q = λΔ/Qd (inverse-PI forms).
+    #[arg(long = "q-den", value_delimiter = ',', allow_hyphen_values = true, default_value = "1")]
+    q_den: Vec<f64>,
+    /// Pn and Pd of the output weighting P.
+    #[arg(long = "p-num", value_delimiter = ',', allow_hyphen_values = true, default_value = "1")]
+    p_num: Vec<f64>,
+    #[arg(long = "p-den", value_delimiter = ',', allow_hyphen_values = true, default_value = "1")]
+    p_den: Vec<f64>,
+    /// The range of λ, start:stop:step.
+    #[arg(long, default_value = "0:10:0.01", value_parser = crate::locus::parse_grid)]
+    lambda: std::vec::Vec<f64>,
+    /// Also print every grid point: λ, the largest |zero|, the zeros.
+    #[arg(long)]
+    table: bool,
+    /// Draw the locus into this PNG file.
+    #[arg(long, value_name = "FILE")]
+    png: Option<PathBuf>,
+    /// TrueType font for the PNG's text.
+    #[arg(long, value_name = "TTF", default_value = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")]
+    font: PathBuf,
+}
+
+#[derive(Args, Debug)]
 struct PluginPathArgs {
     /// Also look for plugins here (before MULTICON_PLUGIN_PATH and the default).
     #[arg(long = "plugin-path", value_name = "DIR")]
@@ -126,6 +165,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Check { config, path } => check(&config, &path),
         Command::Analyze { config, open_loop, at, bode, path } => analyze(&config, &open_loop, at, bode, &path),
+        Command::Locus(args) => locus(args),
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
@@ -358,6 +398,31 @@ fn analyze(
             }
             Err(e) => return fail(1, &e),
         }
+    }
+    ExitCode::SUCCESS
+}
+
+fn locus(args: LocusArgs) -> ExitCode {
+    let spec = crate::locus::LocusSpec {
+        b: args.num,
+        a: args.den,
+        delay: args.delay,
+        model_delay: args.model_delay,
+        p_num: args.p_num,
+        p_den: args.p_den,
+        q_den: args.q_den,
+        lambda: args.lambda,
+    };
+    let report = match crate::locus::analyse(spec) {
+        Ok(r) => r,
+        Err(e) => return fail(2, &e),
+    };
+    print!("{}", report.text(args.table));
+    if let Some(png) = &args.png {
+        if let Err(e) = report.draw_png(png, &args.font) {
+            return fail(1, &e);
+        }
+        println!("locus drawn: {}", png.display());
     }
     ExitCode::SUCCESS
 }

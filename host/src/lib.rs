@@ -28,6 +28,7 @@ pub mod ffi;
 pub mod handoff;
 pub mod historian;
 pub mod io;
+pub mod locus;
 pub mod net;
 pub mod observe;
 pub mod pool;

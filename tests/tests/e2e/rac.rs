@@ -231,3 +231,43 @@ fn rac_on_the_heater_tuned_on_line_rejects_the_inlet_flow_steps() {
     // Flow back at 350: back within 0.5 degC of where it settled by period 440 (measured 0.10).
     assert!(y[430..450].iter().all(|v| (v - settled).abs() < 0.5), "{:?}", &y[430..450]);
 }
+
+// ---------------------------------------------------------------------------------------------
+// `multicon locus`: section 3.4's examples and Fig. 3.10 from the command line.
+
+#[allow(dead_code, clippy::approx_constant, clippy::excessive_precision)]
+mod locus_reference {
+    include!("../../../sdk/control/tests/reference/locus_reference.rs");
+}
+
+#[test]
+fn rac_locus_command_prints_the_threshold_and_draws_the_locus() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let png = dir.path().join("fig3_10.png");
+    let output = std::process::Command::new(multicon_tests::multicon_bin())
+        .args(["locus", "--num", "0.31265,0.19336,0.0029163", "--den", "1,-0.75916,0.013708,-0.0000914"])
+        .args(["--delay", "3", "--model-delay", "0", "--lambda", "1:6:0.01", "--png"])
+        .arg(&png)
+        .output()
+        .expect("run multicon");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}{}", String::from_utf8_lossy(&output.stderr));
+    // The threshold line against numpy/brentq (make_locus_reference.py), to the 12 digits printed.
+    let line = stdout.lines().find(|l| l.starts_with("threshold:")).expect("a threshold line");
+    let printed: f64 = line.split("λ > ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse().unwrap();
+    let case = locus_reference::LOCUS.iter().find(|c| c.name == "fig_3_10_rohrs_model_i_3_samples").unwrap();
+    assert!((printed - case.threshold).abs() < 1e-9, "{printed} vs {}", case.threshold);
+    // A PNG of 1200 x 600 pixels (its IHDR chunk), not empty.
+    let bytes = std::fs::read(&png).expect("the PNG");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let dim = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    assert_eq!((dim(16), dim(20)), (1200, 600));
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    // Bad input is refused with the reason and exit code 2, nothing drawn.
+    let bad = std::process::Command::new(multicon_tests::multicon_bin())
+        .args(["locus", "--num", "1", "--den", "1,-0.5", "--delay", "0", "--model-delay", "2"])
+        .output()
+        .expect("run multicon");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("model delay"), "{}", String::from_utf8_lossy(&bad.stderr));
+}
