@@ -44,7 +44,14 @@ pub fn parse_grid(text: &str) -> Result<Vec<f64>, String> {
     if n > 1_000_000 {
         return Err(format!("'{text}' is {n} points; at most 10^6"));
     }
-    Ok((0..=n).map(|i| start + i as f64 * step).collect())
+    let mut grid: Vec<f64> = (0..=n).map(|i| start + i as f64 * step).collect();
+    // The last point is `stop` when the steps land on it (rounding aside).
+    if let Some(last) = grid.last_mut()
+        && (*last - stop).abs() <= 1e-6 * step
+    {
+        *last = stop;
+    }
+    Ok(grid)
 }
 
 /// Compute the locus over the grid, its crossings and its threshold.

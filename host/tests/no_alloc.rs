@@ -101,3 +101,10 @@ fn the_csth_smith_pi_loop_ticks_without_allocating() {
     // log line when it applies.
     allocations_per_counted_ticks("fig2_8.toml", false);
 }
+
+#[test]
+fn the_rac_loops_tick_without_allocating() {
+    // Six loops (setpoint and five RACs on Rohrs plants): 300 engine ticks are 50 samples of each
+    // loop, past the identification into the control law and the estimator's updates.
+    allocations_per_counted_ticks("rac_delay.toml", false);
+}

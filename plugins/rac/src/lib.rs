@@ -27,11 +27,11 @@
 //! manual starts from the operator's value. The details, every parameter and the tuning
 //! guidance: docs/rac.md.
 
-mod core;
+pub mod core;
 mod history;
 #[cfg(test)]
 mod tests;
-mod weights;
+pub mod weights;
 
 use crate::core::{Rac, Structure, Tuning};
 use multicon_control::augmented::{WeightingLengths, augmented_transfer, controller_orders};
