@@ -44,15 +44,10 @@ impl Historian {
         }
         writeln!(out, "{}", header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(","))?;
         out.flush()?;
-        Ok(Historian {
-            path: path.to_path_buf(),
-            loop_index,
-            variables,
-            with_quality,
-            out: Some(out),
-            line: String::new(),
-            rows: 0,
-        })
+        // The longest row: every field a comma and the longest `{:?}` of an f64 (24 characters,
+        // e.g. -2.2250738585072014e-308); sized here so that no row grows it on the control thread.
+        let line = String::with_capacity(header.len() * 25 + 1);
+        Ok(Historian { path: path.to_path_buf(), loop_index, variables, with_quality, out: Some(out), line, rows: 0 })
     }
 
     /// Append the row for time `t`. A write error is logged once and the historian stops; the
