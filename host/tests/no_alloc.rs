@@ -108,3 +108,10 @@ fn the_identification_loop_with_two_estimators_ticks_without_allocating() {
     // step, with its Bierman update and outlier guard, allocates nothing.
     allocations_per_counted_ticks("identify_csth.toml", false);
 }
+
+#[test]
+fn the_rac_loops_tick_without_allocating() {
+    // Six loops (setpoint and five RACs on Rohrs plants): 300 engine ticks are 50 samples of each
+    // loop, past the identification into the control law and the estimator's updates.
+    allocations_per_counted_ticks("rac_delay.toml", false);
+}

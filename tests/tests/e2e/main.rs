@@ -15,6 +15,7 @@ mod engine_control;
 mod estimation;
 mod faults;
 mod reproduce;
+mod rac;
 mod rerun;
 mod scenarios;
 mod serial_config;

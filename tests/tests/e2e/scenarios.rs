@@ -38,20 +38,20 @@ pub(crate) fn run_config(text: &str, name: &str) -> Csv {
     Csv::read(&csv)
 }
 
-fn as_is(text: String) -> String {
+pub(crate) fn as_is(text: String) -> String {
     text
 }
 
 /// `measured - setpoint`, sample by sample.
-fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
+pub(crate) fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
     csv.column(measured).iter().zip(csv.column(setpoint)).map(|(y, sp)| y - sp).collect()
 }
 
-fn rms(x: &[f64]) -> f64 {
+pub(crate) fn rms(x: &[f64]) -> f64 {
     performance::rms(x).expect("finite samples")
 }
 
-fn iae(x: &[f64]) -> f64 {
+pub(crate) fn iae(x: &[f64]) -> f64 {
     performance::iae(x).expect("finite samples")
 }
 
