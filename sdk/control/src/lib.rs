@@ -10,6 +10,8 @@
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
+//! * [`riccati`] — the discrete algebraic Riccati equation (doubling algorithm, checked answer).
+//! * [`mkfp`] — the Modified Kalman Filter Predictor: model, filter, innovations model, G_f.
 
 #![forbid(unsafe_code)]
 
@@ -18,10 +20,13 @@ mod coefficients;
 mod diophantine;
 mod error;
 mod filter;
+mod linalg;
 mod margins;
+pub mod mkfp;
 mod noise;
 pub mod poly;
 mod response;
+pub mod riccati;
 mod tf;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
@@ -33,4 +38,5 @@ pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stabili
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
 pub use response::step_response;
+pub use riccati::{Dare, solve_dare};
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};

@@ -1,0 +1,258 @@
+//! The Kalman filter of eqs. 4.2.4–4.2.8 on the MKFP model, with the time update first (the
+//! input read at tick t is u(t) = U(t−1), docs/adaptive.md):
+//!
+//! ```text
+//! X̄(t) = Φ X̂(t−1) + Λ u(t)             M(t) = Φ P(t−1) Φᵀ + Ξ R1 Ξᵀ      (4.2.7, 4.2.8)
+//! L(t) = M Hᵀ (H M Hᵀ + R2)⁻¹          ω(t) = y(t) − H X̄(t)               (4.2.4)
+//! X̂(t) = X̄(t) + L ω(t)                 P(t) = M − L H M                   (4.2.5, 4.2.6)
+//! ```
+//!
+//! With H = e_{N−1}, H M Hᵀ is one entry and L H M one outer product, so the measurement update
+//! is O(N²) like the structured time update. A step is computed into spare buffers and kept only
+//! when the new state is finite and the new covariance positive semi-definite (a Cholesky
+//! factorisation succeeds, a pivot vanishing only with the rest of its column: a state the
+//! noise never reaches, such as the top of the companion block when A has a lower order than
+//! B, has an exactly zero variance): a failed step leaves the filter as it was.
+//!
+//! The steady-state filter uses a fixed gain from the Riccati equation
+//! ([`Mkfp::use_steady_state`]) and only updates the state.
+
+use super::model::MkfpModel;
+use crate::error::ControlError;
+use crate::linalg;
+use crate::riccati::Dare;
+
+/// How negative, relative to the largest variance, a pivot of the covariance's Cholesky
+/// factorisation may be and still count as a zero variance: far above the rounding of ~1e-15
+/// per step, far below any real loss of definiteness.
+pub(crate) const PSD_TOLERANCE: f64 = 1e-9;
+
+/// Why a step was not kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MkfpFault {
+    /// The new state estimate has a NaN or infinite entry.
+    NonFiniteState,
+    /// The new covariance is not positive semi-definite (or the innovation variance not
+    /// positive).
+    CovarianceNotPositiveDefinite,
+}
+
+impl std::fmt::Display for MkfpFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            MkfpFault::NonFiniteState => "the state estimate is not finite",
+            MkfpFault::CovarianceNotPositiveDefinite => "the state covariance is not positive (semi-)definite",
+        })
+    }
+}
+
+/// The filter: model, state X̂(t|t), covariance P(t|t), gain, and the buffers a step needs.
+#[derive(Debug, Clone)]
+pub struct Mkfp {
+    model: MkfpModel,
+    /// X̂(t|t).
+    x: Vec<f64>,
+    /// X̄(t) of the last step, then the candidate X̂.
+    prior: Vec<f64>,
+    /// P(t|t).
+    p: Vec<f64>,
+    /// M(t) of the last step.
+    m: Vec<f64>,
+    /// Scratch (Φ P), then the candidate P.
+    w: Vec<f64>,
+    /// Scratch for the positive-definiteness test.
+    chol: Vec<f64>,
+    /// L(t), or the steady-state gain.
+    gain: Vec<f64>,
+    innovation: f64,
+}
+
+impl Mkfp {
+    /// A filter for `model`, at state 0 with covariance `p0 I`.
+    pub fn new(model: MkfpModel, p0: f64) -> Mkfp {
+        let n = model.states();
+        let mut f = Mkfp {
+            model,
+            x: vec![0.0; n],
+            prior: vec![0.0; n],
+            p: vec![0.0; n * n],
+            m: vec![0.0; n * n],
+            w: vec![0.0; n * n],
+            chol: vec![0.0; n * n],
+            gain: vec![0.0; n],
+            innovation: 0.0,
+        };
+        f.reset_covariance(p0);
+        f
+    }
+
+    pub fn model(&self) -> &MkfpModel {
+        &self.model
+    }
+
+    /// The model, to change its coefficients (they take effect at the next step).
+    pub fn model_mut(&mut self) -> &mut MkfpModel {
+        &mut self.model
+    }
+
+    /// X̂(t|t).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// X̄(t), the a priori state of the last step.
+    pub fn prior(&self) -> &[f64] {
+        &self.prior
+    }
+
+    /// P(t|t), row-major N × N.
+    pub fn covariance(&self) -> &[f64] {
+        &self.p
+    }
+
+    /// The gain of the last step (L(t), or the steady-state gain).
+    pub fn gain(&self) -> &[f64] {
+        &self.gain
+    }
+
+    /// ω(t) = y(t) − H X̄(t) of the last step.
+    pub fn innovation(&self) -> f64 {
+        self.innovation
+    }
+
+    /// P = p0 I.
+    pub fn reset_covariance(&mut self, p0: f64) {
+        linalg::set_identity(&mut self.p, self.model.states());
+        self.p.iter_mut().for_each(|v| *v *= p0);
+    }
+
+    /// Put the state at rest at (u, v, y) ([`MkfpModel::rest_state`]); `false` (state
+    /// unchanged) when Σξ = 0.
+    pub fn start_at_rest(&mut self, u: f64, v: f64, y: f64) -> bool {
+        if self.model.rest_state(u, v, y, &mut self.prior).is_none() {
+            return false;
+        }
+        self.x.copy_from_slice(&self.prior);
+        true
+    }
+
+    /// Replace state and covariance (e.g. from saved state). Lengths must be N and N².
+    pub fn set_state(&mut self, x: &[f64], p: &[f64]) {
+        self.x.copy_from_slice(x);
+        self.p.copy_from_slice(p);
+    }
+
+    /// One step of the time-varying filter with the input u(t) = U(t−1), the measured
+    /// disturbance v(t) and the measurement y(t). Allocation-free; on a fault nothing changes.
+    pub fn step(&mut self, u: f64, v: f64, y: f64, r1: f64, r2: f64) -> Result<(), MkfpFault> {
+        let big_n = self.model.states();
+        let l = self.model.output_state();
+        self.prior.copy_from_slice(&self.x);
+        self.model.advance(&mut self.prior, u, v);
+        self.model.covariance_time_update(&self.p, &mut self.w, &mut self.m, r1);
+        let s = self.m[l * big_n + l] + r2;
+        if !(s > 0.0 && s.is_finite()) {
+            return Err(MkfpFault::CovarianceNotPositiveDefinite);
+        }
+        // P = M − m mᵀ/s with m = M Hᵀ, into w; upper triangle mirrored (exactly symmetric).
+        for i in 0..big_n {
+            let mi = self.m[i * big_n + l];
+            for j in i..big_n {
+                let v = self.m[i * big_n + j] - mi * self.m[j * big_n + l] / s;
+                self.w[i * big_n + j] = v;
+                self.w[j * big_n + i] = v;
+            }
+        }
+        if !linalg::is_positive_semidefinite(&self.w, &mut self.chol, big_n, PSD_TOLERANCE) {
+            return Err(MkfpFault::CovarianceNotPositiveDefinite);
+        }
+        let omega = y - self.prior[l];
+        if !self.candidate_state_ok(omega, |i, m| m[i * big_n + l] / s) {
+            return Err(MkfpFault::NonFiniteState);
+        }
+        for i in 0..big_n {
+            self.gain[i] = self.m[i * big_n + l] / s;
+        }
+        self.commit(omega);
+        std::mem::swap(&mut self.p, &mut self.w);
+        Ok(())
+    }
+
+    /// One step of the steady-state filter (the gain set by [`Mkfp::use_steady_state`]); the
+    /// covariance stays at the steady state.
+    pub fn step_steady(&mut self, u: f64, v: f64, y: f64) -> Result<(), MkfpFault> {
+        let l = self.model.output_state();
+        self.prior.copy_from_slice(&self.x);
+        self.model.advance(&mut self.prior, u, v);
+        let omega = y - self.prior[l];
+        if !self.candidate_state_ok(omega, |i, _| self.gain[i]) {
+            return Err(MkfpFault::NonFiniteState);
+        }
+        self.commit(omega);
+        Ok(())
+    }
+
+    /// Whether X̄ + L ω is finite, L's entries given by `gain(i, M)`.
+    fn candidate_state_ok(&self, omega: f64, gain: impl Fn(usize, &[f64]) -> f64) -> bool {
+        omega.is_finite() && self.prior.iter().enumerate().all(|(i, &xb)| (xb + gain(i, &self.m) * omega).is_finite())
+    }
+
+    /// X̂ = X̄ + L ω with the gain now in `self.gain`.
+    fn commit(&mut self, omega: f64) {
+        for ((x, &xb), &g) in self.x.iter_mut().zip(&self.prior).zip(&self.gain) {
+            *x = xb + g * omega;
+        }
+        self.innovation = omega;
+    }
+
+    /// Solve the steady-state filter for the current model (the DARE of eq. 4.2.9 with Ξ R1 Ξᵀ,
+    /// in `dare`, a workspace of order N) and use it: the gain of eq. 4.2.10, and P(t|t) at its
+    /// steady state. Allocation-free. On an error the filter is unchanged.
+    pub fn use_steady_state(&mut self, dare: &mut Dare, r1: f64, r2: f64) -> Result<(), ControlError> {
+        let big_n = self.model.states();
+        let l = self.model.output_state();
+        assert_eq!(dare.order(), big_n, "a Riccati workspace of order N");
+        if !(r1 > 0.0 && r2 > 0.0 && r1.is_finite() && r2.is_finite()) {
+            return Err(ControlError::InvalidParameter {
+                name: "R1, R2",
+                value: if r1 > 0.0 { r2 } else { r1 },
+                reason: "noise variances must be positive and finite",
+            });
+        }
+        {
+            // Filter form: A = Φᵀ, G = Hᵀ H / R2, Q = Ξ R1 Ξᵀ.
+            let (a, g, q) = dare.problem_mut();
+            self.model.dense_phi(&mut self.w);
+            for i in 0..big_n {
+                for j in 0..big_n {
+                    a[i * big_n + j] = self.w[j * big_n + i];
+                }
+            }
+            g.fill(0.0);
+            g[l * big_n + l] = 1.0 / r2;
+            q.fill(0.0);
+            q[0] = r1;
+        }
+        let m = dare.solve()?;
+        let s = m[l * big_n + l] + r2;
+        self.m.copy_from_slice(m);
+        for i in 0..big_n {
+            self.gain[i] = self.m[i * big_n + l] / s;
+            for j in 0..big_n {
+                self.p[i * big_n + j] = self.m[i * big_n + j] - self.m[i * big_n + l] * self.m[j * big_n + l] / s;
+            }
+        }
+        Ok(())
+    }
+
+    /// Ŷ(t+j|t) for j = 1..=out.len() from X̂(t|t), with the inputs held at u (and v) from U(t)
+    /// on: out[j−1] = H x after j time updates. `scratch` holds N numbers. O(N) per step ahead.
+    pub fn predict_held(&self, u: f64, v: f64, scratch: &mut [f64], out: &mut [f64]) {
+        scratch.copy_from_slice(&self.x);
+        let l = self.model.output_state();
+        for y in out.iter_mut() {
+            self.model.advance(scratch, u, v);
+            *y = scratch[l];
+        }
+    }
+}
