@@ -1,6 +1,7 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
-//! and `emulate csth`, a process I/O device on a serial line (see `io::command`).
+//! `emulate csth`, a process I/O device on a serial line (see `io::command`), and `study
+//! prediction` (see `study::prediction`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -74,6 +75,68 @@ enum Command {
     /// (docs/serial.md).
     #[command(subcommand)]
     Emulate(crate::io::command::EmulateCommand),
+    /// Run a config several times on simulated time with parameters varied, and tabulate.
+    #[command(subcommand)]
+    Study(StudyCommand),
+}
+
+#[derive(Subcommand, Debug)]
+enum StudyCommand {
+    /// The MKFP's open-loop prediction error against the model delay and R2/R1 (thesis section
+    /// 4.2.4, Fig. 4.6): one run per model delay and ratio, every kfp instance scored.
+    Prediction(PredictionArgs),
+}
+
+#[derive(Args, Debug)]
+struct PredictionArgs {
+    config: PathBuf,
+    /// Model delays d^ to try: a range 1..12 (inclusive) or a list 1,6,12 (default: as configured).
+    #[arg(long, value_parser = parse_delays)]
+    delays: Option<Delays>,
+    /// R2/R1 ratios to try, R1 = R2/ratio with R2 as configured (default: each predictor's R1).
+    #[arg(long, value_delimiter = ',')]
+    ratios: Option<Vec<f64>>,
+    /// The kfp instance to score (repeat for several; default: every kfp instance).
+    #[arg(long = "predictor", value_name = "NAME")]
+    predictors: Vec<String>,
+    /// The variable to compare the prediction with (default: each predictor's y input, the
+    /// measurement), e.g. the noise-free process output.
+    #[arg(long, value_name = "VAR")]
+    reference: Option<String>,
+    /// The process delay d in samples (default: from the plant model, --plant-model).
+    #[arg(long, value_name = "SAMPLES")]
+    process_delay: Option<usize>,
+    /// The plant's model variable, z^-(d+1) B/A, to read d from.
+    #[arg(long, value_name = "VAR", default_value = "plant_model")]
+    plant_model: String,
+    /// Simulated time left out at the start of each run (default: a tenth of the run).
+    #[arg(long, value_parser = parse_duration)]
+    skip: Option<Duration>,
+    /// How long each run lasts (default: the config's run.duration).
+    #[arg(long, value_parser = parse_duration)]
+    until: Option<Duration>,
+    /// Also write the rows as CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    #[command(flatten)]
+    path: PluginPathArgs,
+}
+
+/// Model delays from the command line (one argument, so clap keeps it whole).
+#[derive(Debug, Clone)]
+struct Delays(Vec<usize>);
+
+/// `1..12` (inclusive) or `1,6,12`.
+fn parse_delays(s: &str) -> Result<Delays, String> {
+    let number = |t: &str| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number of samples"));
+    if let Some((from, to)) = s.split_once("..") {
+        let (from, to) = (number(from)?, number(to.trim_start_matches('='))?);
+        if from > to {
+            return Err(format!("the range {from}..{to} is empty"));
+        }
+        return Ok(Delays((from..=to).collect()));
+    }
+    s.split(',').map(number).collect::<Result<_, _>>().map(Delays)
 }
 
 #[derive(Args, Debug)]
@@ -129,6 +192,7 @@ pub fn main() -> ExitCode {
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
+        Command::Study(StudyCommand::Prediction(args)) => study_prediction(args),
     }
 }
 
@@ -419,6 +483,32 @@ fn print_plugin(lib: &PluginLibrary) {
     if lib.ports.iter().any(|p| p.fixed) {
         println!("(param*: fixed at create time)");
     }
+}
+
+fn study_prediction(args: PredictionArgs) -> ExitCode {
+    let options = crate::study::prediction::PredictionOptions {
+        delays: args.delays.map(|d| d.0),
+        ratios: args.ratios,
+        predictors: args.predictors,
+        reference: args.reference,
+        process_delay: args.process_delay,
+        plant_model: args.plant_model,
+        skip: args.skip,
+        until: args.until,
+        plugin_path: args.path.dirs,
+    };
+    let study = match crate::study::prediction::run(&args.config, &options) {
+        Ok(s) => s,
+        Err(e) => return fail(2, &e),
+    };
+    print!("{}", study.table());
+    if let Some(path) = &args.csv {
+        if let Err(e) = std::fs::write(path, study.csv()) {
+            return fail(1, &format!("{}: {e}", path.display()));
+        }
+        println!("csv: {}", path.display());
+    }
+    ExitCode::SUCCESS
 }
 
 fn fail(code: u8, message: &str) -> ExitCode {

@@ -34,6 +34,18 @@ pub struct RunOptions {
     pub progress: bool,
 }
 
+impl RunOptions {
+    /// Simulated time up to `until`, no progress bar, no outside stop: a run inside a program.
+    pub fn simulated(until: Duration) -> RunOptions {
+        RunOptions {
+            clock: ClockKind::Simulated,
+            until: Some(until),
+            stop: Arc::new(AtomicBool::new(false)),
+            progress: false,
+        }
+    }
+}
+
 /// Acts on a run between ticks: brings in values from outside (the network, process I/O) and
 /// applies operator commands. Drivers run on the control thread, at tick boundaries, so what
 /// they change is seen whole by the next tick.

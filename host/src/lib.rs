@@ -13,6 +13,7 @@
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
+//! - [`study`]: a config run several times with parameters varied, reduced to a table.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -35,6 +36,7 @@ mod progress;
 pub mod recorder;
 pub mod schedule;
 pub mod stats;
+pub mod study;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -101,3 +101,24 @@ fn the_csth_smith_pi_loop_ticks_without_allocating() {
     // log line when it applies.
     allocations_per_counted_ticks("fig2_8.toml", false);
 }
+
+#[test]
+fn the_mkfp_prediction_study_ticks_without_allocating() {
+    // Three kfp predictors (the time-varying filter, N = 8, with free response, step response
+    // and G_f every sample) on the ctf plant of section 4.2.4.
+    allocations_per_counted_ticks("fig4_3.toml", false);
+}
+
+#[test]
+fn the_steady_state_kfp_ticks_without_allocating_either() {
+    // adaptive = false: the Riccati solution at the first tick (in the warm-up), then the fixed
+    // gain.
+    let steady = |text: String| {
+        let edited = text.replace("n2 = 13 }", "n2 = 13, adaptive = false }");
+        assert_ne!(edited, text, "fig4_3.toml changed");
+        edited
+    };
+    let engine = allocations_per_counted_ticks_of("fig4_3.toml", false, steady);
+    let gain = engine.pool.data(engine.pool.id("kfp_r120.gain").unwrap());
+    assert!(gain.iter().all(|g| g.is_finite()) && gain[gain.len() - 1] > 0.0, "{gain:?}");
+}

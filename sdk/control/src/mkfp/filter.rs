@@ -136,10 +136,17 @@ impl Mkfp {
         true
     }
 
-    /// Replace state and covariance (e.g. from saved state). Lengths must be N and N².
+    /// Replace state and covariance. Lengths must be N and N².
     pub fn set_state(&mut self, x: &[f64], p: &[f64]) {
         self.x.copy_from_slice(x);
         self.p.copy_from_slice(p);
+    }
+
+    /// Replace state, covariance and gain (e.g. from saved state, where the gain may be the
+    /// steady-state one). Lengths must be N, N² and N.
+    pub fn restore(&mut self, x: &[f64], p: &[f64], gain: &[f64]) {
+        self.set_state(x, p);
+        self.gain.copy_from_slice(gain);
     }
 
     /// One step of the time-varying filter with the input u(t) = U(t−1), the measured

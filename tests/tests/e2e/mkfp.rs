@@ -1,0 +1,216 @@
+//! The MKFP's open-loop prediction study of thesis section 4.2.4 (configs/fig4_3.toml,
+//! fig4_4.toml: the `ctf` plant of eq. 4.2.34 with the disturbance and noise of eq. 4.2.36, three
+//! `kfp` predictors), run through the study module and the `multicon study prediction` command,
+//! against the thesis's conclusions and against the optimal predictor's error variance computed
+//! independently (scipy, sdk/control/tests/reference/make_mkfp_reference.py).
+//!
+//! Values measured on the shipped configs are quoted in the comments (`--nocapture` prints them).
+
+use multicon::study::prediction::{self, PredictionOptions, PredictionStudy};
+use multicon_tests::{Csv, multicon_bin, workspace_root};
+use std::process::Command;
+use std::time::Duration;
+
+#[allow(dead_code, clippy::approx_constant, clippy::excessive_precision)]
+mod reference {
+    include!("../../../sdk/control/tests/reference/mkfp_reference_data.rs");
+}
+
+const PREDICTORS: [&str; 3] = ["kfp_r2_4", "kfp_r120", "kfp_r6000"];
+
+fn study(config: &str, options: PredictionOptions) -> PredictionStudy {
+    let path = workspace_root().join("configs").join(config);
+    let s = prediction::run(&path, &options).unwrap_or_else(|e| panic!("{config}: {e}"));
+    println!("{}", s.table());
+    s
+}
+
+fn var(s: &PredictionStudy, predictor: &str, delay: usize) -> f64 {
+    s.row(predictor, delay).unwrap_or_else(|| panic!("no row {predictor} at {delay}")).variance
+}
+
+#[test]
+fn the_variance_against_the_model_delay_has_the_shape_of_fig_4_6() {
+    let s = study(
+        "fig4_3.toml",
+        PredictionOptions {
+            delays: Some((1..=12).collect()),
+            reference: Some("y_process".into()),
+            ..Default::default()
+        },
+    );
+    assert_eq!(s.process_delay, 6, "from the plant's model z^-7 b/(1 + a z^-1)");
+    assert!(s.input_known);
+    assert_eq!(s.rows.len(), 36);
+    // "The variance is least when both R2/R1 and d^ are set to the correct values" (0.639).
+    let best = s.best().unwrap();
+    assert_eq!((best.predictor.as_str(), best.delay), ("kfp_r120", 6));
+    // Measured (variance against y_process(t+7)):
+    //   d^ = 1:  4.37 / 3.74 / 3.15      (2.4 / 120 / 6000)
+    //   d^ = 6:  2.02 / 0.639 / 1.47
+    //   d^ = 12: 13.8 / 7.52 / 4.49
+    // "As d^ departs from d, a large R2/R1 is necessary to reduce the variance": with the delay
+    // 4 or more samples wrong either way, 6000 < 120 < 2.4 ...
+    for d in [1, 2, 10, 11, 12] {
+        let (low, right, high) = (var(&s, "kfp_r2_4", d), var(&s, "kfp_r120", d), var(&s, "kfp_r6000", d));
+        assert!(high < right && right < low, "d^ = {d}: {low} / {right} / {high}");
+    }
+    // ... but not for a small mismatch: within 2 samples of d the process's own ratio 120 stays
+    // best (0.80 against 1.52 at d^ = 5, 1.49 against 1.85 at d^ = 8). The thesis's statement
+    // holds only beyond that (d^ = 3 and 9 are near the crossing).
+    for d in [4, 5, 7, 8] {
+        assert!(var(&s, "kfp_r120", d) < var(&s, "kfp_r6000", d), "d^ = {d}");
+    }
+    // "The performance is worse when the delay is overestimated" (Figs. 4.5a, b: small and
+    // correct ratios): 5 samples over (d^ = 11) against 5 under (d^ = 1): 11.4 vs 4.37, 5.57 vs
+    // 3.74. At R2/R1 = 6000 the two are alike (3.60 vs 3.15).
+    for p in ["kfp_r2_4", "kfp_r120"] {
+        assert!(var(&s, p, 11) > 1.25 * var(&s, p, 1), "{p}");
+    }
+    // The larger R2/R1, the flatter the curve: the spread over d^ = 1..12 is 11.8, 6.9, 3.0.
+    let spread = |p: &str| {
+        let v: Vec<f64> = (1..=12).map(|d| var(&s, p, d)).collect();
+        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    assert!(spread("kfp_r6000") < spread("kfp_r120") && spread("kfp_r120") < spread("kfp_r2_4"));
+    // Offset-free prediction: the mean error is a small fraction of its spread (at most 0.06 of
+    // the standard deviation here; a predictor without x0 would be off by the drift, several
+    // standard deviations).
+    for r in &s.rows {
+        assert!(r.mean.abs() < 0.15 * r.variance.sqrt(), "{r:?}");
+    }
+}
+
+#[test]
+fn without_mismatch_the_measured_variances_are_the_optimal_predictors() {
+    // The error variance of Ŷ(t+7|t) of a steady filter with gain L on the true process, from
+    // its filtering-error Lyapunov equation (scipy); the study's runs use the time-varying
+    // filter, converged after the skipped tenth.
+    let long = Duration::from_secs(200_000); // 40 000 samples
+    let options = |reference: Option<&str>| PredictionOptions {
+        delays: Some(vec![6]),
+        reference: reference.map(str::to_string),
+        until: Some(long),
+        ..Default::default()
+    };
+    let clean = study("fig4_3.toml", options(Some("y_process")));
+    let measured = study("fig4_3.toml", options(None));
+    assert_eq!(reference::PREDICTION.len(), 3);
+    for (case, p) in reference::PREDICTION.iter().zip(PREDICTORS) {
+        let row = clean.row(p, 6).unwrap();
+        assert_eq!((row.r1, row.r2), (case.r1, case.r2), "{p} is the case {}", case.name);
+        // Relative standard deviation of this variance estimate over 36 000 samples, measured on
+        // 12 seeds of a NumPy simulation of the same process (whose mean over the seeds matches
+        // the theory to 0.5 %): 1 %, 1.5 %, 2.4 % (the slow filter of R2/R1 = 6000 leaves a
+        // slowly varying error). The shipped seeds give +1.7 %, +5.3 %, +7.6 % (one realisation:
+        // the three errors are strongly correlated); the predictions themselves equal an
+        // independent NumPy filter run on this run's data to 1e-13. Five standard deviations;
+        // an error of alignment (Y(t+d) for Y(t+d+1)) or of model would be tens of percent.
+        let tolerance = [0.05, 0.08, 0.12][PREDICTORS.iter().position(|q| *q == p).unwrap()];
+        let ratio = row.variance / case.variance;
+        println!("{p}: measured {:.4}, optimal theory {:.4} (ratio {ratio:.4})", row.variance, case.variance);
+        assert!((ratio - 1.0).abs() < tolerance, "{p}: {} vs {}", row.variance, case.variance);
+        // Against the measurement, η2(t+7) is independent of the prediction: + R2 = 0.3. The
+        // same runs, so only η2's own sample variance differs (2 % of 0.3).
+        let with_noise = measured.row(p, 6).unwrap().variance;
+        assert!((with_noise - row.variance - case.r2_true).abs() < 0.03, "{p}: {with_noise} vs {} + 0.3", row.variance);
+    }
+}
+
+#[test]
+fn with_the_delay_underestimated_a_small_ratio_tracks_and_a_large_one_pseudo_predicts() {
+    // Fig. 4.4 (d = 6, d^ = 1): "with small R2/R1 ... or the correct R2/R1 the prediction tracks
+    // the process output very closely ... with a large R2/R1 the MKFP 'averages' out the error:
+    // the 1 step ahead prediction resembles the 6 step ahead prediction".
+    let reference = Some("y_process".to_string());
+    // What it nominally predicts, y(t + d^ + 1): 1.13 / 1.22 / 2.45.
+    let nominal = study(
+        "fig4_4.toml",
+        PredictionOptions { process_delay: Some(1), reference: reference.clone(), ..Default::default() },
+    );
+    // What the process does, y(t + d + 1): 4.37 / 3.74 / 3.15.
+    let actual = study("fig4_4.toml", PredictionOptions { reference, ..Default::default() });
+    let (n, a) = (|p| var(&nominal, p, 1), |p| var(&actual, p, 1));
+    assert!(n("kfp_r2_4") < n("kfp_r120") && n("kfp_r120") < n("kfp_r6000"));
+    assert!(a("kfp_r6000") < a("kfp_r120") && a("kfp_r120") < a("kfp_r2_4"));
+}
+
+fn multicon(args: &[&str]) -> std::process::Output {
+    Command::new(multicon_bin()).args(args).current_dir(workspace_root()).env_remove("RUST_LOG").output().unwrap()
+}
+
+#[test]
+fn the_study_command_tabulates_and_writes_csv_and_only_the_ratio_matters() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv_path = dir.path().join("study.csv");
+    let out = multicon(&[
+        "study",
+        "prediction",
+        "configs/fig4_4.toml",
+        "--delays",
+        "1,6",
+        "--ratios",
+        "120",
+        "--until",
+        "20000s",
+        "--csv",
+        csv_path.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("process delay d = 6") && stdout.contains("least variance"), "{stdout}");
+    let text = std::fs::read_to_string(&csv_path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("predictor,delay,r1,r2,ratio,samples,mean,variance"));
+    // The predictor's name, then numbers.
+    let rows: Vec<(String, Vec<f64>)> = lines
+        .map(|l| {
+            let (name, rest) = l.split_once(',').unwrap();
+            (name.to_string(), rest.split(',').map(|v| v.parse().unwrap()).collect())
+        })
+        .collect();
+    assert_eq!(rows.len(), 6, "3 predictors x 2 delays");
+    assert_eq!(rows.iter().map(|r| r.0.as_str()).collect::<Vec<_>>()[..3], PREDICTORS);
+    // Every predictor at R2/R1 = 120: kfp_r2_4 and kfp_r120 (R2 = 0.3, R1 = 0.0025) are the same
+    // filter, kfp_r6000 (R2 = 15, R1 = 0.125) differs only in its first samples (P0 relative to
+    // R), which the skip leaves out: the ratio alone sets the steady filter (section 4.2.2).
+    let (ratio, variance): (Vec<f64>, Vec<f64>) = rows.iter().map(|(_, v)| (v[3], v[6])).unzip();
+    assert!(ratio.iter().all(|r| (r - 120.0).abs() < 1e-9), "{ratio:?}");
+    for pair in variance.chunks(3) {
+        assert_eq!(pair[0], pair[1]);
+        assert!((pair[2] / pair[0] - 1.0).abs() < 1e-6, "{pair:?}");
+    }
+    // Wrong requests are refused with the reason.
+    let out = multicon(&["study", "prediction", "configs/fig4_4.toml", "--predictor", "nosuch"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no kfp instance 'nosuch'"));
+    let out = multicon(&["study", "prediction", "configs/fig4_4.toml", "--delays", "5..2"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("empty"));
+    let out = multicon(&["study", "prediction", "configs/fig2_8.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no kfp instance"));
+}
+
+#[test]
+fn the_shipped_configs_run_and_record_the_three_predictions() {
+    let dir = tempfile::tempdir().unwrap();
+    for config in ["fig4_3", "fig4_4"] {
+        let csv_path = dir.path().join(format!("{config}.csv"));
+        let out = multicon(&[
+            "run",
+            &format!("configs/{config}.toml"),
+            "--until",
+            "2000s",
+            "--csv",
+            csv_path.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{config}: {}", String::from_utf8_lossy(&out.stderr));
+        let csv = Csv::read(&csv_path);
+        assert_eq!(csv.header, ["t", "U", "y", "y_process", "kfp_r2_4.y_pred", "kfp_r120.y_pred", "kfp_r6000.y_pred"]);
+        assert_eq!(csv.rows.len(), 400);
+        // The input: steps of 10 with a PRBS of magnitude one.
+        let u = csv.column("U");
+        assert!(u.iter().all(|v| [-1.0, 1.0, 9.0, 11.0].contains(v)), "{config}");
+    }
+}
