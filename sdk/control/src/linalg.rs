@@ -136,36 +136,36 @@ pub(crate) fn max_abs(a: &[f64]) -> f64 {
 /// has a lower order than B) is known exactly.
 pub(crate) fn is_positive_semidefinite(a: &[f64], scratch: &mut [f64], n: usize, tol: f64) -> bool {
     let scale = (0..n).map(|i| a[i * n + i]).fold(0.0, f64::max);
-    if !(scale.is_finite() && a[..n * n].iter().all(|v| v.is_finite())) {
+    if !scale.is_finite() {
         return false;
     }
     let (zero, off_zero) = (tol * scale, tol.sqrt() * scale);
     let l = &mut scratch[..n * n];
     for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= l[j * n + k] * l[j * n + k];
-        }
-        if d < -zero {
+        let (done, rest) = l.split_at_mut(j * n + j);
+        let lj = &done[j * n..j * n + j];
+        let d = a[j * n + j] - dot(lj, lj);
+        // Written so that NaN fails every test.
+        if !(d >= -zero) {
             return false;
         }
         let pivot = if d > zero { d.sqrt() } else { 0.0 };
-        l[j * n + j] = pivot;
+        rest[0] = pivot;
+        let inv = if pivot > 0.0 { 1.0 / pivot } else { 0.0 };
         for i in j + 1..n {
-            let mut c = a[i * n + j];
-            for k in 0..j {
-                c -= l[i * n + k] * l[j * n + k];
-            }
-            if pivot > 0.0 {
-                l[i * n + j] = c / pivot;
-            } else if c.abs() > off_zero {
+            let li = &rest[(i - j) * n - j..(i - j) * n - j + j];
+            let c = a[i * n + j] - dot(li, lj);
+            if pivot == 0.0 && !(c.abs() <= off_zero) {
                 return false;
-            } else {
-                l[i * n + j] = 0.0;
             }
+            rest[(i - j) * n] = c * inv;
         }
     }
     true
+}
+
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// The `n × n` identity, written into `a`.

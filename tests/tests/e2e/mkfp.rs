@@ -214,3 +214,58 @@ fn the_shipped_configs_run_and_record_the_three_predictions() {
         assert!(u.iter().all(|v| [-1.0, 1.0, 9.0, 11.0].contains(v)), "{config}");
     }
 }
+
+/// The steady-state predictor's G_f reaches the viewer as a transfer function at the start and
+/// again when the schedule raises R2/R1 from 120 to 6000: unit gain, poles inside the unit
+/// circle moving towards 1 (0.78 ± 0.17j, then 0.905 ± 0.058j), and the Bode plot python-control
+/// computes from the logged coefficients.
+#[test]
+fn the_residual_filter_reaches_the_viewer_when_r2_r1_changes() {
+    use crate::rerun::{dump, numbers, rows, verify};
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = std::fs::read_to_string(workspace_root().join("configs/fig4_3.toml")).unwrap();
+    let steady = shipped.replace("n2 = 13 }", "n2 = 13, adaptive = false }");
+    let historian = steady.find("[[historian]]").unwrap();
+    let rrd = dir.path().join("fig4_3.rrd");
+    let config = format!(
+        "{}[[schedule]]\nat = \"500s\"\nset = {{ \"kfp_r120.r1\" = 0.00005 }}\n\n[rerun]\nsave = \"{}\"\n",
+        &steady[..historian],
+        rrd.display()
+    );
+    multicon_tests::run_recorded(
+        &config,
+        dir.path(),
+        multicon::wiring::ClockKind::Simulated,
+        Duration::from_secs(1000),
+    );
+    verify(&rrd);
+    let d = dump(&rrd);
+    let logged = rows(&d, "/main/kfp_r120/gf");
+    let times: Vec<f64> = logged.iter().map(|r| r["time"].as_f64().unwrap()).collect();
+    assert_eq!(times, [0.0, 500.0], "at the start and at the change only (the steady filter is constant)");
+    for row in logged {
+        let (num, den) = (numbers(&row["num"]), numbers(&row["den"]));
+        let g1 = num.iter().sum::<f64>() / den.iter().sum::<f64>();
+        assert!((g1 - 1.0).abs() < 1e-9, "G_f(1) = {g1}");
+    }
+    let pz = rows(&d, "/main/kfp_r120/gf/pole_zero");
+    let largest: Vec<f64> = pz
+        .iter()
+        .map(|r| {
+            let (re, im) = (numbers(&r["poles_re"]), numbers(&r["poles_im"]));
+            re.iter().zip(&im).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max)
+        })
+        .collect();
+    assert!(largest[0] < largest[1] && largest[1] < 1.0, "{largest:?}");
+    assert!((largest[0] - 0.7797f64.hypot(0.1678)).abs() < 1e-3 && (largest[1] - 0.9052f64.hypot(0.0578)).abs() < 1e-3);
+    let worst: serde_json::Value = serde_json::from_str(&multicon_tests::rrd_tool(&[
+        "python-control",
+        rrd.to_str().unwrap(),
+        "/main/kfp_r120/gf",
+    ]))
+    .unwrap();
+    assert_eq!(worst["compared"], 2);
+    for what in ["magnitude", "phase"] {
+        assert!(worst[what].as_f64().unwrap() < 1e-9, "{what} differs from python-control by {}", worst[what]);
+    }
+}

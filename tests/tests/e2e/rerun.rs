@@ -71,7 +71,7 @@ save = "{rrd}"
     )
 }
 
-fn dump(rrd: &Path) -> Value {
+pub(crate) fn dump(rrd: &Path) -> Value {
     serde_json::from_str(&rrd_tool(&["dump", rrd.to_str().unwrap()])).expect("rrd.py dump gives JSON")
 }
 
@@ -79,11 +79,11 @@ fn entity<'a>(d: &'a Value, path: &str) -> &'a Value {
     d["entities"].get(path).unwrap_or_else(|| panic!("no entity {path}"))
 }
 
-fn rows<'a>(d: &'a Value, path: &str) -> &'a Vec<Value> {
+pub(crate) fn rows<'a>(d: &'a Value, path: &str) -> &'a Vec<Value> {
     entity(d, path)["rows"].as_array().expect("rows")
 }
 
-fn numbers(v: &Value) -> Vec<f64> {
+pub(crate) fn numbers(v: &Value) -> Vec<f64> {
     v.as_array().unwrap_or_else(|| panic!("not a list: {v}")).iter().map(|x| x.as_f64().expect("number")).collect()
 }
 
@@ -102,7 +102,7 @@ fn dropped(d: &Value) -> usize {
     column(d, "/run/recorder/dropped", "Scalars:scalars").iter().map(|v| v[0] as usize).max().expect("a drop count")
 }
 
-fn verify(rrd: &Path) {
+pub(crate) fn verify(rrd: &Path) {
     let out = rerun_cli(&["rrd", "verify", rrd.to_str().unwrap()]);
     assert!(out.status.success(), "rerun rrd verify: {}", String::from_utf8_lossy(&out.stderr));
 }

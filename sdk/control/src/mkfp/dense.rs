@@ -67,21 +67,32 @@ impl DenseMkfp {
         &self.gain
     }
 
+    /// M = Φ P Φᵀ + Ξ R1 Ξᵀ (eq. 4.2.8) with Φ rebuilt from `model` and dense products; the
+    /// result in [`DenseMkfp::prior_covariance`].
+    pub fn covariance_time_update(&mut self, model: &MkfpModel, r1: f64) {
+        let n = self.n;
+        model.dense_phi(&mut self.phi);
+        linalg::mul(&self.phi, &self.p, &mut self.t, n, n, n);
+        linalg::mul_nt(&self.t, &self.phi, &mut self.m, n, n, n);
+        self.m[0] += r1;
+    }
+
+    /// M of the last time update.
+    pub fn prior_covariance(&self) -> &[f64] {
+        &self.m
+    }
+
     /// One step with `model` (whose N must match): Φ and Λ rebuilt from it, then eqs.
     /// 4.2.7–4.2.8 and 4.2.4–4.2.6 with dense products.
     pub fn step(&mut self, model: &MkfpModel, u: f64, v: f64, y: f64, r1: f64, r2: f64) -> Result<(), MkfpFault> {
         let n = self.n;
-        model.dense_phi(&mut self.phi);
+        self.covariance_time_update(model, r1);
         model.dense_inputs(&mut self.lambda_u, &mut self.lambda_v);
         // X̄ = Φ X̂ + Λ u.
         linalg::mul(&self.phi, &self.x, &mut self.prior, n, n, 1);
         for i in 0..n {
             self.prior[i] += self.lambda_u[i] * u + self.lambda_v[i] * v;
         }
-        // M = Φ P Φᵀ + Ξ R1 Ξᵀ (Ξ = e0).
-        linalg::mul(&self.phi, &self.p, &mut self.t, n, n, n);
-        linalg::mul_nt(&self.t, &self.phi, &mut self.m, n, n, n);
-        self.m[0] += r1;
         // L = M Hᵀ / (H M Hᵀ + R2).
         linalg::mul(&self.h, &self.m, &mut self.hm, 1, n, n);
         let s: f64 = self.hm.iter().zip(&self.h).map(|(a, b)| a * b).sum::<f64>() + r2;

@@ -64,6 +64,8 @@ pub struct Mkfp {
     chol: Vec<f64>,
     /// L(t), or the steady-state gain.
     gain: Vec<f64>,
+    /// The gain of a step not yet kept.
+    candidate_gain: Vec<f64>,
     innovation: f64,
 }
 
@@ -80,6 +82,7 @@ impl Mkfp {
             w: vec![0.0; n * n],
             chol: vec![0.0; n * n],
             gain: vec![0.0; n],
+            candidate_gain: vec![0.0; n],
             innovation: 0.0,
         };
         f.reset_covariance(p0);
@@ -161,25 +164,34 @@ impl Mkfp {
         if !(s > 0.0 && s.is_finite()) {
             return Err(MkfpFault::CovarianceNotPositiveDefinite);
         }
-        // P = M − m mᵀ/s with m = M Hᵀ, into w; upper triangle mirrored (exactly symmetric).
+        // L = M Hᵀ/s (the column l of M, which is its row l); P = M − L (H M) into w, the upper
+        // triangle mirrored (exactly symmetric).
+        let inv_s = 1.0 / s;
+        let (m, candidate) = (&self.m, &mut self.candidate_gain);
+        let m_l = &m[l * big_n..(l + 1) * big_n];
+        for (g, &ml) in candidate.iter_mut().zip(m_l) {
+            *g = ml * inv_s;
+        }
         for i in 0..big_n {
-            let mi = self.m[i * big_n + l];
+            let gi = candidate[i];
+            let (mi, wi) = (&m[i * big_n..(i + 1) * big_n], &mut self.w[i * big_n..(i + 1) * big_n]);
             for j in i..big_n {
-                let v = self.m[i * big_n + j] - mi * self.m[j * big_n + l] / s;
-                self.w[i * big_n + j] = v;
-                self.w[j * big_n + i] = v;
+                wi[j] = mi[j] - gi * m_l[j];
+            }
+        }
+        for i in 0..big_n {
+            for j in 0..i {
+                self.w[i * big_n + j] = self.w[j * big_n + i];
             }
         }
         if !linalg::is_positive_semidefinite(&self.w, &mut self.chol, big_n, PSD_TOLERANCE) {
             return Err(MkfpFault::CovarianceNotPositiveDefinite);
         }
         let omega = y - self.prior[l];
-        if !self.candidate_state_ok(omega, |i, m| m[i * big_n + l] / s) {
+        if !self.candidate_state_ok(omega, &self.candidate_gain) {
             return Err(MkfpFault::NonFiniteState);
         }
-        for i in 0..big_n {
-            self.gain[i] = self.m[i * big_n + l] / s;
-        }
+        std::mem::swap(&mut self.gain, &mut self.candidate_gain);
         self.commit(omega);
         std::mem::swap(&mut self.p, &mut self.w);
         Ok(())
@@ -192,16 +204,16 @@ impl Mkfp {
         self.prior.copy_from_slice(&self.x);
         self.model.advance(&mut self.prior, u, v);
         let omega = y - self.prior[l];
-        if !self.candidate_state_ok(omega, |i, _| self.gain[i]) {
+        if !self.candidate_state_ok(omega, &self.gain) {
             return Err(MkfpFault::NonFiniteState);
         }
         self.commit(omega);
         Ok(())
     }
 
-    /// Whether X̄ + L ω is finite, L's entries given by `gain(i, M)`.
-    fn candidate_state_ok(&self, omega: f64, gain: impl Fn(usize, &[f64]) -> f64) -> bool {
-        omega.is_finite() && self.prior.iter().enumerate().all(|(i, &xb)| (xb + gain(i, &self.m) * omega).is_finite())
+    /// Whether X̄ + L ω is finite.
+    fn candidate_state_ok(&self, omega: f64, gain: &[f64]) -> bool {
+        omega.is_finite() && self.prior.iter().zip(gain).all(|(&xb, &g)| (xb + g * omega).is_finite())
     }
 
     /// X̂ = X̄ + L ω with the gain now in `self.gain`.

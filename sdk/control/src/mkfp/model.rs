@@ -153,11 +153,19 @@ impl MkfpModel {
         // w = Φ p, by rows: row s of Φ p combines the rows of p that row s of Φ names.
         let row = |i: usize| i * big_n..(i + 1) * big_n;
         w[row(0)].copy_from_slice(&p[row(0)]);
+        let (p0, pn) = (&p[row(0)], &p[row(n)]);
         for i in 1..=n {
             let (xi, a) = (self.xi[i - 1], self.a[n - i]);
-            for j in 0..big_n {
-                let prev = if i >= 2 { p[(i - 1) * big_n + j] } else { 0.0 };
-                w[i * big_n + j] = xi * p[j] + prev - a * p[n * big_n + j];
+            let wi = &mut w[row(i)];
+            if i >= 2 {
+                let prev = &p[row(i - 1)];
+                for (((w, &x0), &xn), &xp) in wi.iter_mut().zip(p0).zip(pn).zip(prev) {
+                    *w = xi * x0 + xp - a * xn;
+                }
+            } else {
+                for ((w, &x0), &xn) in wi.iter_mut().zip(p0).zip(pn) {
+                    *w = xi * x0 - a * xn;
+                }
             }
         }
         w[(n + 1) * big_n..big_n * big_n].copy_from_slice(&p[n * big_n..(big_n - 1) * big_n]);
@@ -170,9 +178,11 @@ impl MkfpModel {
             if r == 0 {
                 mr[0] = w0;
             }
-            for i in 1.max(r)..=n {
-                let prev = if i >= 2 { wr[i - 1] } else { 0.0 };
-                mr[i] = self.xi[i - 1] * w0 + prev - self.a[n - i] * wn;
+            if r <= 1 {
+                mr[1] = self.xi[0] * w0 - self.a[n - 1] * wn;
+            }
+            for i in 2.max(r)..=n {
+                mr[i] = self.xi[i - 1] * w0 + wr[i - 1] - self.a[n - i] * wn;
             }
             let from = (n + 1).max(r);
             mr[from..big_n].copy_from_slice(&wr[from - 1..big_n - 1]);
