@@ -73,7 +73,7 @@ fn the_variance_against_the_model_delay_has_the_shape_of_fig_4_6() {
         v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
     };
     assert!(spread("kfp_r6000") < spread("kfp_r120") && spread("kfp_r120") < spread("kfp_r2_4"));
-    // Offset-free prediction: the mean error is a small fraction of its spread (at most 0.06 of
+    // Offset-free prediction: the mean error is a small fraction of its spread (at most 0.07 of
     // the standard deviation here; a predictor without x0 would be off by the drift, several
     // standard deviations).
     for r in &s.rows {
