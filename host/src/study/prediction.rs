@@ -296,7 +296,7 @@ fn wire(system: &System, options: &PredictionOptions) -> Result<Vec<Wired>, Stri
     for (li, l) in system.loops.iter().enumerate() {
         for task in &l.tasks {
             let inst = &task.instance;
-            let named = options.predictors.iter().any(|p| *p == inst.name);
+            let named = options.predictors.contains(&inst.name);
             if !(named || options.predictors.is_empty() && inst.library.name == "kfp") {
                 continue;
             }
