@@ -12,7 +12,7 @@
 //! - "Phi P Phi^T": the covariance time update alone, the product the structure saves.
 //!
 //! `cargo bench -p multicon-act-kfp --bench kfp_step`. Criterion prints its estimates; the table
-//! at the end times each Rust part again (median of batches) next to NumPy's best of 7.
+//! at the end times each Rust part again (best of 40 batches) next to NumPy's best of 15.
 
 use criterion::{Criterion, criterion_group};
 use multicon_act_kfp::Kfp;
@@ -137,21 +137,20 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-/// Median seconds per call of `f` over 15 batches of 20 000.
+/// Seconds per call of `f`: the best of 40 batches of 5 000, as NumPy's side takes the best of
+/// its repeats (on a shared machine the best batch is the one least disturbed).
 fn per_step(mut f: impl FnMut(usize)) -> f64 {
     let mut k = 0;
-    let mut batches: Vec<f64> = (0..15)
+    (0..40)
         .map(|_| {
             let start = Instant::now();
-            for _ in 0..20_000 {
+            for _ in 0..5_000 {
                 k += 1;
                 f(k);
             }
-            start.elapsed().as_secs_f64() / 20_000.0
+            start.elapsed().as_secs_f64() / 5_000.0
         })
-        .collect();
-    batches.sort_by(f64::total_cmp);
-    batches[7]
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// NumPy's seconds per step for each case and part, from the script.

@@ -99,7 +99,7 @@ class Kfp:
         return y_free, step, omega, f, c_prime
 
 
-def per_step(fn, number=2000, repeat=7):
+def per_step(fn, number=500, repeat=15):
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number
 
 
