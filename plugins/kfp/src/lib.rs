@@ -39,7 +39,9 @@ const PORTS: &[PortSpec] = &[
     PortSpec::input("y", Shape::scalar()).describe("measured process output y(t)"),
     PortSpec::input("a", Shape::vector(0)).describe("A's coefficients [a1..a_na] (rls.a, or a [variables] entry)"),
     PortSpec::input("b", Shape::vector(0)).describe("B's coefficients [b1..b_nb] (rls.b, or a [variables] entry)"),
-    PortSpec::input("v", Shape::scalar()).describe("measured disturbance v(t) (used when nc > 0 and feedforward)"),
+    PortSpec::input("v", Shape::scalar()).describe(
+        "measured disturbance as rls reads it: A y = z^-d B u + z^-dv C v (used when nc > 0 and feedforward)",
+    ),
     PortSpec::input("c", Shape::vector(0))
         .describe("the disturbance's polynomial [c1..c_nc] (one ignored number when nc = 0)"),
     PortSpec::input("estimator_fault", Shape::flag())
