@@ -15,6 +15,7 @@
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
 //! - [`chart`]: line charts of (x, y) series as PNG (plotters), for reports.
 //! - [`reproduce`]: the thesis's figures and claims, run, judged and drawn as a report.
+//! - [`study`]: a config run several times with parameters varied, reduced to a table.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -40,6 +41,7 @@ pub mod recorder;
 pub mod reproduce;
 pub mod schedule;
 pub mod stats;
+pub mod study;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -16,6 +16,8 @@
 //!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 //! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
+//! * [`riccati`] — the discrete algebraic Riccati equation (doubling algorithm, checked answer).
+//! * [`mkfp`] — the Modified Kalman Filter Predictor: model, filter, innovations model, G_f.
 
 #![forbid(unsafe_code)]
 
@@ -26,12 +28,15 @@ mod diophantine;
 mod error;
 pub mod estimation;
 mod filter;
+mod linalg;
 mod margins;
+pub mod mkfp;
 mod noise;
 pub mod performance;
 pub mod poly;
 mod projection;
 mod response;
+pub mod riccati;
 mod tf;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
@@ -44,4 +49,5 @@ pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
 pub use projection::{DeadZone, Guard, ProjectionEstimator, Update, dead_zone_for_fractional_error};
 pub use response::step_response;
+pub use riccati::{Dare, solve_dare};
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};

@@ -16,6 +16,7 @@ mod estimation;
 mod faults;
 mod reproduce;
 mod rac;
+mod mkfp;
 mod rerun;
 mod scenarios;
 mod serial_config;
