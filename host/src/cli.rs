@@ -1,5 +1,6 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
+//! the operator's `console` (see `console`),
 //! and `emulate csth`, a process I/O device on a serial line (see `io::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
@@ -70,6 +71,9 @@ enum Command {
     /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
     #[command(flatten)]
     Operator(crate::net::operator::OperatorCommand),
+    /// The operator's console: a terminal screen of running hosts' loops, instances, values and
+    /// trends, where parameters are edited and loops switched (docs/console.md).
+    Console(crate::console::ConsoleArgs),
     /// Emulate a process I/O device: a Modbus RTU slave on a serial port or pseudo-terminal
     /// (docs/serial.md).
     #[command(subcommand)]
@@ -128,6 +132,7 @@ pub fn main() -> ExitCode {
         Command::Analyze { config, open_loop, at, bode, path } => analyze(&config, &open_loop, at, bode, &path),
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
+        Command::Console(args) => crate::console::run(args),
         Command::Emulate(command) => crate::io::command::run(command),
     }
 }

@@ -348,6 +348,11 @@ impl Engine {
         self.stop_requested = true;
     }
 
+    /// What loop `li` has done so far: ticks, overruns, execution time and lateness.
+    pub fn loop_report(&self, li: usize) -> &LoopReport {
+        &self.loops[li].report
+    }
+
     /// The mode of loop `li`.
     pub fn loop_mode(&self, li: usize) -> Mode {
         self.loops[li].mode

@@ -13,6 +13,7 @@
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
+//! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -20,6 +21,7 @@
 pub mod analysis;
 pub mod cli;
 pub mod config;
+pub mod console;
 pub mod diag;
 pub mod duration;
 pub mod engine;

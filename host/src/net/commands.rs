@@ -3,7 +3,10 @@
 //! whole by the next tick.
 
 use super::keys::KeySpace;
-use super::protocol::{Assignment, Command, HostInfo, LoopState, PROTOCOL_VERSION, Reply, Request, VariableInfo};
+use super::protocol::{
+    Assignment, Command, HostInfo, LoopState, LoopTiming, PROTOCOL_VERSION, PortInfo, Reply, Request, TaskPorts,
+    VariableInfo,
+};
 use crate::engine::{Engine, ParamChange};
 use crate::pool::Writer;
 use multicon_sdk::{Mode, Role};
@@ -66,10 +69,45 @@ fn host_info(engine: &Engine, keys: &KeySpace, host: &str) -> HostInfo {
             name: l.name.clone(),
             period: l.period.as_secs_f64(),
             mode: engine.loop_mode(i).name().into(),
+            timing: Some(loop_timing(engine.loop_report(i), !info.simulated)),
         })
         .collect();
     let instances = info.loops.iter().flat_map(|l| l.tasks.iter().map(|t| t.instance.clone())).collect();
-    HostInfo { system: keys.system().into(), host: host.into(), paused: engine.is_paused(), loops, instances }
+    let tasks = info
+        .loops
+        .iter()
+        .flat_map(|l| {
+            l.tasks.iter().map(|t| TaskPorts {
+                instance: t.instance.clone(),
+                plugin: t.plugin.clone(),
+                loop_name: l.name.clone(),
+                ports: t
+                    .ports
+                    .iter()
+                    .map(|(name, role, var)| PortInfo {
+                        name: name.clone(),
+                        role: role.name().into(),
+                        variable: engine.pool.get(*var).name.clone(),
+                    })
+                    .collect(),
+            })
+        })
+        .collect();
+    HostInfo { system: keys.system().into(), host: host.into(), paused: engine.is_paused(), loops, instances, tasks }
+}
+
+fn loop_timing(report: &crate::engine::LoopReport, realtime: bool) -> LoopTiming {
+    let late = |q: f64| if realtime { report.lateness.quantile(q) } else { 0 };
+    LoopTiming {
+        ticks: report.ticks,
+        overruns: report.overruns,
+        exec_p50_ns: report.exec.quantile(0.5),
+        exec_p99_ns: report.exec.quantile(0.99),
+        exec_max_ns: report.exec.max,
+        late_p99_ns: late(0.99),
+        late_max_ns: late(1.0),
+        realtime,
+    }
 }
 
 fn variables(engine: &Engine, keys: &KeySpace) -> Vec<VariableInfo> {

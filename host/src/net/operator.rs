@@ -86,20 +86,33 @@ pub enum ModeArg {
 pub struct Target {
     /// A Zenoh endpoint of a host (or router) to connect to; repeat for several.
     #[arg(long, value_name = "ENDPOINT", default_value = DEFAULT_ENDPOINT)]
-    connect: Vec<String>,
+    pub connect: Vec<String>,
     /// The key prefix the hosts use.
     #[arg(long, default_value = keys::DEFAULT_PREFIX)]
-    prefix: String,
+    pub prefix: String,
     /// Only this system (default: any).
     #[arg(long)]
-    system: Option<String>,
+    pub system: Option<String>,
     /// Only this host (default: the one that answers; for mode and set, the one that runs the
     /// loop or instance).
     #[arg(long)]
-    host: Option<String>,
+    pub host: Option<String>,
     /// How long to wait for answers.
     #[arg(long, default_value = "3s", value_parser = parse_duration)]
-    timeout: Duration,
+    pub timeout: Duration,
+}
+
+impl Target {
+    /// The default endpoint, prefix and time-out, any system and host.
+    pub fn at(endpoint: &str) -> Target {
+        Target {
+            connect: vec![endpoint.into()],
+            prefix: keys::DEFAULT_PREFIX.into(),
+            system: None,
+            host: None,
+            timeout: Duration::from_secs(3),
+        }
+    }
 }
 
 pub fn run(command: OperatorCommand) -> ExitCode {
@@ -157,13 +170,18 @@ fn pairs(words: &[String]) -> Result<Vec<Assignment>, String> {
     Ok(words.chunks(2).map(|p| Assignment { param: p[0].clone(), value: p[1].clone() }).collect())
 }
 
-struct Client {
+/// A Zenoh client session to running hosts, and the requests the operator commands make.
+pub struct Client {
     session: zenoh::Session,
     target: Target,
+    /// Drop warnings (malformed replies) instead of printing them: a terminal UI owns the screen.
+    quiet: bool,
 }
 
 impl Client {
-    fn connect(target: &Target) -> Result<Client, String> {
+    /// Open a client session to the target's endpoints; fails when none can be reached within
+    /// the time-out.
+    pub fn connect(target: &Target) -> Result<Client, String> {
         for e in &target.connect {
             check_endpoint(e)?;
         }
@@ -184,7 +202,28 @@ impl Client {
                 target.timeout
             )
         })?;
-        Ok(Client { session, target: target.clone() })
+        Ok(Client { session, target: target.clone(), quiet: false })
+    }
+
+    /// The same client, printing no warnings.
+    pub fn quiet(mut self) -> Client {
+        self.quiet = true;
+        self
+    }
+
+    /// The Zenoh session, for subscribers of one's own.
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+
+    fn warn(&self, message: String) {
+        if !self.quiet {
+            eprintln!("warning: {message}");
+        }
     }
 
     fn where_(&self) -> String {
@@ -198,7 +237,7 @@ impl Client {
     }
 
     /// Every host that answers `hello`, sorted by system and name.
-    fn discover(&self) -> Result<Vec<HostInfo>, String> {
+    pub fn discover(&self) -> Result<Vec<HostInfo>, String> {
         let t = &self.target;
         let selector = keys::command_selector(&t.prefix, t.system.as_deref(), t.host.as_deref());
         let mut hosts: Vec<HostInfo> =
@@ -211,7 +250,7 @@ impl Client {
     }
 
     /// The one host that has every named loop or instance.
-    fn owner(&self, what: &str, names: &[&str], has: impl Fn(&HostInfo, &str) -> bool) -> Result<HostInfo, String> {
+    pub fn owner(&self, what: &str, names: &[&str], has: impl Fn(&HostInfo, &str) -> bool) -> Result<HostInfo, String> {
         let hosts = self.discover()?;
         let owners: Vec<&HostInfo> = hosts.iter().filter(|h| names.iter().all(|n| has(h, n))).collect();
         match owners.as_slice() {
@@ -240,10 +279,15 @@ impl Client {
     }
 
     /// One request to one host; a refusal is an error carrying the host's reason.
-    fn ask(&self, host: &HostInfo, command: Command) -> Result<Reply, String> {
+    pub fn ask(&self, host: &HostInfo, command: Command) -> Result<Reply, String> {
+        self.ask_within(host, command, self.target.timeout)
+    }
+
+    /// [`Client::ask`] with another time-out than the target's.
+    pub fn ask_within(&self, host: &HostInfo, command: Command, timeout: Duration) -> Result<Reply, String> {
         let key = KeySpace::new(&self.target.prefix, &host.system).commands(&host.host);
-        let reply = self.query(&key, &command)?.into_iter().next().ok_or_else(|| {
-            format!("host '{}' of system '{}' did not answer within {:?}", host.host, host.system, self.target.timeout)
+        let reply = self.query_within(&key, &command, timeout)?.into_iter().next().ok_or_else(|| {
+            format!("host '{}' of system '{}' did not answer within {timeout:?}", host.host, host.system)
         })?;
         if !reply.ok {
             return Err(format!("host '{}' refused: {}", host.host, reply.error.unwrap_or_default()));
@@ -252,6 +296,10 @@ impl Client {
     }
 
     fn query(&self, selector: &str, command: &Command) -> Result<Vec<Reply>, String> {
+        self.query_within(selector, command, self.target.timeout)
+    }
+
+    fn query_within(&self, selector: &str, command: &Command, timeout: Duration) -> Result<Vec<Reply>, String> {
         let request =
             serde_json::to_vec(&Request { v: PROTOCOL_VERSION, command: command.clone() }).expect("serialises");
         let replies = self
@@ -260,7 +308,7 @@ impl Client {
             .payload(request)
             .target(QueryTarget::All)
             .consolidation(ConsolidationMode::None)
-            .timeout(self.target.timeout)
+            .timeout(timeout)
             .wait()
             .map_err(|e| format!("{selector}: {e}"))?;
         let mut out = Vec::new();
@@ -268,10 +316,10 @@ impl Client {
             match reply.result() {
                 Ok(sample) => match serde_json::from_slice::<Reply>(&sample.payload().to_bytes()) {
                     Ok(r) => out.push(r),
-                    Err(e) => eprintln!("warning: {}: not a command reply: {e}", sample.key_expr()),
+                    Err(e) => self.warn(format!("{}: not a command reply: {e}", sample.key_expr())),
                 },
                 Err(e) => {
-                    eprintln!("warning: {selector}: error reply: {}", String::from_utf8_lossy(&e.payload().to_bytes()))
+                    self.warn(format!("{selector}: error reply: {}", String::from_utf8_lossy(&e.payload().to_bytes())))
                 }
             }
         }
@@ -295,9 +343,21 @@ impl Client {
     /// writer and its subscribers): the most recently written copy is shown.
     fn get(&self, text: &str) -> Result<(), String> {
         let selector = self.key_expr(text)?;
+        let latest = self.values(&selector)?;
+        if latest.is_empty() {
+            return Err(format!("no value for {selector}: no host answered within {:?}", self.target.timeout));
+        }
+        for (key, v) in &latest {
+            println!("{}", value_line(key, v));
+        }
+        Ok(())
+    }
+
+    /// The current value of every key `selector` matches, the most recently written copy of each.
+    pub fn values(&self, selector: &str) -> Result<BTreeMap<String, wire::WireValue>, String> {
         let replies = self
             .session
-            .get(&selector)
+            .get(selector)
             .target(QueryTarget::All)
             .consolidation(ConsolidationMode::None)
             .timeout(self.target.timeout)
@@ -312,16 +372,10 @@ impl Client {
                     latest.insert(key, v);
                 }
                 Ok(_) => {}
-                Err(e) => eprintln!("warning: {key}: malformed value: {e}"),
+                Err(e) => self.warn(format!("{key}: malformed value: {e}")),
             }
         }
-        if latest.is_empty() {
-            return Err(format!("no value for {selector}: no host answered within {:?}", self.target.timeout));
-        }
-        for (key, v) in &latest {
-            println!("{}", value_line(key, v));
-        }
-        Ok(())
+        Ok(latest)
     }
 
     fn watch(&self, text: &str, count: Option<u64>, duration: Option<Duration>) -> Result<(), String> {

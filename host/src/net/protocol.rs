@@ -37,7 +37,7 @@ pub enum Command {
     Quit,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Assignment {
     /// `instance.parameter`.
     pub param: String,
@@ -77,6 +77,10 @@ pub struct HostInfo {
     pub paused: bool,
     pub loops: Vec<LoopState>,
     pub instances: Vec<String>,
+    /// Each running instance's ports and the variables they are wired to (added in protocol
+    /// version 1 without a version change: older hosts leave it out, readers default to empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<TaskPorts>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -86,6 +90,44 @@ pub struct LoopState {
     pub period: f64,
     /// "auto" or "manual".
     pub mode: String,
+    /// How the loop's ticks have gone so far (absent from older hosts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<LoopTiming>,
+}
+
+/// A loop's tick counts and timing since the run started, as `multicon run` summarises them
+/// at the end. Durations in nanoseconds; percentiles to within 12.5 % (see `stats`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopTiming {
+    pub ticks: u64,
+    pub overruns: u64,
+    pub exec_p50_ns: u64,
+    pub exec_p99_ns: u64,
+    pub exec_max_ns: u64,
+    /// How late ticks started after their deadlines; 0 on simulated time.
+    pub late_p99_ns: u64,
+    pub late_max_ns: u64,
+    /// False on simulated time, where lateness means nothing.
+    pub realtime: bool,
+}
+
+/// One running instance: its plugin, its loop, and every port with the variable behind it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TaskPorts {
+    pub instance: String,
+    pub plugin: String,
+    #[serde(rename = "loop")]
+    pub loop_name: String,
+    pub ports: Vec<PortInfo>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PortInfo {
+    pub name: String,
+    /// "input", "output" or "parameter".
+    pub role: String,
+    /// The pool variable the port is wired to (its alias, or `instance.port`).
+    pub variable: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -9,6 +9,8 @@
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
+//! * [`tuning`] — PID tuning rules (Ziegler–Nichols, Cohen–Coon, SIMC, AMIGO) and the relay's
+//!   ultimate gain, gains in the `pid` ACT's parallel form.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 
 #![forbid(unsafe_code)]
@@ -23,6 +25,7 @@ mod noise;
 pub mod poly;
 mod response;
 mod tf;
+pub mod tuning;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
 pub use coefficients::{Coefficients, Polynomial};
