@@ -14,6 +14,9 @@ pub mod model;
 mod tests;
 pub mod ui;
 
+/// The key events the console takes (crossterm's, as ratatui re-exports them).
+pub use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
 use crate::duration::parse_duration;
 use crate::net::operator::Target;
 use app::App;

@@ -149,14 +149,16 @@ fn lateness(t: &LoopTiming) -> String {
     format!("{}/{}", duration(t.late_p99_ns), duration(t.late_max_ns))
 }
 
-/// Nanoseconds in the unit that suits them.
+/// Nanoseconds in the unit that suits them, to 2-3 significant digits (the percentiles are
+/// only known to 12.5 % anyway).
 fn duration(ns: u64) -> String {
-    match ns {
-        0..1_000 => format!("{ns} ns"),
-        1_000..1_000_000 => format!("{} µs", short(ns as f64 / 1e3)),
-        1_000_000..1_000_000_000 => format!("{} ms", short(ns as f64 / 1e6)),
-        _ => format!("{} s", short(ns as f64 / 1e9)),
-    }
+    let (value, unit) = match ns {
+        0..1_000 => return format!("{ns} ns"),
+        1_000..1_000_000 => (ns as f64 / 1e3, "µs"),
+        1_000_000..1_000_000_000 => (ns as f64 / 1e6, "ms"),
+        _ => (ns as f64 / 1e9, "s"),
+    };
+    if value >= 10.0 { format!("{value:.0} {unit}") } else { format!("{value:.1} {unit}") }
 }
 
 /// A number with at most 4 significant digits after the point, trailing zeros dropped.

@@ -11,6 +11,7 @@ mod analysis;
 mod anti_windup;
 mod cli;
 mod closed_loop;
+mod console;
 mod engine_control;
 mod faults;
 mod rerun;
