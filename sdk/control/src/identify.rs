@@ -30,13 +30,22 @@ pub fn fundamental_amplitude(y: &[f64], cycles: usize) -> Result<f64, ControlErr
     Ok(2.0 / n as f64 * (re * re + im * im).sqrt())
 }
 
-/// A step response: the input stepped by `step` at time 0 (held from then on, as a
-/// zero-order hold holds it), `y[k]` measured at `k·ts`, k = 0, 1, ...
+/// A step response: `y[k]` measured at `k·ts`; the input stepped by `step` at sample
+/// `step_at` (held from then on, as a zero-order hold holds it), so the samples before it
+/// (at rest) tell the fit where the output started.
 #[derive(Debug, Clone, Copy)]
 pub struct StepData<'a> {
     pub y: &'a [f64],
     pub ts: f64,
     pub step: f64,
+    pub step_at: usize,
+}
+
+impl StepData<'_> {
+    /// Seconds since the step of sample `k` (negative before it).
+    fn time(&self, k: usize) -> f64 {
+        (k as f64 - self.step_at as f64) * self.ts
+    }
 }
 
 /// A fitted FOPDT and how well it fits.
@@ -60,7 +69,7 @@ fn linear_fit(data: &StepData, tau: f64, theta: f64) -> (f64, f64, f64) {
     let n = data.y.len() as f64;
     let (mut sf, mut sff, mut sy, mut sfy) = (0.0, 0.0, 0.0, 0.0);
     for (k, &y) in data.y.iter().enumerate() {
-        let f = data.step * basis(k as f64 * data.ts, tau, theta);
+        let f = data.step * basis(data.time(k), tau, theta);
         sf += f;
         sff += f * f;
         sy += y;
@@ -74,22 +83,23 @@ fn linear_fit(data: &StepData, tau: f64, theta: f64) -> (f64, f64, f64) {
     let y0 = (sy - gain * sf) / n;
     let mut sse = 0.0;
     for (k, &y) in data.y.iter().enumerate() {
-        let r = y - y0 - gain * data.step * basis(k as f64 * data.ts, tau, theta);
+        let r = y - y0 - gain * data.step * basis(data.time(k), tau, theta);
         sse += r * r;
     }
     (y0, gain, sse)
 }
 
-/// Fit K, τ, θ (and y0) by least squares over the whole response: a grid over θ ∈ [0, t_end)
+/// Fit K, τ, θ (and y0) by least squares over the whole record: a grid over θ ∈ [0, t_end)
 /// and log τ ∈ [ts/4, 20·t_end] for a start, then Nelder–Mead on (ln τ, θ) with K and y0
 /// solved exactly at every point. Exact FOPDT data (a `ctf` or `csth` plant, which sample the
 /// continuous response exactly) gives the model back to the optimiser's tolerance.
 ///
-/// Refused: too few samples (the response must last well beyond the dead time), a step of 0,
+/// Refused: fewer than 8 samples after the step (the response must last well beyond the dead
+/// time), a step of 0,
 /// or a response the model cannot follow (no change at all).
 pub fn fit_fopdt_step(data: &StepData) -> Result<FopdtFit, ControlError> {
     let n = data.y.len();
-    if n < 8 {
+    if n < data.step_at + 8 {
         return Err(ControlError::InvalidParameter { name: "samples", value: n as f64, reason: "need at least 8" });
     }
     if !(data.step.is_finite() && data.step != 0.0) {
@@ -99,7 +109,7 @@ pub fn fit_fopdt_step(data: &StepData) -> Result<FopdtFit, ControlError> {
         return Err(ControlError::InvalidParameter { name: "ts", value: data.ts, reason: "must be > 0" });
     }
     crate::error::check_finite("y", data.y)?;
-    let t_end = (n - 1) as f64 * data.ts;
+    let t_end = data.time(n - 1);
     let cost = |p: [f64; 2]| -> f64 {
         let (tau, theta) = (p[0].exp(), p[1]);
         if !(theta >= 0.0 && theta < t_end && tau.is_finite()) {
@@ -197,13 +207,14 @@ mod tests {
     fn an_exact_fopdt_response_is_fitted_exactly() {
         for (k, tau, theta, ts) in [(0.76, 70.0, 46.0, 8.0), (2.16, 48.0, 30.0, 1.0), (-1.5, 5.0, 0.3, 0.1)] {
             let step = 5.0;
+            let rest = 5;
             let y: Vec<f64> = (0..(6.0 * (tau + theta) / ts) as usize)
                 .map(|i| {
-                    let t = i as f64 * ts;
+                    let t = (i as f64 - rest as f64) * ts;
                     35.0 + if t > theta { k * step * (1.0 - (-(t - theta) / tau).exp()) } else { 0.0 }
                 })
                 .collect();
-            let fit = fit_fopdt_step(&StepData { y: &y, ts, step }).unwrap();
+            let fit = fit_fopdt_step(&StepData { y: &y, ts, step, step_at: rest }).unwrap();
             let m = fit.model;
             assert!((m.gain - k).abs() < 1e-7 * k.abs(), "{m:?}");
             assert!((m.time_constant - tau).abs() < 1e-6 * tau, "{m:?}");
@@ -215,11 +226,12 @@ mod tests {
     #[test]
     fn responses_without_information_are_refused() {
         let flat = vec![1.0; 50];
-        assert!(fit_fopdt_step(&StepData { y: &flat, ts: 1.0, step: 1.0 }).is_err());
-        assert!(fit_fopdt_step(&StepData { y: &flat[..4], ts: 1.0, step: 1.0 }).is_err());
-        assert!(fit_fopdt_step(&StepData { y: &flat, ts: 1.0, step: 0.0 }).is_err());
+        let data = |y: &[f64], step: f64| fit_fopdt_step(&StepData { y, ts: 1.0, step, step_at: 2 });
+        assert!(data(&flat, 1.0).is_err());
+        assert!(data(&flat[..9], 1.0).is_err());
+        assert!(data(&flat, 0.0).is_err());
         let mut nan = flat.clone();
         nan[3] = f64::NAN;
-        assert!(fit_fopdt_step(&StepData { y: &nan, ts: 1.0, step: 1.0 }).is_err());
+        assert!(data(&nan, 1.0).is_err());
     }
 }

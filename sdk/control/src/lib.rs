@@ -9,6 +9,7 @@
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
+//! * [`identify`] — a limit cycle's fundamental, a FOPDT fitted to a step response.
 //! * [`tuning`] — PID tuning rules (Ziegler–Nichols, Cohen–Coon, SIMC, AMIGO) and the relay's
 //!   ultimate gain, gains in the `pid` ACT's parallel form.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
@@ -20,6 +21,7 @@ mod coefficients;
 mod diophantine;
 mod error;
 mod filter;
+pub mod identify;
 mod margins;
 mod noise;
 pub mod poly;
