@@ -71,6 +71,10 @@ enum Command {
     /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
     #[command(flatten)]
     Operator(crate::net::operator::OperatorCommand),
+    /// PID auto-tuning on a running host: start an `autotune` instance's experiment, watch it,
+    /// confirm (apply) its proposal to a pid, or abort it (docs/autotune.md).
+    #[command(subcommand)]
+    Autotune(crate::autotune::AutotuneCommand),
     /// The operator's console: a terminal screen of running hosts' loops, instances, values and
     /// trends, where parameters are edited and loops switched (docs/console.md).
     Console(crate::console::ConsoleArgs),
@@ -106,6 +110,10 @@ struct RunArgs {
     /// Stream the run to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
     #[arg(long, value_name = "URL")]
     connect_viewer: Option<String>,
+    /// Apply each proposal of autotune instance TUNE to pid instance PID as it is made (one
+    /// atomic set of kc, ki, kd); repeatable. Without it, proposals are only logged.
+    #[arg(long, value_name = "TUNE=PID")]
+    confirm_tuning: Vec<String>,
     #[command(flatten)]
     path: PluginPathArgs,
 }
@@ -133,6 +141,7 @@ pub fn main() -> ExitCode {
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
         Command::Console(args) => crate::console::run(args),
+        Command::Autotune(command) => crate::autotune::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
     }
 }
@@ -228,6 +237,13 @@ fn run(args: RunArgs) -> ExitCode {
     }
     if !serial.is_empty() {
         drivers.push(&mut serial);
+    }
+    let mut confirm = match crate::autotune::ConfirmEach::new(&args.confirm_tuning, &engine) {
+        Ok(c) => c,
+        Err(e) => return fail(2, &format!("--confirm-tuning: {e}")),
+    };
+    if !args.confirm_tuning.is_empty() {
+        drivers.push(&mut confirm);
     }
     let report = engine.run_with(&options, &mut drivers);
     if let Some(link) = link {

@@ -14,11 +14,13 @@
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
 //! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
+//! - [`autotune`]: starting, watching and confirming the `autotune` ACT's experiments.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
 
 pub mod analysis;
+pub mod autotune;
 pub mod cli;
 pub mod config;
 pub mod console;

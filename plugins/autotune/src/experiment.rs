@@ -253,7 +253,9 @@ impl Experiment {
 
     /// The step response has settled: it has moved clear of the noise, and the means of the
     /// last two windows (each a tenth of the response, at least 5 samples) differ by less than
-    /// the tolerance of the change (or what the noise allows).
+    /// a quarter of the tolerance of the change (or what the noise allows): for a first-order
+    /// response the change still to come is about the windows' difference times τ/(window), so
+    /// a quarter keeps it near the tolerance for responses up to ~4 windows slow.
     fn step_settled(&self) -> bool {
         let response = &self.y[self.started_at..];
         let w = (response.len() / 10).max(5);
@@ -266,7 +268,7 @@ impl Experiment {
         let change = (last - self.y0).abs();
         let noise = 3.0 * self.sigma * (2.0 / w as f64).sqrt();
         change > 3.0 * self.sigma.max(f64::EPSILON * self.y0.abs())
-            && (last - before).abs() <= (self.settings.tolerance * change).max(noise)
+            && (last - before).abs() <= (self.settings.tolerance / 4.0 * change).max(noise)
     }
 
     fn fit(&self) -> Outcome {

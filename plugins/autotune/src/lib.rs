@@ -574,11 +574,16 @@ impl Act for Autotune {
             P_PROCESS_GAIN => c.process_gain = v,
             _ => return Err(format!("parameter '{}' cannot be changed on line", PORTS[port].name)),
         }
-        if self.running.is_some() || self.requested.is_some() {
+        if self.running.is_some() {
             return Err("an experiment is running: stop it first (run = 0), then change its settings".into());
         }
-        c.check(None)?;
+        // Asked for and not started (`run` in the same set): it starts with the new settings.
+        let kind = self.requested.as_ref().map(|e| e.settings.kind);
+        c.check(kind)?;
         self.config = c;
+        if let Some(kind) = kind {
+            self.requested = Some(Experiment::new(c.settings(kind, self.period), self.period));
+        }
         Ok(())
     }
 

@@ -202,7 +202,15 @@ fn limits_and_settings_are_checked_before_an_experiment() {
     assert!(l.set("run", 3.0).unwrap_err().contains("run must be 0 (stop), 1 (relay experiment) or 2"));
     l.set("run", 1.0).unwrap();
     assert!(l.set("run", 1.0).unwrap_err().contains("already running"));
+    // Settings set with `run` (before the next step starts it) are the experiment's...
+    l.set("relay_amplitude", 1.5).unwrap();
+    assert!(l.set("relay_amplitude", 4.0).unwrap_err().contains("exceeds max_swing"), "...and checked for it");
+    l.tick();
     assert!(l.set("band", 1.0).unwrap_err().contains("an experiment is running"));
+    for _ in 0..12 {
+        l.tick();
+    }
+    assert!(l.out(OUT_U) == 51.5 || l.out(OUT_U) == 48.5, "the relay runs with d = 1.5: {}", l.out(OUT_U));
     // Output limits: u0 + d beyond u_max aborts at the first relay sample.
     let mut l = Loop::new(1.0, 10.0, 2.0, 0.5, &[("u_max", 51.0)]);
     l.set("run", 1.0).unwrap();

@@ -9,6 +9,7 @@
 mod abi;
 mod analysis;
 mod anti_windup;
+mod autotune;
 mod cli;
 mod closed_loop;
 mod console;
