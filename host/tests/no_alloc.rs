@@ -101,3 +101,20 @@ fn the_csth_smith_pi_loop_ticks_without_allocating() {
     // log line when it applies.
     allocations_per_counted_ticks("fig2_8.toml", false);
 }
+
+#[test]
+fn an_autotune_relay_experiment_steps_without_allocating() {
+    // Started at the first tick (its start is logged in the warm-up); 60 cycles to measure, so
+    // the counted ticks are all relay steps: sampling, switching, checking the cycles.
+    let engine = allocations_per_counted_ticks_of("autotune_csth.toml", false, |text| {
+        // Only the first schedule entry (the later ones change modes, which would log).
+        let first = text.find("[[schedule]]").unwrap();
+        let second = first + 1 + text[first + 1..].find("[[schedule]]").unwrap();
+        text[..second]
+            .replacen("at = \"400s\"", "at = \"8s\"", 1)
+            .replace("relay_amplitude = 5.0,", "relay_amplitude = 5.0, cycles = 60,")
+            .replace("max_duration = 3000.0", "max_duration = 9000.0")
+    });
+    let state = engine.pool.data(engine.pool.id("tune.state").unwrap())[0];
+    assert_eq!(state, 2.0, "the relay was running in the counted ticks");
+}

@@ -8,6 +8,7 @@
 //! - this module: the terminal and the loop that joins them, with redraws capped.
 
 pub mod app;
+pub mod demo;
 pub mod feed;
 pub mod model;
 #[cfg(test)]
