@@ -1,6 +1,6 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
-//! the operator's `console` (see `console`),
+//! the operator's `console` (see `console`), `autotune` on a running host (see `autotune`),
 //! and `emulate csth`, a process I/O device on a serial line (see `io::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid

@@ -62,6 +62,8 @@ struct Session {
     client: Client,
     _subscriber: zenoh::pubsub::Subscriber<()>,
     hosts: Vec<HostInfo>,
+    /// The operator's `--timeout`, for commands (the client's own is the polls' short one).
+    command_timeout: Duration,
 }
 
 fn run(target: Target, updates: Sender<Update>, requests: Receiver<Request>) {
@@ -140,7 +142,7 @@ fn open(target: &Target, updates: &Sender<Update>) -> Result<Session, String> {
         })
         .wait()
         .map_err(|e| format!("cannot subscribe to {selector}: {e}"))?;
-    Ok(Session { client, _subscriber: subscriber, hosts: Vec::new() })
+    Ok(Session { client, _subscriber: subscriber, hosts: Vec::new(), command_timeout: target.timeout })
 }
 
 /// Every variable of the target's system, or of every system.
@@ -177,8 +179,8 @@ fn send(s: &Session, request: Request) -> Update {
     let Some(info) = s.hosts.iter().find(|h| h.system == system && h.host == host) else {
         return refused(&request, format!("host '{host}' of system '{system}' does not answer"));
     };
-    // Commands get the operator's full time-out, not the polls' short one.
-    let result = s.client.ask_within(info, command, s.client.target().timeout.max(Duration::from_secs(3)));
+    // Commands get the operator's time-out, not the polls' short one.
+    let result = s.client.ask_within(info, command, s.command_timeout);
     Update::Reply { what: what.into(), result: result.map(|r| r.message.unwrap_or_else(|| "done".into())) }
 }
 

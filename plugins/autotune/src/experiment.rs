@@ -22,7 +22,7 @@ pub struct Settings {
     /// ε; 0: three times the noise's standard deviation measured in the quiet phase.
     pub hysteresis: f64,
     pub step_size: f64,
-    /// +1: y rises with u (the relay drives u down when y is high); −1: the reverse.
+    /// +1: y rises with u; −1: y falls with u (the sign of the process gain).
     pub direction: f64,
     pub quiet_samples: usize,
     /// Cycles the limit cycle is measured over (after one cycle to settle at least).
@@ -90,7 +90,7 @@ pub struct Experiment {
     y: Vec<f64>,
     /// Where the relay or the step began.
     started_at: usize,
-    /// Sample indices of the relay's switches up (to u0 + d·direction) and down.
+    /// Sample indices of the relay's switches to high (u0 + d·direction, driving y up) and low.
     ups: Vec<usize>,
     downs: Vec<usize>,
 }
@@ -186,12 +186,13 @@ impl Experiment {
         };
     }
 
-    /// The relay with hysteresis around y0: e = direction·(y − y0); e > ε switches down,
-    /// e < −ε switches up, in between it keeps its side. Each switch up closes a cycle.
+    /// The relay with hysteresis around y0, e = y − y0: "high" drives y up (u0 + d·direction,
+    /// direction being the sign of the process gain); e > ε switches to low, e < −ε back to
+    /// high, in between it keeps its side. Each switch to high closes a cycle.
     fn relay(&mut self, y: f64) -> Result<f64, Outcome> {
         let Phase::Relay { high } = self.phase else { unreachable!("relay phase") };
         let s = self.settings;
-        let e = s.direction * (y - self.y0);
+        let e = y - self.y0;
         let now = self.y.len() - 1;
         let high = if high && e > self.eps {
             self.downs.push(now);

@@ -17,8 +17,8 @@
 //! 1. **Quiet phase**, `quiet_samples` samples at u0: y0 is the mean of y, and the noise's
 //!    σ is measured from successive differences; the hysteresis is ε = `hysteresis`, or 3σ
 //!    when that is 0, so noise alone cannot switch the relay.
-//! 2. **Relay**: u = u0 + d·direction while direction·(y − y0) < −ε was seen last, u0 − d·direction
-//!    after it exceeded +ε. d = `relay_amplitude` is the full relay swing about u0 (the relay's
+//! 2. **Relay**: u = u0 + d·direction (driving y up) after y − y0 < −ε was seen last, and
+//!    u0 − d·direction after y − y0 exceeded +ε; `direction` is the sign of the process gain. d = `relay_amplitude` is the full relay swing about u0 (the relay's
 //!    output has a peak-to-peak of 2d). After each switch up (a completed cycle), the last
 //!    `cycles` cycles (the first cycle is never used: it starts from the initial push) are
 //!    checked: their periods and half-amplitudes agree within `tolerance` (plus one sample, plus

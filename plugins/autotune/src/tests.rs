@@ -217,3 +217,21 @@ fn limits_and_settings_are_checked_before_an_experiment() {
     l.run_to_end(50);
     assert_eq!((l.state(), l.out(OUT_U)), (5.0, 50.0));
 }
+
+#[test]
+fn a_reverse_acting_process_is_tuned_with_direction_minus_one() {
+    // y falls as u rises (cooling): the relay pushes u down when y is low.
+    let mut l = Loop::new(-1.0, 10.0, 2.0, 0.5, &[("direction", -1.0)]);
+    l.set("run", 1.0).unwrap();
+    let seen = l.run_to_end(2000);
+    assert_eq!(l.state(), 4.0);
+    let (ku_exact, _) = crossover(1.0, 10.0, 2.0, 0.5);
+    assert!((l.out(OUT_KU) / ku_exact - 1.0).abs() < 0.1, "Ku {} vs {ku_exact}", l.out(OUT_KU));
+    // The first relay sample is the push that raises y: u down for a falling process.
+    assert_eq!(seen[9].1, 45.0);
+    // Without the right direction the relay's feedback is positive: y runs away and the band stops it.
+    let mut l = Loop::new(-1.0, 10.0, 2.0, 0.5, &[("band", 2.0)]);
+    l.set("run", 1.0).unwrap();
+    l.run_to_end(2000);
+    assert_eq!((l.state(), l.out(OUT_U)), (5.0, 50.0));
+}

@@ -429,3 +429,44 @@ fn autotune_command_starts_watches_confirms_and_aborts_on_a_running_host() {
     assert!(text(&status.stdout).contains("tune: aborted"), "{}", text(&status.stdout));
     assert!(host.stderr().contains("stopped by the operator (run = 0)"), "{}", host.stderr());
 }
+
+#[test]
+fn multicon_run_confirm_tuning_applies_each_proposal_and_refuses_a_bad_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = workspace_root().join("configs/autotune_csth.toml");
+    let run = |extra: &[&str]| {
+        std::process::Command::new(multicon_tests::multicon_bin())
+            .arg("run")
+            .arg(&config)
+            .args(["--csv", "run.csv"])
+            .args(extra)
+            .current_dir(dir.path())
+            .env_remove("RUST_LOG")
+            .output()
+            .unwrap()
+    };
+    let out = run(&["--confirm-tuning", "tune"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--confirm-tuning takes TUNE=PID"), "{}", text(&out.stderr));
+    let out = run(&["--confirm-tuning", "nosuch=pid"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("no value for nosuch.state"), "{}", text(&out.stderr));
+
+    // Without the flag: proposed and logged, never applied.
+    let out = run(&[]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr).matches("proposed Ziegler-Nichols PI").count(), 3, "{}", text(&out.stderr));
+    let kc = Csv::read(&dir.path().join("run.csv")).column("pid.kc");
+    assert!(kc.iter().all(|&k| k == 1.0), "the gains stay as configured without confirmation");
+    // With it: each of the three proposals is applied when it is made.
+    let out = run(&["--confirm-tuning", "tune=pid"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let log = text(&out.stderr);
+    assert_eq!(log.matches("confirmed (--confirm-tuning): set pid.kc = ").count(), 3, "{log}");
+    let csv = Csv::read(&dir.path().join("run.csv"));
+    let (kc, proposed) = (csv.column("pid.kc"), csv.column("tune.kc"));
+    let mut distinct: Vec<f64> = kc.clone();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 4, "the configured kc and three tuned ones: {distinct:?}");
+    assert_eq!(kc.last(), proposed.last(), "the last proposal runs at the end");
+}
