@@ -15,18 +15,19 @@ use std::process::Command;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
-fn config(port: u16) -> String {
+/// A PI loop on a first-order plant, in real time, with a historian of pi.kc and y.
+fn system_config(system: &str, host: &str, zenoh: &str, csv: &str) -> String {
     format!(
         r#"
 [system]
-name = "contest"
+name = "{system}"
 
 [run]
 clock = "realtime"
 
 [zenoh]
-host = "board"
-listen = ["{}"]
+host = "{host}"
+{zenoh}
 
 [[instance]]
 name = "plant"
@@ -49,17 +50,24 @@ tasks = ["plant", "pi"]
 sp = {{ value = 1.0, unit = "degC", description = "setpoint" }}
 
 [[historian]]
-file = "console.csv"
+file = "{csv}"
 loop = "main"
 variables = ["pi.kc", "y"]
-"#,
-        endpoint(port)
+"#
     )
+}
+
+fn config(port: u16) -> String {
+    system_config("contest", "board", &format!("listen = [\"{}\"]", endpoint(port)), "console.csv")
 }
 
 /// The last historian row's pi.kc.
 fn recorded_kc(host: &Host) -> Option<f64> {
-    multicon_tests::hosts::last_row(&host.dir.join("console.csv")).map(|row| row[1])
+    recorded_kc_in(host, "console.csv")
+}
+
+fn recorded_kc_in(host: &Host, csv: &str) -> Option<f64> {
+    multicon_tests::hosts::last_row(&host.dir.join(csv)).map(|row| row[1])
 }
 
 fn start(dir: &std::path::Path, port: u16) -> Host {
@@ -167,6 +175,41 @@ fn console_headless_reads_a_value_sets_a_parameter_by_keys_and_follows_a_host_th
         !s.contains("LOST") && row(s, "kc").is_some_and(|r| r.contains(" 1 ") && r.contains("fresh"))
     });
     assert!(screen.contains("connected"), "{screen}");
+}
+
+#[test]
+fn console_shows_the_hosts_of_two_systems_behind_a_router_and_sets_a_parameter_on_the_far_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = endpoint(free_port());
+    let hub = Host::start(
+        dir.path(),
+        "hub",
+        &system_config("north", "hub", &format!("mode = \"router\"\nlisten = [\"{at}\"]"), "north.csv"),
+    );
+    hub.wait_for_log("zenoh: router", Duration::from_secs(20));
+    let edge = Host::start(
+        dir.path(),
+        "edge",
+        &system_config("south", "edge", &format!("mode = \"client\"\nconnect = [\"{at}\"]"), "south.csv"),
+    );
+    edge.wait_for_log("zenoh: client", Duration::from_secs(20));
+    let mut console = Headless::open(&at);
+    let screen = console.wait_for("both systems' loops", Duration::from_secs(20), |s| {
+        s.contains("north/hub") && s.contains("south/edge")
+    });
+    assert_eq!(screen.matches("pi (pid)").count(), 2, "{screen}");
+    // The instances: north/hub's plant, pi, then south/edge's plant, pi.
+    console.keys(&[KeyCode::Down, KeyCode::Down, KeyCode::Down, KeyCode::Tab]);
+    console.wait_for("the far host's pi.kc", Duration::from_secs(15), |s| {
+        s.contains("pi (pid) · loop main · south/edge") && row(s, "kc").is_some_and(|r| r.contains(" 1 "))
+    });
+    console.keys(&[KeyCode::Down; 6]);
+    console.keys(&[KeyCode::Enter, KeyCode::Char('4'), KeyCode::Enter, KeyCode::Char('s')]);
+    console.wait_for("the far host's answer", Duration::from_secs(10), |s| s.contains("set pi.kc = 4"));
+    wait_until(Duration::from_secs(10), "pi.kc = 4 in south's historian", || {
+        recorded_kc_in(&edge, "south.csv") == Some(4.0)
+    });
+    assert_eq!(recorded_kc_in(&hub, "north.csv"), Some(1.0), "north's pi is another instance");
 }
 
 /// A tmux server of our own (its own socket), killed when dropped.
