@@ -183,6 +183,9 @@ fn autotune_csth_tunes_thermocouples_1_to_3_and_the_tuned_loops_are_stable() {
             "{name}: tuned PI kc {:.4} ki {:.5}: gain margin {:.3} at {:.4} rad/s, phase margin {:.2} deg, delay margin {:.1} s",
             r.kc, r.ki, gm.gain_margin, gm.omega, pm.phase_margin_deg, pm.delay_margin_s
         );
+        // Stable, with room: Ziegler-Nichols' PI gain 0.45 K_u alone would leave a gain margin
+        // of 1/0.45 = 2.2 at the ultimate frequency, less for the PI's phase lag and for a K_u
+        // found up to the tolerance high (measured 1.92-1.96); below 1 the loop is unstable.
         assert!(gm.gain_margin > 1.2 && pm.phase_margin_deg > 10.0, "{name}: {}", m.report());
         assert!(m.margins.min_delay_margin_s().is_some_and(|d| d > 0.0));
         e.run_with(&options(end), &mut [&mut confirm as &mut dyn Driver]);
