@@ -1,8 +1,9 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
 //! `emulate csth`, a process I/O device on a serial line (see `io::command`), `reproduce`, the
-//! thesis's figures and claims as a report (see `reproduce::command`), and `study prediction`
-//! (see `study::prediction`).
+//! thesis's figures and claims as a report (see `reproduce::command`), `study prediction` (see
+//! `study::prediction`), the operator's `console` (see `console`), and `autotune` on a running
+//! host (see `autotune`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -75,6 +76,13 @@ enum Command {
     /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
     #[command(flatten)]
     Operator(crate::net::operator::OperatorCommand),
+    /// PID auto-tuning on a running host: start an `autotune` instance's experiment, watch it,
+    /// confirm (apply) its proposal to a pid, or abort it (docs/autotune.md).
+    #[command(subcommand)]
+    Autotune(crate::autotune::AutotuneCommand),
+    /// The operator's console: a terminal screen of running hosts' loops, instances, values and
+    /// trends, where parameters are edited and loops switched (docs/console.md).
+    Console(crate::console::ConsoleArgs),
     /// Emulate a process I/O device: a Modbus RTU slave on a serial port or pseudo-terminal
     /// (docs/serial.md).
     #[command(subcommand)]
@@ -172,6 +180,10 @@ struct RunArgs {
     /// Stream the run to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
     #[arg(long, value_name = "URL")]
     connect_viewer: Option<String>,
+    /// Apply each proposal of autotune instance TUNE to pid instance PID as it is made (one
+    /// atomic set of kc, ki, kd); repeatable. Without it, proposals are only logged.
+    #[arg(long, value_name = "TUNE=PID")]
+    confirm_tuning: Vec<String>,
     #[command(flatten)]
     path: PluginPathArgs,
 }
@@ -235,6 +247,8 @@ pub fn main() -> ExitCode {
         Command::Locus(args) => locus(args),
         Command::Plugins { name, path } => plugins(name.as_deref(), &path),
         Command::Operator(command) => crate::net::operator::run(command),
+        Command::Console(args) => crate::console::run(args),
+        Command::Autotune(command) => crate::autotune::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
         Command::Reproduce(args) => crate::reproduce::command::run(args),
         Command::Study(StudyCommand::Prediction(args)) => study_prediction(args),
@@ -332,6 +346,13 @@ fn run(args: RunArgs) -> ExitCode {
     }
     if !serial.is_empty() {
         drivers.push(&mut serial);
+    }
+    let mut confirm = match crate::autotune::ConfirmEach::new(&args.confirm_tuning, &engine) {
+        Ok(c) => c,
+        Err(e) => return fail(2, &format!("--confirm-tuning: {e}")),
+    };
+    if !args.confirm_tuning.is_empty() {
+        drivers.push(&mut confirm);
     }
     let report = engine.run_with(&options, &mut drivers);
     if let Some(link) = link {

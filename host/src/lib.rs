@@ -16,14 +16,18 @@
 //! - [`chart`]: line charts of (x, y) series as PNG (plotters), for reports.
 //! - [`reproduce`]: the thesis's figures and claims, run, judged and drawn as a report.
 //! - [`study`]: a config run several times with parameters varied, reduced to a table.
+//! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
+//! - [`autotune`]: starting, watching and confirming the `autotune` ACT's experiments.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod chart;
+pub mod autotune;
 pub mod cli;
 pub mod config;
+pub mod console;
 pub mod diag;
 pub mod duration;
 pub mod engine;

@@ -14,6 +14,9 @@
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
 //! * [`estimation`] — recursive least squares (UDU or plain) with forgetting policies, trace
 //!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
+//! * [`identify`] — a limit cycle's fundamental, a FOPDT fitted to a step response.
+//! * [`tuning`] — PID tuning rules (Ziegler–Nichols, Cohen–Coon, SIMC, AMIGO) and the relay's
+//!   ultimate gain, gains in the `pid` ACT's parallel form.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 //! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
 //! * [`riccati`] — the discrete algebraic Riccati equation (doubling algorithm, checked answer).
@@ -29,6 +32,7 @@ mod error;
 pub mod estimation;
 mod filter;
 mod linalg;
+pub mod identify;
 mod margins;
 pub mod mkfp;
 mod noise;
@@ -38,6 +42,7 @@ mod projection;
 mod response;
 pub mod riccati;
 mod tf;
+pub mod tuning;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
 pub use coefficients::{Coefficients, Polynomial};

@@ -9,8 +9,10 @@
 mod abi;
 mod analysis;
 mod anti_windup;
+mod autotune;
 mod cli;
 mod closed_loop;
+mod console;
 mod engine_control;
 mod estimation;
 mod faults;
