@@ -2,9 +2,11 @@
 //!
 //! Everything here is plain C data: `#[repr(C)]` structs, integer constants and `extern "C"`
 //! function pointers. `include/multicon.h` is generated from this file by cbindgen, so a plugin
-//! written in C sees exactly these definitions.
+//! written in C sees exactly these definitions, with these doc comments as its comments
+//! (regenerate it with `MULTICON_BLESS=1 cargo test -p multicon-sdk --test header`).
 //!
-//! Rules that keep the ABI stable:
+//! What needs a minor and what a major version, and how a host treats an older or a newer
+//! plugin: `docs/abi.md`. In short, the rules that keep it stable:
 //! - A plugin exports one symbol, `multicon_plugin_descriptor`, returning a pointer to a
 //!   [`McPluginDescriptor`] that lives as long as the library is loaded.
 //! - The descriptor starts with the ABI major and minor version and its own size. The host reads
@@ -19,9 +21,13 @@
 
 use core::ffi::{c_char, c_void};
 
-/// ABI major version. A host refuses plugins of any other major.
+/// ABI major version. A host refuses plugins of any other major: a major bump changes or removes
+/// something a plugin or a host already relies on.
 pub const MC_ABI_MAJOR: u32 = 1;
-/// ABI minor version. A host accepts plugins whose minor is at most its own.
+/// ABI minor version. A host accepts plugins whose minor is at most its own; a minor only
+/// appends (fields at the end of a struct, constants, flag bits), so what an older minor
+/// defined keeps its place and meaning. Put the minor you compiled against in
+/// `McPluginDescriptor.abi_minor`.
 ///
 /// - 0: the first.
 /// - 1: `McHost.period`, the sample period at create time.
@@ -31,7 +37,8 @@ pub const MC_ABI_MINOR: u32 = 1;
 pub const MC_OK: i32 = 0;
 /// Status: failure; a message has been written into the error buffer.
 pub const MC_ERR: i32 = 1;
-/// Status of `save_state`: the buffer is too small; `*out_len` holds the size needed.
+/// Status of `save_state`: the buffer is too small; `*out_len` holds the size needed, and the
+/// host calls again with a buffer that large.
 pub const MC_ERR_BUFFER_TOO_SMALL: i32 = 2;
 
 /// Port role: read from the pool every step.
@@ -59,17 +66,18 @@ pub const MC_MODE_MANUAL: u32 = 0;
 pub const MC_MODE_AUTO: u32 = 1;
 
 /// Port flag (parameters): may only be given at create time; `set_param` is never called for it.
+/// Other bits of `McPortDesc.flags` are reserved: set them to 0.
 pub const MC_PORT_FIXED: u32 = 1;
 
-/// Log level passed to [`McHost::log`].
+/// Log level passed to `McHost.log`.
 pub const MC_LOG_ERROR: u32 = 1;
-/// Log level passed to [`McHost::log`].
+/// Log level passed to `McHost.log`.
 pub const MC_LOG_WARN: u32 = 2;
-/// Log level passed to [`McHost::log`].
+/// Log level passed to `McHost.log`.
 pub const MC_LOG_INFO: u32 = 3;
-/// Log level passed to [`McHost::log`].
+/// Log level passed to `McHost.log`.
 pub const MC_LOG_DEBUG: u32 = 4;
-/// Log level passed to [`McHost::log`].
+/// Log level passed to `McHost.log`.
 pub const MC_LOG_TRACE: u32 = 5;
 
 /// The kind and dimensions of a value.
@@ -80,8 +88,11 @@ pub const MC_LOG_TRACE: u32 = 5;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct McShape {
+    /// `MC_KIND_*`.
     pub kind: u32,
+    /// Vector length, matrix rows, or numerator length; 1 for scalars and flags.
     pub dim0: u32,
+    /// Matrix columns, or denominator length; 1 for scalars, flags and vectors.
     pub dim1: u32,
 }
 
@@ -89,8 +100,12 @@ pub struct McShape {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McValue {
+    /// Kind and dimensions of the value.
     pub shape: McShape,
+    /// The numbers, owned by the host, valid for the call they are passed to. Null only when
+    /// `len` is 0.
     pub data: *const f64,
+    /// Number of `f64`s at `data`: as many as the shape needs (see `MC_KIND_*`).
     pub len: usize,
 }
 
@@ -100,8 +115,11 @@ pub struct McValue {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McValueMut {
+    /// Kind and dimensions of the output, as the port table (or `port_shape`) gave them.
     pub shape: McShape,
+    /// The numbers to write, owned by the host, valid for the call they are passed to.
     pub data: *mut f64,
+    /// Number of `f64`s at `data`.
     pub len: usize,
 }
 
@@ -110,7 +128,9 @@ pub struct McValueMut {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McErrorBuf {
+    /// Where the message goes; may be null (then write nothing).
     pub ptr: *mut c_char,
+    /// Size of the buffer at `ptr` in bytes, the terminating NUL included.
     pub cap: usize,
 }
 
@@ -121,8 +141,10 @@ pub type McLogFn = Option<unsafe extern "C" fn(user: *mut c_void, level: u32, ms
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McHost {
-    /// Size of this struct as the host built it (fields are appended in later minors).
+    /// Size of this struct as the host built it (fields are appended in later minors): read a
+    /// field only when `size` covers it.
     pub size: u32,
+    /// Zero; keeps `user` aligned.
     pub reserved: u32,
     /// Opaque host pointer to pass back to the callbacks.
     pub user: *mut c_void,
@@ -136,13 +158,13 @@ pub struct McHost {
     pub period: f64,
 }
 
-/// Everything a plugin sees in one call of `step` or `set_mode`.
+/// Everything a plugin sees in one call of `step` or `set_mode`, valid for that call only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McStepContext {
-    /// Size of this struct as the host built it.
+    /// Size of this struct as the host built it (fields are appended in later minors).
     pub size: u32,
-    /// `MC_MODE_AUTO` or `MC_MODE_MANUAL`.
+    /// `MC_MODE_AUTO` or `MC_MODE_MANUAL`; read any other value as manual.
     pub mode: u32,
     /// Time of this tick in seconds since the start of the run (simulated or process time).
     pub time: f64,
@@ -150,12 +172,16 @@ pub struct McStepContext {
     pub period: f64,
     /// Number of this tick of the loop, from 0.
     pub tick: u64,
-    /// One value per input port, in port-table order.
+    /// One value per input port, in port-table order (counting inputs only).
     pub inputs: *const McValue,
+    /// Number of values at `inputs`: the plugin's number of input ports.
     pub n_inputs: usize,
-    /// One value per output port, in port-table order.
+    /// One value per output port, in port-table order (counting outputs only), each pre-filled
+    /// with its variable's current value: an output left alone holds.
     pub outputs: *const McValueMut,
+    /// Number of values at `outputs`: the plugin's number of output ports.
     pub n_outputs: usize,
+    /// The host's services (the log) for this call.
     pub host: *const McHost,
 }
 
@@ -163,6 +189,7 @@ pub struct McStepContext {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McPortDesc {
+    /// The port's name: an identifier (letters, digits, `_`), unique in the table.
     pub name: *const c_char,
     /// `MC_ROLE_*`.
     pub role: u32,
@@ -170,6 +197,7 @@ pub struct McPortDesc {
     pub flags: u32,
     /// Kind and dimensions; a zero dimension is set per instance (see `port_shape`).
     pub shape: McShape,
+    /// Zero; keeps the pointers that follow aligned.
     pub reserved: u32,
     /// Engineering unit, e.g. "degC", "%", "1/s"; empty when dimensionless.
     pub unit: *const c_char,
@@ -178,10 +206,14 @@ pub struct McPortDesc {
     /// Default value of inputs and parameters (`default_len` values, laid out as the shape says;
     /// for a dynamic dimension it gives the default length). Null means zeros.
     pub default_value: *const f64,
+    /// Number of `f64`s at `default_value`.
     pub default_len: usize,
 }
 
-/// Create an instance from its parameters: one value per parameter port, in port-table order.
+/// Create an instance from its parameters: one value per parameter port, in port-table order
+/// (counting parameters only). On success store the instance in `*out_instance` and return
+/// `MC_OK`; refuse parameters with `MC_ERR` and the reason in `err`. `host` is valid for this
+/// call only (copy what you need, e.g. `period`).
 pub type McCreateFn = Option<
     unsafe extern "C" fn(
         params: *const McValue,
@@ -191,12 +223,16 @@ pub type McCreateFn = Option<
         err: McErrorBuf,
     ) -> i32,
 >;
-/// The shape of port `port` (index in the port table) for this instance.
+/// The shape of port `port` (index in the whole port table) for this instance: asked once after
+/// `create` for every input and output whose declared shape has a zero dimension.
 pub type McPortShapeFn = Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, out_shape: *mut McShape) -> i32>;
-/// One sample: read `ctx.inputs`, write `ctx.outputs`.
+/// One sample: read `ctx.inputs`, write `ctx.outputs`. An `MC_ERR` holds the instance's outputs,
+/// stops stepping it and puts its loop in manual, so fail only when the outputs cannot be trusted.
+/// Must not block, and should not allocate.
 pub type McStepFn =
     Option<unsafe extern "C" fn(instance: *mut c_void, ctx: *const McStepContext, err: McErrorBuf) -> i32>;
-/// Change parameter `port` (index in the port table) on line; reject with a reason.
+/// Change parameter `port` (index in the whole port table) on line; reject with `MC_ERR` and a
+/// reason, leaving the instance unchanged. Called at a tick boundary, never for a fixed port.
 pub type McSetParamFn =
     Option<unsafe extern "C" fn(instance: *mut c_void, port: u32, value: *const McValue, err: McErrorBuf) -> i32>;
 /// The loop changes mode. `ctx` carries the current inputs and outputs (for bumpless transfer).
@@ -207,30 +243,43 @@ pub type McSetModeFn =
 pub type McSaveStateFn = Option<
     unsafe extern "C" fn(instance: *mut c_void, buf: *mut u8, cap: usize, out_len: *mut usize, err: McErrorBuf) -> i32,
 >;
-/// Restore state written by `save_state` of the same plugin version.
+/// Restore state written by `save_state` of the same plugin version into an instance created
+/// with the same parameters; refuse bytes of another size or meaning with `MC_ERR` and a reason.
 pub type McLoadStateFn =
     Option<unsafe extern "C" fn(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32>;
-/// Free the instance.
+/// Free the instance; the host calls nothing on it afterwards.
 pub type McDestroyFn = Option<unsafe extern "C" fn(instance: *mut c_void)>;
 
-/// What a plugin exports. Function pointers may only be null where noted. Version 1.0 of the ABI has exactly these fields; later minors append.
+/// What a plugin exports: its versions, its port table and its functions. It and everything it
+/// points to must live as long as the library is loaded. Function pointers may only be null
+/// where noted. Version 1.0 of the ABI has exactly these fields; later minors append.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McPluginDescriptor {
+    /// `MC_ABI_MAJOR` as the plugin was compiled.
     pub abi_major: u32,
+    /// The ABI minor the plugin was written for (`MC_ABI_MINOR`, or lower for a plugin that uses
+    /// nothing a later minor added): a host of an older minor refuses it.
     pub abi_minor: u32,
     /// `sizeof(McPluginDescriptor)` as the plugin was compiled.
     pub size: u32,
     /// `sizeof(McPortDesc)` as the plugin was compiled: the stride of `ports`.
     pub port_desc_size: u32,
+    /// The name configs use (`plugin = "NAME"`); the library file is `libmulticon_act_NAME.so`.
     pub name: *const c_char,
+    /// The plugin's own version, e.g. "1.2.0", shown by `multicon plugins` and kept with runs.
     pub version: *const c_char,
+    /// One line for `multicon plugins`.
     pub description: *const c_char,
+    /// The port table: `n_ports` entries, `port_desc_size` bytes apart.
     pub ports: *const McPortDesc,
+    /// Number of entries in `ports`.
     pub n_ports: usize,
+    /// Must not be null.
     pub create: McCreateFn,
     /// May be null when no port has a dynamic dimension.
     pub port_shape: McPortShapeFn,
+    /// Must not be null.
     pub step: McStepFn,
     /// May be null when no parameter can change on line.
     pub set_param: McSetParamFn,
@@ -238,7 +287,9 @@ pub struct McPluginDescriptor {
     pub set_mode: McSetModeFn,
     /// May be null for a stateless plugin.
     pub save_state: McSaveStateFn,
+    /// May be null for a stateless plugin.
     pub load_state: McLoadStateFn,
+    /// Must not be null.
     pub destroy: McDestroyFn,
 }
 
@@ -247,9 +298,13 @@ pub struct McPluginDescriptor {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct McAbiHeader {
+    /// As `McPluginDescriptor.abi_major`.
     pub abi_major: u32,
+    /// As `McPluginDescriptor.abi_minor`.
     pub abi_minor: u32,
+    /// As `McPluginDescriptor.size`.
     pub size: u32,
+    /// As `McPluginDescriptor.port_desc_size`.
     pub port_desc_size: u32,
 }
 

@@ -8,12 +8,17 @@ use core::ffi::c_char;
 /// Whether a port is read, written or configured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
+    /// Read from the pool before every step ([`StepContext::input`]).
     Input,
+    /// Written to the pool after every step ([`StepContext::output`]).
     Output,
+    /// Given at create time ([`Params`]) and, unless [fixed](PortSpec::fixed), changeable on
+    /// line ([`Act::set_param`]).
     Parameter,
 }
 
 impl Role {
+    /// The ABI's `MC_ROLE_*` constant.
     pub const fn to_raw(self) -> u32 {
         match self {
             Role::Input => abi::MC_ROLE_INPUT,
@@ -21,6 +26,7 @@ impl Role {
             Role::Parameter => abi::MC_ROLE_PARAMETER,
         }
     }
+    /// The role of an `MC_ROLE_*` constant; `None` for an unknown one.
     pub const fn from_raw(raw: u32) -> Option<Role> {
         match raw {
             abi::MC_ROLE_INPUT => Some(Role::Input),
@@ -29,6 +35,7 @@ impl Role {
             _ => None,
         }
     }
+    /// "input", "output" or "parameter", for messages.
     pub const fn name(self) -> &'static str {
         match self {
             Role::Input => "input",
@@ -38,48 +45,70 @@ impl Role {
     }
 }
 
-/// One port of a plugin, declared in a `const` table:
+/// One port of a plugin, declared in a `const` table that the plugin's [`PluginInfo`] points at:
 ///
 /// ```
 /// use multicon_sdk::{PortSpec, Shape};
 /// const PORTS: &[PortSpec] = &[
 ///     PortSpec::input("u", Shape::scalar()).unit("%").describe("valve position"),
-///     PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]).describe("static gain"),
+///     PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]).range(0.0, 10.0).describe("static gain"),
 /// ];
 /// ```
+///
+/// A step finds a port by its index, which [`port`] computes from the name when the plugin
+/// compiles.
 #[derive(Debug, Clone, Copy)]
 pub struct PortSpec {
+    /// The name configs use (`alias = { NAME = ... }`, `params = { NAME = ... }`); unique in the
+    /// table.
     pub name: &'static str,
+    /// Read, written or configured.
     pub role: Role,
+    /// Kind and dimensions; a zero dimension is set per instance by [`Act::port_shape`] (or, for
+    /// a vector parameter, by the length of the value given).
     pub shape: Shape,
+    /// Engineering unit, e.g. "degC", "%", "1/s"; empty when dimensionless.
     pub unit: &'static str,
+    /// One line for `multicon plugins NAME` and the operator's `ls`.
     pub description: &'static str,
+    /// The value of an input nothing writes, and of a parameter a config does not give; empty
+    /// means zeros. For a vector of dynamic length it also gives the default length.
     pub default: &'static [f64],
     /// Parameters only: given at create time, never changed on line.
     pub fixed: bool,
+    /// Parameters only: the closed interval `[min, max]` every number of the value must lie in.
+    /// The SDK refuses a value outside it, with the reason, before [`Act::create`] or
+    /// [`Act::set_param`] sees it. Not part of the ABI: a host does not see it.
+    pub range: Option<(f64, f64)>,
 }
 
 impl PortSpec {
     const fn new(name: &'static str, role: Role, shape: Shape) -> PortSpec {
-        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false }
+        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false, range: None }
     }
+    /// An input port: read from its pool variable before every step.
     pub const fn input(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Input, shape)
     }
+    /// An output port: written to its pool variable after every step.
     pub const fn output(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Output, shape)
     }
+    /// A parameter: given at create time, changeable on line unless [fixed](Self::fixed).
     pub const fn parameter(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Parameter, shape)
     }
+    /// The engineering unit, e.g. "degC".
     pub const fn unit(mut self, unit: &'static str) -> PortSpec {
         self.unit = unit;
         self
     }
+    /// The one-line description users see.
     pub const fn describe(mut self, description: &'static str) -> PortSpec {
         self.description = description;
         self
     }
+    /// The default value (see [`PortSpec::default`](PortSpec#structfield.default)).
     pub const fn default(mut self, value: &'static [f64]) -> PortSpec {
         self.default = value;
         self
@@ -88,6 +117,31 @@ impl PortSpec {
     pub const fn fixed(mut self) -> PortSpec {
         self.fixed = true;
         self
+    }
+    /// Refuse values of this parameter outside `[min, max]` (every element, for a vector), with
+    /// a message naming the parameter and the range. Say the range in the description too:
+    /// hosts do not see it.
+    pub const fn range(mut self, min: f64, max: f64) -> PortSpec {
+        self.range = Some((min, max));
+        self
+    }
+
+    /// `Ok` when `value` may be given to this port as a parameter: it is a parameter and every
+    /// number lies in its declared [range](Self::range).
+    pub fn check_parameter(&self, value: &[f64]) -> Result<(), String> {
+        if self.role != Role::Parameter {
+            return Err(format!("'{}' is an {}, not a parameter", self.name, self.role.name()));
+        }
+        let Some((min, max)) = self.range else { return Ok(()) };
+        match value.iter().find(|v| !(**v >= min && **v <= max)) {
+            None => Ok(()),
+            Some(v) if value.len() == 1 => {
+                Err(format!("parameter '{}' must be within [{min}, {max}], got {v}", self.name))
+            }
+            Some(v) => {
+                Err(format!("every element of parameter '{}' must be within [{min}, {max}], got {v}", self.name))
+            }
+        }
     }
 
     /// Parameter `num` of a rational filter z^-d N(z^-1)/D(z^-1), as the workspace's filters
@@ -115,11 +169,22 @@ impl PortSpec {
     }
 }
 
+impl PortSpec {
+    /// `Ok` when `value` may replace this parameter on line: a parameter, not fixed, in range.
+    pub(crate) fn check_change(&self, value: &[f64]) -> Result<(), String> {
+        if self.role == Role::Parameter && self.fixed {
+            return Err(format!("parameter '{}' is fixed at create time", self.name));
+        }
+        self.check_parameter(value)
+    }
+}
+
 /// The index a step uses for the port called `name`: among the inputs for [`Role::Input`], among
 /// the outputs for [`Role::Output`] (what [`StepContext::input`] and [`StepContext::output`]
 /// take), and in the whole port table for [`Role::Parameter`] (what [`Act::set_param`] receives).
 ///
-/// Meant for `const` items, where a misspelt name or a port of another role stops the build:
+/// Meant for `const` items, where a misspelt name, a port of another role or a name that two
+/// ports share stops the build:
 ///
 /// ```
 /// use multicon_sdk::{PortSpec, Role, Shape, port};
@@ -134,26 +199,72 @@ impl PortSpec {
 /// assert_eq!((U, Y, GAIN), (0, 0, 2));
 /// ```
 ///
-/// ```compile_fail
+/// `const` indices are patterns, so `set_param` can `match port { GAIN => ..., _ => ... }`.
+///
+/// ```compile_fail,E0080
 /// use multicon_sdk::{PortSpec, Role, Shape, port};
 /// const PORTS: &[PortSpec] = &[PortSpec::input("u", Shape::scalar())];
 /// const Y: usize = port(PORTS, Role::Output, "u"); // "u" is an input: the build fails
 /// ```
+///
+/// ```compile_fail,E0080
+/// use multicon_sdk::{PortSpec, Role, Shape, port};
+/// const PORTS: &[PortSpec] = &[PortSpec::input("u", Shape::scalar())];
+/// const U: usize = port(PORTS, Role::Input, "v"); // no port "v": the build fails
+/// ```
+///
+/// ```compile_fail,E0080
+/// use multicon_sdk::{PortSpec, Role, Shape, port};
+/// const PORTS: &[PortSpec] = &[PortSpec::input("u", Shape::scalar()), PortSpec::output("u", Shape::scalar())];
+/// const U: usize = port(PORTS, Role::Input, "u"); // two ports called "u": the build fails
+/// ```
 pub const fn port(ports: &[PortSpec], role: Role, name: &str) -> usize {
+    let at = table_index(ports, role, name);
+    if matches!(role, Role::Parameter) {
+        return at;
+    }
     let mut i = 0;
     let mut of_role = 0;
-    while i < ports.len() {
-        let p = &ports[i];
-        let same_role = p.role as u32 == role as u32;
-        if same_role && str_eq(p.name, name) {
-            return if matches!(role, Role::Parameter) { i } else { of_role };
-        }
-        if same_role {
+    while i < at {
+        if ports[i].role as u32 == role as u32 {
             of_role += 1;
         }
         i += 1;
     }
-    panic!("no port of this name and role in the port table")
+    of_role
+}
+
+/// The index in the whole port table of the port called `name`, which must have role `role`:
+/// what [`Act::port_shape`] receives (for an input or output of dynamic size), and, for a
+/// parameter, the same as [`port`]. Checked like [`port`] when used in a `const` item:
+///
+/// ```
+/// use multicon_sdk::{PortSpec, Role, Shape, table_index};
+/// const PORTS: &[PortSpec] = &[
+///     PortSpec::input("u", Shape::scalar()),
+///     PortSpec::output("y", Shape::scalar()),
+///     PortSpec::output("model", Shape::transfer_function(0, 0)),
+/// ];
+/// const PORT_MODEL: usize = table_index(PORTS, Role::Output, "model");
+/// assert_eq!(PORT_MODEL, 2);
+/// ```
+pub const fn table_index(ports: &[PortSpec], role: Role, name: &str) -> usize {
+    let mut found = None;
+    let mut i = 0;
+    while i < ports.len() {
+        if str_eq(ports[i].name, name) {
+            if found.is_some() {
+                panic!("two ports of the table have this name (the host refuses such a plugin)");
+            }
+            found = Some(i);
+        }
+        i += 1;
+    }
+    match found {
+        None => panic!("no port of this name in the port table"),
+        Some(i) if ports[i].role as u32 != role as u32 => panic!("the port of this name has another role"),
+        Some(i) => i,
+    }
 }
 
 /// `a == b` in a `const` context.
@@ -172,13 +283,17 @@ const fn str_eq(a: &str, b: &str) -> bool {
     true
 }
 
-/// What a plugin says about itself.
+/// What a plugin says about itself: [`Act::INFO`].
 #[derive(Debug, Clone, Copy)]
 pub struct PluginInfo {
     /// The name configs use (`plugin = "NAME"`); the library file is `libmulticon_act_NAME.so`.
     pub name: &'static str,
+    /// The plugin's own version (usually `env!("CARGO_PKG_VERSION")`), shown by
+    /// `multicon plugins` and recorded with a run.
     pub version: &'static str,
+    /// One line for `multicon plugins`.
     pub description: &'static str,
+    /// The port table: a `const PORTS: &[PortSpec]` whose indices [`port`] computes.
     pub ports: &'static [PortSpec],
 }
 
@@ -191,6 +306,7 @@ impl PluginInfo {
 
 /// An Advanced Control Task. The host creates one value per configured instance.
 pub trait Act: Sized + Send + 'static {
+    /// The plugin's name, version, description and port table.
     const INFO: PluginInfo;
 
     /// Build an instance from its parameters; an `Err` is shown to the user with the instance's
@@ -206,22 +322,30 @@ pub trait Act: Sized + Send + 'static {
     /// One sample.
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String>;
 
-    /// Change parameter `port` (index in the port table) on line.
+    /// Change parameter `port` (index in the port table, as [`port`] gives it) on line; an `Err`
+    /// refuses the change with its reason and must leave the instance as it was. Never called for
+    /// a [fixed](PortSpec::fixed) parameter or a value outside the declared
+    /// [range](PortSpec::range). The default refuses every change.
     fn set_param(&mut self, port: usize, _value: ValueRef<'_>) -> Result<(), String> {
         Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name))
     }
 
-    /// The loop changes mode; `ctx` holds the current inputs and the outputs' current values.
+    /// The loop changes mode; `ctx` holds the current inputs and the outputs' current values
+    /// (in manual, the operator's). A controller readies its memories here so that the first
+    /// step in the new mode does not bump the output. The default does nothing.
     fn set_mode(&mut self, _mode: Mode, _ctx: &mut StepContext<'_>) -> Result<(), String> {
         Ok(())
     }
 
-    /// The instance's state as bytes, for replay and hot swap.
+    /// The instance's state as bytes, for snapshots and hot swap: everything a new instance
+    /// created with the same parameters needs to continue exactly where this one is. The default
+    /// is no state.
     fn save_state(&self) -> Vec<u8> {
         Vec::new()
     }
 
-    /// Restore what `save_state` wrote.
+    /// Restore what `save_state` wrote (of the same plugin version); refuse bytes of another
+    /// size or meaning with a reason. The default accepts only no state.
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         if bytes.is_empty() { Ok(()) } else { Err("this plugin keeps no state".into()) }
     }
@@ -245,6 +369,7 @@ impl<'a> Log<'a> {
         Log { host: None }
     }
 
+    /// Log `msg` at `level` (one of `abi::MC_LOG_*`).
     pub fn log(&self, level: u32, msg: &str) {
         if let Some(host) = self.host
             && let Some(log) = host.log
@@ -254,15 +379,19 @@ impl<'a> Log<'a> {
             unsafe { log(host.user, level, msg.as_ptr() as *const c_char, msg.len()) }
         }
     }
+    /// Log at error level.
     pub fn error(&self, msg: &str) {
         self.log(abi::MC_LOG_ERROR, msg)
     }
+    /// Log at warning level.
     pub fn warn(&self, msg: &str) {
         self.log(abi::MC_LOG_WARN, msg)
     }
+    /// Log at information level.
     pub fn info(&self, msg: &str) {
         self.log(abi::MC_LOG_INFO, msg)
     }
+    /// Log at debug level.
     pub fn debug(&self, msg: &str) {
         self.log(abi::MC_LOG_DEBUG, msg)
     }
@@ -317,6 +446,13 @@ impl<'a> Params<'a> {
         self
     }
 
+    /// `Ok` when every parameter lies in its declared [range](PortSpec::range): what the SDK
+    /// checks before [`Act::create`] sees the parameters.
+    pub(crate) fn check_ranges(&self) -> Result<(), String> {
+        let specs = self.info.ports.iter().filter(|p| p.role == Role::Parameter);
+        specs.zip(&self.values).try_for_each(|(spec, value)| spec.check_parameter(value.data))
+    }
+
     fn slot(&self, name: &str) -> Result<usize, String> {
         self.info
             .ports
@@ -326,15 +462,18 @@ impl<'a> Params<'a> {
             .ok_or_else(|| format!("plugin '{}' has no parameter '{name}'", self.info.name))
     }
 
+    /// The value of parameter `name`, as given (or its default).
     pub fn get(&self, name: &str) -> Result<ValueRef<'a>, String> {
         Ok(self.values[self.slot(name)?])
     }
 
+    /// A scalar parameter's value; an error unless it is finite.
     pub fn scalar(&self, name: &str) -> Result<f64, String> {
         let v = self.get(name)?.scalar();
         if v.is_finite() { Ok(v) } else { Err(format!("parameter '{name}' must be finite")) }
     }
 
+    /// A flag parameter's value (any non-zero number is true).
     pub fn flag(&self, name: &str) -> Result<bool, String> {
         Ok(self.get(name)?.flag())
     }
@@ -349,6 +488,7 @@ impl<'a> Params<'a> {
         }
     }
 
+    /// A vector parameter's numbers; an error unless all are finite.
     pub fn vector(&self, name: &str) -> Result<&'a [f64], String> {
         let v = self.get(name)?;
         if v.data.iter().all(|x| x.is_finite()) {
@@ -358,6 +498,7 @@ impl<'a> Params<'a> {
         }
     }
 
+    /// A transfer-function parameter's numerator, denominator and sample time.
     pub fn transfer_function(&self, name: &str) -> Result<TfRef<'a>, String> {
         self.get(name)?.transfer_function().ok_or_else(|| format!("parameter '{name}' is not a transfer function"))
     }
@@ -375,12 +516,17 @@ pub fn default_shape(port: &PortSpec) -> Shape {
 
 /// One step's view of time, mode, inputs and outputs.
 pub struct StepContext<'a> {
+    /// Time of this tick in seconds since the start of the run.
     pub time: f64,
+    /// The loop's sample period in seconds.
     pub period: f64,
+    /// Number of this tick of the loop, from 0; a gap means the task was not stepped (a fault).
     pub tick: u64,
+    /// The loop's mode: in manual the operator owns the outputs a controller would write.
     pub mode: Mode,
     inputs: &'a [abi::McValue],
     outputs: &'a [abi::McValueMut],
+    /// The host's log.
     pub log: Log<'a>,
 }
 
@@ -447,10 +593,12 @@ impl<'a> StepContext<'a> {
         }
     }
 
+    /// Number of input values (one per input port).
     pub fn n_inputs(&self) -> usize {
         self.inputs.len()
     }
 
+    /// Number of output values (one per output port).
     pub fn n_outputs(&self) -> usize {
         self.outputs.len()
     }
@@ -466,5 +614,61 @@ pub unsafe fn raw_slice<'a, T>(ptr: *const T, len: usize) -> &'a [T] {
     } else {
         // SAFETY: guaranteed by the caller.
         unsafe { core::slice::from_raw_parts(ptr, len) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PORTS: &[PortSpec] = &[
+        PortSpec::input("sp", Shape::scalar()),
+        PortSpec::output("u", Shape::scalar()),
+        PortSpec::input("y", Shape::scalar()),
+        PortSpec::parameter("kc", Shape::scalar()).default(&[1.0]).range(0.0, 100.0),
+        PortSpec::output("model", Shape::transfer_function(0, 0)),
+        PortSpec::parameter("taps", Shape::vector(0)).default(&[0.5, 0.5]).range(-1.0, 1.0),
+        PortSpec::parameter("order", Shape::scalar()).default(&[1.0]).fixed(),
+    ];
+
+    #[test]
+    fn indices_count_within_the_role_for_steps_and_in_the_table_for_shapes_and_parameters() {
+        // Inputs and outputs interleaved in the table: each counts only its own role.
+        assert_eq!(port(PORTS, Role::Input, "sp"), 0);
+        assert_eq!(port(PORTS, Role::Input, "y"), 1);
+        assert_eq!(port(PORTS, Role::Output, "u"), 0);
+        assert_eq!(port(PORTS, Role::Output, "model"), 1);
+        assert_eq!(port(PORTS, Role::Parameter, "kc"), 3);
+        assert_eq!(port(PORTS, Role::Parameter, "order"), 6);
+        assert_eq!(table_index(PORTS, Role::Output, "model"), 4);
+        assert_eq!(table_index(PORTS, Role::Input, "y"), 2);
+        for (i, p) in PORTS.iter().enumerate() {
+            assert_eq!(table_index(PORTS, p.role, p.name), i);
+        }
+    }
+
+    #[test]
+    fn a_value_outside_the_declared_range_is_refused_with_the_parameter_and_the_range() {
+        let kc = &PORTS[3];
+        assert!(kc.check_parameter(&[0.0]).is_ok() && kc.check_parameter(&[100.0]).is_ok(), "closed interval");
+        assert_eq!(kc.check_parameter(&[100.5]).unwrap_err(), "parameter 'kc' must be within [0, 100], got 100.5");
+        assert!(kc.check_parameter(&[f64::NAN]).is_err(), "NaN is in no range");
+        let taps = &PORTS[5];
+        assert_eq!(
+            taps.check_parameter(&[0.5, -2.0]).unwrap_err(),
+            "every element of parameter 'taps' must be within [-1, 1], got -2"
+        );
+        assert!(PORTS[6].check_parameter(&[f64::INFINITY]).is_ok(), "no range declared: not checked here");
+        assert!(PORTS[0].check_parameter(&[1.0]).unwrap_err().contains("is an input, not a parameter"));
+        assert!(PORTS[6].check_change(&[2.0]).unwrap_err().contains("fixed at create time"));
+    }
+
+    static INFO: PluginInfo = PluginInfo { name: "t", version: "0", description: "", ports: PORTS };
+
+    #[test]
+    fn parameters_are_checked_against_their_ranges_at_create_time() {
+        assert!(Params::defaults(&INFO).check_ranges().is_ok());
+        let params = Params::defaults(&INFO).with("kc", Shape::scalar(), &[-1.0]);
+        assert_eq!(params.check_ranges().unwrap_err(), "parameter 'kc' must be within [0, 100], got -1");
     }
 }

@@ -1,16 +1,52 @@
 //! Drive an [`Act`] directly, without a host: for plugin unit tests and benchmarks.
 //!
 //! The harness owns one buffer per port and builds the same [`StepContext`] the host builds, so
-//! an ACT's code runs exactly as it would under the host.
+//! an ACT's code runs exactly as it would under the host. It makes the checks the SDK's C layer
+//! makes before it calls the ACT (parameter ranges at create time; role, fixed and range for an
+//! on-line change through [`Harness::set_param`]).
+//!
+//! ```
+//! # use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
+//! # const PORTS: &[PortSpec] = &[
+//! #     PortSpec::input("u", Shape::scalar()),
+//! #     PortSpec::output("y", Shape::scalar()),
+//! #     PortSpec::parameter("k", Shape::scalar()).default(&[1.0]).range(0.0, 10.0),
+//! # ];
+//! # const IN_U: usize = port(PORTS, Role::Input, "u");
+//! # const OUT_Y: usize = port(PORTS, Role::Output, "y");
+//! # const PORT_K: usize = port(PORTS, Role::Parameter, "k");
+//! # struct Gain { k: f64 }
+//! # impl Act for Gain {
+//! #     const INFO: PluginInfo = PluginInfo { name: "gain", version: "1", description: "y = k u", ports: PORTS };
+//! #     fn create(params: &Params<'_>, _: &Log<'_>) -> Result<Self, String> { Ok(Gain { k: params.scalar("k")? }) }
+//! #     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
+//! #         ctx.set(OUT_Y, self.k * ctx.scalar(IN_U));
+//! #         Ok(())
+//! #     }
+//! #     fn set_param(&mut self, _: usize, v: ValueRef<'_>) -> Result<(), String> { self.k = v.scalar(); Ok(()) }
+//! # }
+//! use multicon_sdk::harness::Harness;
+//! let mut h: Harness<Gain> = Harness::with_defaults(1.0).unwrap();
+//! h.set_input(IN_U, &[2.0]);
+//! h.step().unwrap();
+//! assert_eq!(h.output(OUT_Y), [2.0]);
+//! h.set_param(PORT_K, &[3.0]).unwrap();
+//! assert_eq!(h.set_param(PORT_K, &[11.0]).unwrap_err(), "parameter 'k' must be within [0, 10], got 11");
+//! ```
 
 use crate::abi::{self, McStepContext, McValue, McValueMut};
 use crate::act::{Act, Params, Role, default_shape};
-use crate::value::{Mode, Shape};
+use crate::value::{Kind, Mode, Shape, ValueRef};
 
+/// One instance of `T` with a buffer per input and output, stepped as the host steps it.
 pub struct Harness<T: Act> {
+    /// The instance, for calling it directly (`save_state`, or state a test inspects).
     pub act: T,
+    /// The period of the next steps, in seconds (`StepContext::period`).
     pub period: f64,
+    /// The tick of the next step; its time is `tick * period`.
     pub tick: u64,
+    /// The mode of the next steps; change it with [`Harness::set_mode`] to call `set_mode`.
     pub mode: Mode,
     inputs: Vec<(Shape, Vec<f64>)>,
     outputs: Vec<(Shape, Vec<f64>)>,
@@ -32,6 +68,7 @@ impl<T: Act> Harness<T> {
     }
 
     fn build(params: &Params<'_>, created_for: Option<f64>, period: f64) -> Result<Harness<T>, String> {
+        params.check_ranges()?;
         let act = T::create(&params.clone().with_period(created_for), &crate::act::Log::none())?;
         let mut inputs = Vec::new();
         let mut outputs = Vec::new();
@@ -65,12 +102,15 @@ impl<T: Act> Harness<T> {
         Harness::new(&Params::defaults(&T::INFO), period)
     }
 
+    /// Set input number `i` (counting inputs only) for the next steps; panics on a length other
+    /// than the input's.
     pub fn set_input(&mut self, i: usize, value: &[f64]) {
         let slot = &mut self.inputs[i].1;
         assert_eq!(slot.len(), value.len(), "input {i} has length {}", slot.len());
         slot.copy_from_slice(value);
     }
 
+    /// Output number `i` (counting outputs only): what the last step wrote, or held.
     pub fn output(&self, i: usize) -> &[f64] {
         &self.outputs[i].1
     }
@@ -78,6 +118,23 @@ impl<T: Act> Harness<T> {
     /// Overwrite an output's held value (as an operator does in manual).
     pub fn set_output(&mut self, i: usize, value: &[f64]) {
         self.outputs[i].1.copy_from_slice(value);
+    }
+
+    /// Change parameter `port` (index in the port table) on line as the host does: refused,
+    /// without calling the ACT, unless it is a parameter that is not fixed and `value` is within
+    /// its range; then [`Act::set_param`] with the value shaped as the parameter (a vector of
+    /// dynamic length takes `value`'s length).
+    pub fn set_param(&mut self, port: usize, value: &[f64]) -> Result<(), String> {
+        let spec = T::INFO.ports.get(port).ok_or_else(|| format!("no port number {port}"))?;
+        spec.check_change(value)?;
+        let mut shape = spec.shape;
+        if shape.kind == Kind::Vector && shape.dim0 == 0 {
+            shape.dim0 = value.len() as u32;
+        }
+        if shape.len() != value.len() {
+            return Err(format!("a {shape} needs {} numbers, got {}", shape.len(), value.len()));
+        }
+        self.act.set_param(port, ValueRef { shape, data: value })
     }
 
     /// One step at time `tick * period`; advances the tick.

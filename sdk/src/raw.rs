@@ -28,6 +28,7 @@ unsafe impl Sync for DescriptorHolder {}
 unsafe impl Send for DescriptorHolder {}
 
 impl DescriptorHolder {
+    /// The descriptor of `T`, with its strings and port table.
     pub fn new<T: Act>() -> DescriptorHolder {
         install_panic_hook();
         let info = &T::INFO;
@@ -76,6 +77,7 @@ impl DescriptorHolder {
         DescriptorHolder { descriptor, _strings: strings, _ports: ports }
     }
 
+    /// The pointer `multicon_plugin_descriptor` returns.
     pub fn as_ptr(&self) -> *const McPluginDescriptor {
         &self.descriptor
     }
@@ -120,6 +122,7 @@ pub unsafe extern "C" fn create<T: Act>(
         // SAFETY: `host` is null or valid for this call.
         let period = unsafe { host_period(host) };
         let params = Params::new(&T::INFO, values).with_period(period);
+        params.check_ranges()?;
         // SAFETY: `host` is null or valid for this call.
         let log = unsafe { Log::from_raw(host) };
         let instance = T::create(&params, &log)?;
@@ -145,6 +148,8 @@ unsafe fn host_period(host: *const McHost) -> Option<f64> {
     (size >= needed).then(|| unsafe { (*host).period })
 }
 
+/// The shape of port `port` of an instance.
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `out` must be writable.
 pub unsafe extern "C" fn port_shape<T: Act>(instance: *mut c_void, port: u32, out: *mut McShape) -> i32 {
@@ -164,6 +169,8 @@ pub unsafe extern "C" fn port_shape<T: Act>(instance: *mut c_void, port: u32, ou
     }
 }
 
+/// One step of an instance.
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `ctx` must be valid for the call.
 pub unsafe extern "C" fn step<T: Act>(instance: *mut c_void, ctx: *const abi::McStepContext, err: McErrorBuf) -> i32 {
@@ -176,6 +183,9 @@ pub unsafe extern "C" fn step<T: Act>(instance: *mut c_void, ctx: *const abi::Mc
     })
 }
 
+/// Change a parameter on line, after the checks a parameter's declaration implies (not fixed,
+/// in range).
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `value` must be valid for the call.
 pub unsafe extern "C" fn set_param<T: Act>(
@@ -186,20 +196,17 @@ pub unsafe extern "C" fn set_param<T: Act>(
 ) -> i32 {
     guard(err, || {
         let spec = T::INFO.ports.get(port as usize).ok_or_else(|| format!("no port number {port}"))?;
-        if spec.role != Role::Parameter {
-            return Err(format!("'{}' is an {}, not a parameter", spec.name, spec.role.name()));
-        }
-        if spec.fixed {
-            return Err(format!("parameter '{}' is fixed at create time", spec.name));
-        }
-        // SAFETY: the instance was made by `create::<T>`; the host never calls it concurrently.
-        let act = unsafe { &mut *(instance as *mut T) };
         // SAFETY: the host passes a value valid for this call.
         let value = unsafe { value_ref(&*value) }?;
+        spec.check_change(value.data)?;
+        // SAFETY: the instance was made by `create::<T>`; the host never calls it concurrently.
+        let act = unsafe { &mut *(instance as *mut T) };
         act.set_param(port as usize, value)
     })
 }
 
+/// A mode change of an instance's loop.
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `ctx` must be valid for the call.
 pub unsafe extern "C" fn set_mode<T: Act>(
@@ -217,6 +224,8 @@ pub unsafe extern "C" fn set_mode<T: Act>(
     })
 }
 
+/// Save an instance's state into the host's buffer, or say how large a buffer it needs.
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `buf` must hold `cap` writable bytes (or be null
 /// with `cap == 0`); `out_len` must be writable.
@@ -247,6 +256,8 @@ pub unsafe extern "C" fn save_state<T: Act>(
     if too_small { abi::MC_ERR_BUFFER_TOO_SMALL } else { status }
 }
 
+/// Restore an instance's saved state.
+///
 /// # Safety
 /// `instance` must come from `create::<T>`; `buf` must hold `len` readable bytes.
 pub unsafe extern "C" fn load_state<T: Act>(instance: *mut c_void, buf: *const u8, len: usize, err: McErrorBuf) -> i32 {
@@ -259,6 +270,8 @@ pub unsafe extern "C" fn load_state<T: Act>(instance: *mut c_void, buf: *const u
     })
 }
 
+/// Free an instance.
+///
 /// # Safety
 /// `instance` must come from `create::<T>` and not be used afterwards.
 pub unsafe extern "C" fn destroy<T: Act>(instance: *mut c_void) {

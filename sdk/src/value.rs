@@ -6,14 +6,21 @@ use std::fmt;
 /// What a value is. Mirrors the `MC_KIND_*` constants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Kind {
+    /// One number.
     Scalar,
+    /// One number, 0.0 for false and 1.0 for true.
     Flag,
+    /// `dim0` numbers.
     Vector,
+    /// `dim0` rows by `dim1` columns, row-major.
     Matrix,
+    /// A transfer function in powers of z^-1: `dim0` numerator and `dim1` denominator
+    /// coefficients, then the sample time.
     TransferFunction,
 }
 
 impl Kind {
+    /// The ABI's `MC_KIND_*` constant.
     pub const fn to_raw(self) -> u32 {
         match self {
             Kind::Scalar => abi::MC_KIND_SCALAR,
@@ -24,6 +31,7 @@ impl Kind {
         }
     }
 
+    /// The kind of an `MC_KIND_*` constant; `None` for an unknown one.
     pub const fn from_raw(raw: u32) -> Option<Kind> {
         match raw {
             abi::MC_KIND_SCALAR => Some(Kind::Scalar),
@@ -35,6 +43,7 @@ impl Kind {
         }
     }
 
+    /// The kind's name for messages ("scalar", "transfer function", ...).
     pub const fn name(self) -> &'static str {
         match self {
             Kind::Scalar => "scalar",
@@ -49,15 +58,20 @@ impl Kind {
 /// Kind plus dimensions. A zero dimension in a port specification means "set per instance".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Shape {
+    /// What the value is.
     pub kind: Kind,
+    /// Vector length, matrix rows, or numerator length (1 for scalars and flags).
     pub dim0: u32,
+    /// Matrix columns, or denominator length (1 for scalars, flags and vectors).
     pub dim1: u32,
 }
 
 impl Shape {
+    /// One number.
     pub const fn scalar() -> Shape {
         Shape { kind: Kind::Scalar, dim0: 1, dim1: 1 }
     }
+    /// One number read as true (non-zero) or false.
     pub const fn flag() -> Shape {
         Shape { kind: Kind::Flag, dim0: 1, dim1: 1 }
     }
@@ -65,6 +79,7 @@ impl Shape {
     pub const fn vector(len: u32) -> Shape {
         Shape { kind: Kind::Vector, dim0: len, dim1: 1 }
     }
+    /// A `rows` by `cols` matrix, row-major; a zero dimension means the instance decides.
     pub const fn matrix(rows: u32, cols: u32) -> Shape {
         Shape { kind: Kind::Matrix, dim0: rows, dim1: cols }
     }
@@ -89,14 +104,17 @@ impl Shape {
         }
     }
 
+    /// True when a value of this shape holds no numbers.
     pub const fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
+    /// The ABI's form.
     pub const fn to_raw(self) -> abi::McShape {
         abi::McShape { kind: self.kind.to_raw(), dim0: self.dim0, dim1: self.dim1 }
     }
 
+    /// The shape of an ABI value; `None` for an unknown kind.
     pub const fn from_raw(raw: abi::McShape) -> Option<Shape> {
         match Kind::from_raw(raw.kind) {
             Some(kind) => Some(Shape { kind, dim0: raw.dim0, dim1: raw.dim1 }),
@@ -124,7 +142,9 @@ impl fmt::Display for Shape {
 /// A borrowed value: data laid out as the shape says.
 #[derive(Debug, Clone, Copy)]
 pub struct ValueRef<'a> {
+    /// Kind and dimensions.
     pub shape: Shape,
+    /// The numbers: `shape.len()` of them.
     pub data: &'a [f64],
 }
 
@@ -137,6 +157,7 @@ impl<'a> ValueRef<'a> {
     pub fn flag(&self) -> bool {
         self.scalar() != 0.0
     }
+    /// The numbers.
     pub fn as_slice(&self) -> &'a [f64] {
         self.data
     }
@@ -158,8 +179,11 @@ impl<'a> ValueRef<'a> {
 /// A transfer function in powers of z^-1, borrowed from a value.
 #[derive(Debug, Clone, Copy)]
 pub struct TfRef<'a> {
+    /// Numerator coefficients, ascending powers of z^-1.
     pub num: &'a [f64],
+    /// Denominator coefficients, ascending powers of z^-1.
     pub den: &'a [f64],
+    /// Sample time in seconds.
     pub sample_time: f64,
 }
 
@@ -201,11 +225,14 @@ impl ModelOutput {
 /// Operating mode of a loop as a plugin sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Mode {
+    /// The operator (or a fault) holds the outputs; controllers track them.
     Manual,
+    /// Controllers compute their outputs.
     Auto,
 }
 
 impl Mode {
+    /// The ABI's `MC_MODE_*` constant.
     pub const fn to_raw(self) -> u32 {
         match self {
             Mode::Manual => abi::MC_MODE_MANUAL,
@@ -216,6 +243,7 @@ impl Mode {
     pub const fn from_raw(raw: u32) -> Mode {
         if raw == abi::MC_MODE_AUTO { Mode::Auto } else { Mode::Manual }
     }
+    /// "manual" or "auto".
     pub const fn name(self) -> &'static str {
         match self {
             Mode::Manual => "manual",
