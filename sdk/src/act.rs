@@ -302,6 +302,14 @@ impl PluginInfo {
     pub fn port_index(&self, name: &str) -> Option<usize> {
         self.ports.iter().position(|p| p.name == name)
     }
+
+    /// The refusal of an on-line change of parameter `port` (index in the port table) that the
+    /// plugin does not change on line: what [`Act::set_param`] returns for the ports it leaves
+    /// out, `_ => Err(Self::INFO.not_changeable(port))`.
+    pub fn not_changeable(&self, port: usize) -> String {
+        let name = self.ports.get(port).map_or("?", |p| p.name);
+        format!("parameter '{name}' cannot be changed on line")
+    }
 }
 
 /// An Advanced Control Task. The host creates one value per configured instance.
@@ -327,7 +335,7 @@ pub trait Act: Sized + Send + 'static {
     /// a [fixed](PortSpec::fixed) parameter or a value outside the declared
     /// [range](PortSpec::range). The default refuses every change.
     fn set_param(&mut self, port: usize, _value: ValueRef<'_>) -> Result<(), String> {
-        Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name))
+        Err(Self::INFO.not_changeable(port))
     }
 
     /// The loop changes mode; `ctx` holds the current inputs and the outputs' current values

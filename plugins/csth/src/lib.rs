@@ -22,7 +22,7 @@
 //! Before t = 0 the heater rests at the nominal point; inputs read at tick 0 are ignored.
 
 use multicon_control::MeasurementNoise;
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port, table_index};
 
 pub mod pipe;
 pub mod tank;
@@ -34,19 +34,94 @@ use pipe::{Interval, TankAndPipe};
 use tank::{OperatingPoint, Tank};
 use thermocouples::{Thermocouples, model_values};
 
-const IN_VALVE: usize = 0;
-const IN_FLOW: usize = 1;
-const IN_THERMOCOUPLE: usize = 2;
-const OUT_TEMPERATURE: usize = 0;
-const OUT_FLOW: usize = 1;
-const OUT_VALVE: usize = 2;
-const OUT_MODEL: usize = 3;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("valve", Shape::scalar())
+        .unit("%")
+        .default(&[50.0])
+        .describe("steam valve opening held over the last period (read with delay = 1); limited to 0-100"),
+    PortSpec::input("inlet_flow", Shape::scalar())
+        .unit("cm3/s")
+        .default(&[50.0])
+        .describe("inlet water flow held over the last period (the disturbance)"),
+    PortSpec::input("thermocouple", Shape::scalar())
+        .default(&[1.0])
+        .describe("which thermocouple along the exit pipe is read: 1, 2 or 3"),
+    PortSpec::output("temperature", Shape::scalar())
+        .unit("degC")
+        .describe("exit water temperature at the selected thermocouple, noise included"),
+    PortSpec::output("flow", Shape::scalar())
+        .unit("cm3/s")
+        .describe("measured inlet flow over the last period, noise included"),
+    PortSpec::output("valve_applied", Shape::scalar())
+        .unit("%")
+        .describe("valve opening actually held over the last period, after the 0-100 % limits"),
+    PortSpec::output("model", Shape::transfer_function(0, 0)).describe(
+        "selected thermocouple's FOPDT as ZOH model from the controller's output, delay folded \
+         into the numerator, padded to the longest thermocouple's length",
+    ),
+    PortSpec::parameter("gains", Shape::vector(3))
+        .unit("degC/%")
+        .default(&[0.76, 0.76, 0.75])
+        .fixed()
+        .describe("steam gain at thermocouples 1-3 at the nominal point (Table 5.1)"),
+    PortSpec::parameter("time_constant", Shape::scalar())
+        .unit("s")
+        .default(&[70.0])
+        .fixed()
+        .describe("tank time constant at the nominal flow (Table 5.1, #1 and #2)"),
+    PortSpec::parameter("dead_times", Shape::vector(3))
+        .unit("s")
+        .default(&[8.0, 46.0, 78.0])
+        .fixed()
+        .describe("transport delay from the tank to thermocouples 1-3 (Table 5.1)"),
+    PortSpec::parameter("operating_valve", Shape::scalar())
+        .unit("%")
+        .default(&[50.0])
+        .fixed()
+        .describe("steam valve opening at the nominal point"),
+    PortSpec::parameter("operating_temperature", Shape::scalar())
+        .unit("degC")
+        .default(&[35.0])
+        .fixed()
+        .describe("tank (thermocouple 1) temperature at the nominal point"),
+    PortSpec::parameter("nominal_flow", Shape::scalar())
+        .unit("cm3/s")
+        .default(&[50.0])
+        .fixed()
+        .describe("inlet flow at the nominal point"),
+    PortSpec::parameter("inlet_temperature", Shape::scalar())
+        .unit("degC")
+        .default(&[5.0])
+        .describe("inlet water temperature"),
+    PortSpec::parameter("ambient_temperature", Shape::scalar())
+        .unit("degC")
+        .default(&[20.0])
+        .fixed()
+        .describe("room temperature the exit pipe loses heat to"),
+    PortSpec::parameter("noise_std", Shape::scalar())
+        .unit("degC")
+        .default(&[0.0])
+        .describe("standard deviation of white temperature measurement noise"),
+    PortSpec::parameter("flow_noise_std", Shape::scalar())
+        .unit("cm3/s")
+        .default(&[0.0])
+        .describe("standard deviation of white flow measurement noise"),
+    PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
+];
+
+const IN_VALVE: usize = port(PORTS, Role::Input, "valve");
+const IN_FLOW: usize = port(PORTS, Role::Input, "inlet_flow");
+const IN_THERMOCOUPLE: usize = port(PORTS, Role::Input, "thermocouple");
+const OUT_TEMPERATURE: usize = port(PORTS, Role::Output, "temperature");
+const OUT_FLOW: usize = port(PORTS, Role::Output, "flow");
+const OUT_VALVE: usize = port(PORTS, Role::Output, "valve_applied");
+const OUT_MODEL: usize = port(PORTS, Role::Output, "model");
 
 /// Port-table indices.
-const PORT_MODEL: usize = 6;
-const PORT_INLET_TEMPERATURE: usize = 13;
-const PORT_NOISE: usize = 15;
-const PORT_FLOW_NOISE: usize = 16;
+const PORT_MODEL: usize = table_index(PORTS, Role::Output, "model");
+const PORT_INLET_TEMPERATURE: usize = port(PORTS, Role::Parameter, "inlet_temperature");
+const PORT_NOISE: usize = port(PORTS, Role::Parameter, "noise_std");
+const PORT_FLOW_NOISE: usize = port(PORTS, Role::Parameter, "flow_noise_std");
 
 const VALVE_MIN: f64 = 0.0;
 const VALVE_MAX: f64 = 100.0;
@@ -105,80 +180,7 @@ impl Act for Csth {
         version: env!("CARGO_PKG_VERSION"),
         description: "Continuous stirred tank heater (Lau 1990, Table 5.1): steam valve -> exit temperature at \
                       thermocouple 1, 2 or 3; inlet-flow disturbance",
-        ports: &[
-            PortSpec::input("valve", Shape::scalar())
-                .unit("%")
-                .default(&[50.0])
-                .describe("steam valve opening held over the last period (read with delay = 1); limited to 0-100"),
-            PortSpec::input("inlet_flow", Shape::scalar())
-                .unit("cm3/s")
-                .default(&[50.0])
-                .describe("inlet water flow held over the last period (the disturbance)"),
-            PortSpec::input("thermocouple", Shape::scalar())
-                .default(&[1.0])
-                .describe("which thermocouple along the exit pipe is read: 1, 2 or 3"),
-            PortSpec::output("temperature", Shape::scalar())
-                .unit("degC")
-                .describe("exit water temperature at the selected thermocouple, noise included"),
-            PortSpec::output("flow", Shape::scalar())
-                .unit("cm3/s")
-                .describe("measured inlet flow over the last period, noise included"),
-            PortSpec::output("valve_applied", Shape::scalar())
-                .unit("%")
-                .describe("valve opening actually held over the last period, after the 0-100 % limits"),
-            PortSpec::output("model", Shape::transfer_function(0, 0)).describe(
-                "selected thermocouple's FOPDT as ZOH model from the controller's output, delay folded \
-                 into the numerator, padded to the longest thermocouple's length",
-            ),
-            PortSpec::parameter("gains", Shape::vector(3))
-                .unit("degC/%")
-                .default(&[0.76, 0.76, 0.75])
-                .fixed()
-                .describe("steam gain at thermocouples 1-3 at the nominal point (Table 5.1)"),
-            PortSpec::parameter("time_constant", Shape::scalar())
-                .unit("s")
-                .default(&[70.0])
-                .fixed()
-                .describe("tank time constant at the nominal flow (Table 5.1, #1 and #2)"),
-            PortSpec::parameter("dead_times", Shape::vector(3))
-                .unit("s")
-                .default(&[8.0, 46.0, 78.0])
-                .fixed()
-                .describe("transport delay from the tank to thermocouples 1-3 (Table 5.1)"),
-            PortSpec::parameter("operating_valve", Shape::scalar())
-                .unit("%")
-                .default(&[50.0])
-                .fixed()
-                .describe("steam valve opening at the nominal point"),
-            PortSpec::parameter("operating_temperature", Shape::scalar())
-                .unit("degC")
-                .default(&[35.0])
-                .fixed()
-                .describe("tank (thermocouple 1) temperature at the nominal point"),
-            PortSpec::parameter("nominal_flow", Shape::scalar())
-                .unit("cm3/s")
-                .default(&[50.0])
-                .fixed()
-                .describe("inlet flow at the nominal point"),
-            PortSpec::parameter("inlet_temperature", Shape::scalar())
-                .unit("degC")
-                .default(&[5.0])
-                .describe("inlet water temperature"),
-            PortSpec::parameter("ambient_temperature", Shape::scalar())
-                .unit("degC")
-                .default(&[20.0])
-                .fixed()
-                .describe("room temperature the exit pipe loses heat to"),
-            PortSpec::parameter("noise_std", Shape::scalar())
-                .unit("degC")
-                .default(&[0.0])
-                .describe("standard deviation of white temperature measurement noise"),
-            PortSpec::parameter("flow_noise_std", Shape::scalar())
-                .unit("cm3/s")
-                .default(&[0.0])
-                .describe("standard deviation of white flow measurement noise"),
-            PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -262,7 +264,7 @@ impl Act for Csth {
             }
             PORT_NOISE => self.temperature_noise.set_std(v).map_err(|e| format!("noise_std: {e}"))?,
             PORT_FLOW_NOISE => self.flow_noise.set_std(v).map_err(|e| format!("flow_noise_std: {e}"))?,
-            _ => return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => return Err(Self::INFO.not_changeable(port)),
         }
         Ok(())
     }

@@ -31,7 +31,7 @@
 //! and the output holds 0/1.
 
 use multicon_control::{ContinuousTf, MeasurementNoise};
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port, table_index};
 
 mod sampled;
 #[cfg(test)]
@@ -39,16 +39,44 @@ mod tests;
 
 use sampled::{SampledPlant, folded_model};
 
-const IN_U: usize = 0;
-const OUT_Y: usize = 0;
-const OUT_MODEL: usize = 1;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("u", Shape::scalar())
+        .describe("actuator value held over the last period (read the controller with delay = 1)"),
+    PortSpec::output("y", Shape::scalar()).describe("measurement at this sampling instant, noise included"),
+    PortSpec::output("model", Shape::transfer_function(0, 0))
+        .describe("ZOH model G(z) from the controller's output to y, delay folded into the numerator"),
+    PortSpec::parameter("num", Shape::vector(0))
+        .default(&[1.0])
+        .fixed()
+        .describe("numerator N(s), descending powers of s"),
+    PortSpec::parameter("den", Shape::vector(0))
+        .default(&[1.0, 1.0])
+        .fixed()
+        .describe("denominator D(s), descending powers of s; deg N <= deg D"),
+    PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]).describe("gain K multiplying N(s)/D(s)"),
+    PortSpec::parameter("dead_time", Shape::scalar())
+        .unit("s")
+        .default(&[0.0])
+        .fixed()
+        .describe("dead time θ, any non-negative value"),
+    PortSpec::parameter("u0", Shape::scalar()).default(&[0.0]).describe("input at the operating point"),
+    PortSpec::parameter("y0", Shape::scalar()).default(&[0.0]).describe("output at the operating point"),
+    PortSpec::parameter("noise_std", Shape::scalar())
+        .default(&[0.0])
+        .describe("standard deviation of white Gaussian measurement noise"),
+    PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
+];
+
+const IN_U: usize = port(PORTS, Role::Input, "u");
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+const OUT_MODEL: usize = port(PORTS, Role::Output, "model");
 
 /// Port-table indices.
-const PORT_MODEL: usize = 2;
-const PORT_GAIN: usize = 5;
-const PORT_U0: usize = 7;
-const PORT_Y0: usize = 8;
-const PORT_NOISE: usize = 9;
+const PORT_MODEL: usize = table_index(PORTS, Role::Output, "model");
+const PORT_GAIN: usize = port(PORTS, Role::Parameter, "gain");
+const PORT_U0: usize = port(PORTS, Role::Parameter, "u0");
+const PORT_Y0: usize = port(PORTS, Role::Parameter, "y0");
+const PORT_NOISE: usize = port(PORTS, Role::Parameter, "noise_std");
 
 /// Relative tolerance when comparing a step's period with the one given at create time.
 const PERIOD_TOLERANCE: f64 = 1e-9;
@@ -117,33 +145,7 @@ impl Act for Ctf {
         name: "ctf",
         version: env!("CARGO_PKG_VERSION"),
         description: "Continuous plant y0 + K N(s)/D(s) e^{-θs} (u - u0) + noise, exact ZOH at the loop's period",
-        ports: &[
-            PortSpec::input("u", Shape::scalar())
-                .describe("actuator value held over the last period (read the controller with delay = 1)"),
-            PortSpec::output("y", Shape::scalar()).describe("measurement at this sampling instant, noise included"),
-            PortSpec::output("model", Shape::transfer_function(0, 0))
-                .describe("ZOH model G(z) from the controller's output to y, delay folded into the numerator"),
-            PortSpec::parameter("num", Shape::vector(0))
-                .default(&[1.0])
-                .fixed()
-                .describe("numerator N(s), descending powers of s"),
-            PortSpec::parameter("den", Shape::vector(0))
-                .default(&[1.0, 1.0])
-                .fixed()
-                .describe("denominator D(s), descending powers of s; deg N <= deg D"),
-            PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]).describe("gain K multiplying N(s)/D(s)"),
-            PortSpec::parameter("dead_time", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .fixed()
-                .describe("dead time θ, any non-negative value"),
-            PortSpec::parameter("u0", Shape::scalar()).default(&[0.0]).describe("input at the operating point"),
-            PortSpec::parameter("y0", Shape::scalar()).default(&[0.0]).describe("output at the operating point"),
-            PortSpec::parameter("noise_std", Shape::scalar())
-                .default(&[0.0])
-                .describe("standard deviation of white Gaussian measurement noise"),
-            PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -228,7 +230,7 @@ impl Act for Ctf {
             PORT_U0 => self.u0 = v,
             PORT_Y0 => self.y0 = v,
             PORT_NOISE => self.noise.set_std(v).map_err(|e| format!("noise_std: {e}"))?,
-            _ => return Err(format!("parameter '{name}' cannot be changed on line")),
+            _ => return Err(Self::INFO.not_changeable(port)),
         }
         Ok(())
     }

@@ -27,16 +27,30 @@ mod bias;
 mod tests;
 
 use bias::{Feedforward, Settings};
-use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
-const IN_U_FB: usize = 0;
-const IN_V: usize = 1;
-const OUT_U: usize = 0;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("u_fb", Shape::scalar()).describe("feedback controller output"),
+    PortSpec::input("v", Shape::scalar()).describe("measured disturbance"),
+    PortSpec::output("u", Shape::scalar())
+        .describe("u_fb + kff (v - v_nominal) + switching bias; not written in manual"),
+    PortSpec::parameter("kff", Shape::scalar()).default(&[0.0]).describe("feedforward gain (u per unit of v)"),
+    PortSpec::parameter("v_nominal", Shape::scalar()).default(&[0.0]).describe("nominal disturbance V̄ (units of v)"),
+    PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),
+    PortSpec::parameter("fade_time", Shape::scalar())
+        .unit("s")
+        .default(&[f64::INFINITY])
+        .describe("time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching"),
+];
 
-const PORT_KFF: usize = 3;
-const PORT_V_NOMINAL: usize = 4;
-const PORT_ENABLED: usize = 5;
-const PORT_FADE_TIME: usize = 6;
+const IN_U_FB: usize = port(PORTS, Role::Input, "u_fb");
+const IN_V: usize = port(PORTS, Role::Input, "v");
+const OUT_U: usize = port(PORTS, Role::Output, "u");
+
+const PORT_KFF: usize = port(PORTS, Role::Parameter, "kff");
+const PORT_V_NOMINAL: usize = port(PORTS, Role::Parameter, "v_nominal");
+const PORT_ENABLED: usize = port(PORTS, Role::Parameter, "enabled");
+const PORT_FADE_TIME: usize = port(PORTS, Role::Parameter, "fade_time");
 
 pub struct FeedforwardAct {
     ff: Feedforward,
@@ -51,20 +65,7 @@ impl Act for FeedforwardAct {
         name: "feedforward",
         version: env!("CARGO_PKG_VERSION"),
         description: "Static feedforward u = u_fb + kff (v - v_nominal), bumpless on/off",
-        ports: &[
-            PortSpec::input("u_fb", Shape::scalar()).describe("feedback controller output"),
-            PortSpec::input("v", Shape::scalar()).describe("measured disturbance"),
-            PortSpec::output("u", Shape::scalar())
-                .describe("u_fb + kff (v - v_nominal) + switching bias; not written in manual"),
-            PortSpec::parameter("kff", Shape::scalar()).default(&[0.0]).describe("feedforward gain (u per unit of v)"),
-            PortSpec::parameter("v_nominal", Shape::scalar())
-                .default(&[0.0])
-                .describe("nominal disturbance V̄ (units of v)"),
-            PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),
-            PortSpec::parameter("fade_time", Shape::scalar()).unit("s").default(&[f64::INFINITY]).describe(
-                "time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching",
-            ),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -111,7 +112,7 @@ impl Act for FeedforwardAct {
                 bias::check_fade_time(value.scalar())?;
                 self.ff.fade_time = value.scalar();
             }
-            _ => return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => return Err(Self::INFO.not_changeable(port)),
         }
         Ok(())
     }

@@ -23,18 +23,34 @@ mod tests;
 
 use bank::FilterBank;
 use multicon_control::{Coefficients, Polynomial};
-use multicon_sdk::{Act, Log, Mode, ModelOutput, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{
+    Act, Log, Mode, ModelOutput, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port, table_index,
+};
 
-const IN_U: usize = 0;
-const OUT_Y: usize = 0;
-const OUT_MODEL: usize = 1;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("u", Shape::vector(0)).describe("n signals to filter"),
+    PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
+    PortSpec::output("model", Shape::transfer_function(0, 0))
+        .describe("the filter z^-d N/D (delay folded into the numerator)"),
+    PortSpec::z_numerator(),
+    PortSpec::z_denominator(),
+    PortSpec::delay_samples(),
+    PortSpec::parameter("n", Shape::scalar()).default(&[1.0]).fixed().describe("number of signals, >= 1"),
+    PortSpec::parameter("manual_hold", Shape::flag())
+        .default(&[0.0])
+        .describe("in manual, hold y (the operator's) and resume from it in auto"),
+];
 
-const PORT_U: usize = 0;
-const PORT_Y: usize = 1;
-const PORT_MODEL: usize = 2;
-const PORT_NUM: usize = 3;
-const PORT_DEN: usize = 4;
-const PORT_MANUAL_HOLD: usize = 7;
+const IN_U: usize = port(PORTS, Role::Input, "u");
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+const OUT_MODEL: usize = port(PORTS, Role::Output, "model");
+
+const PORT_U: usize = table_index(PORTS, Role::Input, "u");
+const PORT_Y: usize = table_index(PORTS, Role::Output, "y");
+const PORT_MODEL: usize = table_index(PORTS, Role::Output, "model");
+const PORT_NUM: usize = port(PORTS, Role::Parameter, "num");
+const PORT_DEN: usize = port(PORTS, Role::Parameter, "den");
+const PORT_MANUAL_HOLD: usize = port(PORTS, Role::Parameter, "manual_hold");
 
 pub struct FilterAct {
     bank: FilterBank,
@@ -50,19 +66,7 @@ impl Act for FilterAct {
         name: "filter",
         version: env!("CARGO_PKG_VERSION"),
         description: "Rational filter z^-d N(z^-1)/D(z^-1) applied elementwise to a vector of n signals",
-        ports: &[
-            PortSpec::input("u", Shape::vector(0)).describe("n signals to filter"),
-            PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
-            PortSpec::output("model", Shape::transfer_function(0, 0))
-                .describe("the filter z^-d N/D (delay folded into the numerator)"),
-            PortSpec::z_numerator(),
-            PortSpec::z_denominator(),
-            PortSpec::delay_samples(),
-            PortSpec::parameter("n", Shape::scalar()).default(&[1.0]).fixed().describe("number of signals, >= 1"),
-            PortSpec::parameter("manual_hold", Shape::flag())
-                .default(&[0.0])
-                .describe("in manual, hold y (the operator's) and resume from it in auto"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -131,7 +135,7 @@ impl Act for FilterAct {
                 self.manual_hold = value.flag();
                 Ok(())
             }
-            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => Err(Self::INFO.not_changeable(port)),
         }
     }
 

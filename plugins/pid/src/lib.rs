@@ -57,24 +57,64 @@ mod law;
 mod tests;
 
 use law::{Gains, Memory, Structure, VelocityPid};
-use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
-const IN_SP: usize = 0;
-const IN_Y: usize = 1;
-const IN_U_TRACK: usize = 2;
-const OUT_U: usize = 0;
-const OUT_MODEL: usize = 1;
-const OUT_SP_WORK: usize = 2;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("sp", Shape::scalar()).describe("setpoint, in the units of y"),
+    PortSpec::input("y", Shape::scalar()).describe("measurement (controlled variable)"),
+    PortSpec::input("u_track", Shape::scalar())
+        .default(&[0.0])
+        .describe("with track on: the value applied over the last period, in u's units (external reset)"),
+    PortSpec::output("u", Shape::scalar())
+        .describe("manipulated variable, within [u_min, u_max]; not written in manual"),
+    PortSpec::output("model", Shape::transfer_function(3, 3))
+        .describe("C(z^-1) from e = sp - y to u, setpoint-on-PID form (the feedback path of every structure)"),
+    PortSpec::output("sp_work", Shape::scalar())
+        .describe("working setpoint: sp, or with sp_track y in manual and the tracked value after it"),
+    PortSpec::parameter("kc", Shape::scalar()).default(&[1.0]).describe("proportional gain K_c (u per unit of e)"),
+    PortSpec::parameter("ki", Shape::scalar())
+        .unit("1/s")
+        .default(&[0.0])
+        .describe("integral gain K_i = K_c/T_i (parallel form, eq. 2.4.1)"),
+    PortSpec::parameter("kd", Shape::scalar())
+        .unit("s")
+        .default(&[0.0])
+        .describe("derivative gain K_d = K_c T_d (parallel form, eq. 2.4.1)"),
+    PortSpec::parameter("structure", Shape::scalar())
+        .default(&[0.0])
+        .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
+    PortSpec::parameter("u_min", Shape::scalar())
+        .default(&[f64::NEG_INFINITY])
+        .describe("low output limit (thesis cntl)"),
+    PortSpec::parameter("u_max", Shape::scalar()).default(&[f64::INFINITY]).describe("high output limit (thesis cnth)"),
+    PortSpec::parameter("deriv_tau", Shape::scalar())
+        .unit("s")
+        .default(&[0.0])
+        .describe("time constant of the derivative filter K_d s/(T_f s + 1); 0: unfiltered"),
+    PortSpec::parameter("track", Shape::flag())
+        .default(&[0.0])
+        .describe("external reset: start each increment from u_track (a limit downstream)"),
+    PortSpec::parameter("sp_track", Shape::flag())
+        .default(&[0.0])
+        .describe("in manual the working setpoint follows y (bumpless return, no old integral)"),
+];
 
-const PORT_KC: usize = 6;
-const PORT_KI: usize = 7;
-const PORT_KD: usize = 8;
-const PORT_STRUCTURE: usize = 9;
-const PORT_U_MIN: usize = 10;
-const PORT_U_MAX: usize = 11;
-const PORT_DERIV_TAU: usize = 12;
-const PORT_TRACK: usize = 13;
-const PORT_SP_TRACK: usize = 14;
+const IN_SP: usize = port(PORTS, Role::Input, "sp");
+const IN_Y: usize = port(PORTS, Role::Input, "y");
+const IN_U_TRACK: usize = port(PORTS, Role::Input, "u_track");
+const OUT_U: usize = port(PORTS, Role::Output, "u");
+const OUT_MODEL: usize = port(PORTS, Role::Output, "model");
+const OUT_SP_WORK: usize = port(PORTS, Role::Output, "sp_work");
+
+const PORT_KC: usize = port(PORTS, Role::Parameter, "kc");
+const PORT_KI: usize = port(PORTS, Role::Parameter, "ki");
+const PORT_KD: usize = port(PORTS, Role::Parameter, "kd");
+const PORT_STRUCTURE: usize = port(PORTS, Role::Parameter, "structure");
+const PORT_U_MIN: usize = port(PORTS, Role::Parameter, "u_min");
+const PORT_U_MAX: usize = port(PORTS, Role::Parameter, "u_max");
+const PORT_DERIV_TAU: usize = port(PORTS, Role::Parameter, "deriv_tau");
+const PORT_TRACK: usize = port(PORTS, Role::Parameter, "track");
+const PORT_SP_TRACK: usize = port(PORTS, Role::Parameter, "sp_track");
 
 /// The tick (8 bytes) and eight f64: see `save_state` below.
 const STATE_BYTES: usize = 8 + 8 * 8;
@@ -145,49 +185,7 @@ impl Act for Pid {
         name: "pid",
         version: env!("CARGO_PKG_VERSION"),
         description: "Velocity-form PID (setpoint on PID/PI/I), limits with anti-windup, bumpless auto/manual",
-        ports: &[
-            PortSpec::input("sp", Shape::scalar()).describe("setpoint, in the units of y"),
-            PortSpec::input("y", Shape::scalar()).describe("measurement (controlled variable)"),
-            PortSpec::input("u_track", Shape::scalar())
-                .default(&[0.0])
-                .describe("with track on: the value applied over the last period, in u's units (external reset)"),
-            PortSpec::output("u", Shape::scalar())
-                .describe("manipulated variable, within [u_min, u_max]; not written in manual"),
-            PortSpec::output("model", Shape::transfer_function(3, 3))
-                .describe("C(z^-1) from e = sp - y to u, setpoint-on-PID form (the feedback path of every structure)"),
-            PortSpec::output("sp_work", Shape::scalar())
-                .describe("working setpoint: sp, or with sp_track y in manual and the tracked value after it"),
-            PortSpec::parameter("kc", Shape::scalar())
-                .default(&[1.0])
-                .describe("proportional gain K_c (u per unit of e)"),
-            PortSpec::parameter("ki", Shape::scalar())
-                .unit("1/s")
-                .default(&[0.0])
-                .describe("integral gain K_i = K_c/T_i (parallel form, eq. 2.4.1)"),
-            PortSpec::parameter("kd", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .describe("derivative gain K_d = K_c T_d (parallel form, eq. 2.4.1)"),
-            PortSpec::parameter("structure", Shape::scalar())
-                .default(&[0.0])
-                .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
-            PortSpec::parameter("u_min", Shape::scalar())
-                .default(&[f64::NEG_INFINITY])
-                .describe("low output limit (thesis cntl)"),
-            PortSpec::parameter("u_max", Shape::scalar())
-                .default(&[f64::INFINITY])
-                .describe("high output limit (thesis cnth)"),
-            PortSpec::parameter("deriv_tau", Shape::scalar())
-                .unit("s")
-                .default(&[0.0])
-                .describe("time constant of the derivative filter K_d s/(T_f s + 1); 0: unfiltered"),
-            PortSpec::parameter("track", Shape::flag())
-                .default(&[0.0])
-                .describe("external reset: start each increment from u_track (a limit downstream)"),
-            PortSpec::parameter("sp_track", Shape::flag())
-                .default(&[0.0])
-                .describe("in manual the working setpoint follows y (bumpless return, no old integral)"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, log: &Log<'_>) -> Result<Self, String> {
@@ -261,7 +259,7 @@ impl Act for Pid {
                 (self.u_min, self.u_max) = (lo, hi);
                 return Ok(());
             }
-            _ => return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => return Err(Self::INFO.not_changeable(port)),
         }
         gains.check()?;
         self.law.gains = gains;

@@ -7,9 +7,41 @@
 //! - prbs(t) = ±`prbs_amplitude` from a maximal-length linear feedback shift register of
 //!   `prbs_order` bits seeded with `prbs_seed`, holding each bit for `prbs_hold` samples.
 
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
-const OUT_Y: usize = 0;
+const PORTS: &[PortSpec] = &[
+    PortSpec::output("y", Shape::scalar()).describe("the signal"),
+    PortSpec::parameter("initial", Shape::scalar()).default(&[0.0]).describe("level before the first step"),
+    PortSpec::parameter("step_times", Shape::vector(0)).unit("s").describe("times of the steps, increasing"),
+    PortSpec::parameter("step_values", Shape::vector(0)).describe("level from each step time on"),
+    PortSpec::parameter("ramp_rate", Shape::scalar()).unit("1/s").default(&[0.0]).describe("ramp slope"),
+    PortSpec::parameter("ramp_start", Shape::scalar()).unit("s").default(&[0.0]).describe("ramp start time"),
+    PortSpec::parameter("ramp_stop", Shape::scalar())
+        .unit("s")
+        .default(&[f64::INFINITY])
+        .describe("ramp stop time (the ramp then holds)"),
+    PortSpec::parameter("prbs_amplitude", Shape::scalar()).default(&[0.0]).describe("PRBS amplitude (0: off)"),
+    PortSpec::parameter("prbs_order", Shape::scalar())
+        .default(&[7.0])
+        .fixed()
+        .describe("shift register length, 2..=31 (period 2^n - 1 bits)"),
+    PortSpec::parameter("prbs_seed", Shape::scalar()).default(&[1.0]).fixed().describe("non-zero register seed"),
+    PortSpec::parameter("prbs_hold", Shape::scalar())
+        .unit("samples")
+        .default(&[1.0])
+        .fixed()
+        .describe("samples per PRBS bit"),
+];
+
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+
+const PORT_INITIAL: usize = port(PORTS, Role::Parameter, "initial");
+const PORT_STEP_TIMES: usize = port(PORTS, Role::Parameter, "step_times");
+const PORT_STEP_VALUES: usize = port(PORTS, Role::Parameter, "step_values");
+const PORT_RAMP_RATE: usize = port(PORTS, Role::Parameter, "ramp_rate");
+const PORT_RAMP_START: usize = port(PORTS, Role::Parameter, "ramp_start");
+const PORT_RAMP_STOP: usize = port(PORTS, Role::Parameter, "ramp_stop");
+const PORT_PRBS_AMPLITUDE: usize = port(PORTS, Role::Parameter, "prbs_amplitude");
 
 pub struct Signal {
     initial: f64,
@@ -28,32 +60,7 @@ impl Act for Signal {
         name: "signal",
         version: env!("CARGO_PKG_VERSION"),
         description: "Setpoint schedule (steps at given times) + ramp + PRBS",
-        ports: &[
-            PortSpec::output("y", Shape::scalar()).describe("the signal"),
-            PortSpec::parameter("initial", Shape::scalar()).default(&[0.0]).describe("level before the first step"),
-            PortSpec::parameter("step_times", Shape::vector(0)).unit("s").describe("times of the steps, increasing"),
-            PortSpec::parameter("step_values", Shape::vector(0)).describe("level from each step time on"),
-            PortSpec::parameter("ramp_rate", Shape::scalar()).unit("1/s").default(&[0.0]).describe("ramp slope"),
-            PortSpec::parameter("ramp_start", Shape::scalar()).unit("s").default(&[0.0]).describe("ramp start time"),
-            PortSpec::parameter("ramp_stop", Shape::scalar())
-                .unit("s")
-                .default(&[f64::INFINITY])
-                .describe("ramp stop time (the ramp then holds)"),
-            PortSpec::parameter("prbs_amplitude", Shape::scalar()).default(&[0.0]).describe("PRBS amplitude (0: off)"),
-            PortSpec::parameter("prbs_order", Shape::scalar())
-                .default(&[7.0])
-                .fixed()
-                .describe("shift register length, 2..=31 (period 2^n - 1 bits)"),
-            PortSpec::parameter("prbs_seed", Shape::scalar())
-                .default(&[1.0])
-                .fixed()
-                .describe("non-zero register seed"),
-            PortSpec::parameter("prbs_hold", Shape::scalar())
-                .unit("samples")
-                .default(&[1.0])
-                .fixed()
-                .describe("samples per PRBS bit"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -105,23 +112,21 @@ impl Act for Signal {
             let x = value.scalar();
             if x.is_finite() { Ok(x) } else { Err(format!("value must be finite, got {x}")) }
         };
-        match Self::INFO.ports[port].name {
-            "initial" => self.initial = scalar()?,
-            "step_times" => {
+        match port {
+            PORT_INITIAL => self.initial = scalar()?,
+            PORT_STEP_TIMES => {
                 check_schedule(v, &self.step_values)?;
                 self.step_times = v.to_vec();
             }
-            "step_values" => {
+            PORT_STEP_VALUES => {
                 check_schedule(&self.step_times, v)?;
                 self.step_values = v.to_vec();
             }
-            "ramp_rate" => self.ramp_rate = scalar()?,
-            "ramp_start" => self.ramp_start = scalar()?,
-            "ramp_stop" => self.ramp_stop = value.scalar(),
-            "prbs_amplitude" if self.prbs.is_some() => self.prbs_amplitude = scalar()?,
-            _ => {
-                return Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name));
-            }
+            PORT_RAMP_RATE => self.ramp_rate = scalar()?,
+            PORT_RAMP_START => self.ramp_start = scalar()?,
+            PORT_RAMP_STOP => self.ramp_stop = value.scalar(),
+            PORT_PRBS_AMPLITUDE if self.prbs.is_some() => self.prbs_amplitude = scalar()?,
+            _ => return Err(Self::INFO.not_changeable(port)),
         }
         Ok(())
     }

@@ -31,20 +31,44 @@ mod predictor;
 mod tests;
 
 use multicon_control::{Coefficients, Polynomial};
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 use predictor::SmithPredictor;
 
-const IN_U: usize = 0;
-const IN_Y: usize = 1;
-const OUT_Y_PRED: usize = 0;
-const OUT_RESIDUAL: usize = 1;
-const OUT_GF: usize = 2;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("u", Shape::scalar()).describe("process input (controller output) as the plant receives it"),
+    PortSpec::input("y", Shape::scalar()).describe("measured process output"),
+    PortSpec::output("y_pred", Shape::scalar())
+        .describe("prediction B/A u + G_f residual: the controller's feedback (y when disabled)"),
+    PortSpec::output("residual", Shape::scalar()).describe("y - B/A z^-d u: measurement minus model with delay"),
+    PortSpec::output("gf", Shape::transfer_function(1, 2))
+        .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),
+    PortSpec::z_numerator().describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
+    PortSpec::z_denominator()
+        .describe("model denominator A(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
+    PortSpec::parameter("delay", Shape::scalar())
+        .unit("samples")
+        .default(&[0.0])
+        .describe("model delay d in samples, changeable on line up to max_delay"),
+    PortSpec::parameter("kf", Shape::scalar()).default(&[0.0]).describe("residual filter constant, 0 <= kf < 1"),
+    PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("off: y_pred = y"),
+    PortSpec::parameter("max_delay", Shape::scalar())
+        .unit("samples")
+        .default(&[DEFAULT_MAX_DELAY])
+        .fixed()
+        .describe("largest model delay an on-line change may set (the delay line's length)"),
+];
 
-const PORT_NUM: usize = 5;
-const PORT_DEN: usize = 6;
-const PORT_DELAY: usize = 7;
-const PORT_KF: usize = 8;
-const PORT_ENABLED: usize = 9;
+const IN_U: usize = port(PORTS, Role::Input, "u");
+const IN_Y: usize = port(PORTS, Role::Input, "y");
+const OUT_Y_PRED: usize = port(PORTS, Role::Output, "y_pred");
+const OUT_RESIDUAL: usize = port(PORTS, Role::Output, "residual");
+const OUT_GF: usize = port(PORTS, Role::Output, "gf");
+
+const PORT_NUM: usize = port(PORTS, Role::Parameter, "num");
+const PORT_DEN: usize = port(PORTS, Role::Parameter, "den");
+const PORT_DELAY: usize = port(PORTS, Role::Parameter, "delay");
+const PORT_KF: usize = port(PORTS, Role::Parameter, "kf");
+const PORT_ENABLED: usize = port(PORTS, Role::Parameter, "enabled");
 
 /// Room for thermocouple 3's 78 s at a 1 s sample time: a delay line of 129 numbers.
 const DEFAULT_MAX_DELAY: f64 = 128.0;
@@ -61,33 +85,7 @@ impl Act for Smith {
         name: "smith",
         version: env!("CARGO_PKG_VERSION"),
         description: "Smith predictor B/A z^-d with exponential residual filter (1-kf)/(1-kf z^-1)",
-        ports: &[
-            PortSpec::input("u", Shape::scalar())
-                .describe("process input (controller output) as the plant receives it"),
-            PortSpec::input("y", Shape::scalar()).describe("measured process output"),
-            PortSpec::output("y_pred", Shape::scalar())
-                .describe("prediction B/A u + G_f residual: the controller's feedback (y when disabled)"),
-            PortSpec::output("residual", Shape::scalar())
-                .describe("y - B/A z^-d u: measurement minus model with delay"),
-            PortSpec::output("gf", Shape::transfer_function(1, 2))
-                .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),
-            PortSpec::z_numerator().describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),
-            PortSpec::z_denominator()
-                .describe("model denominator A(z^-1), ascending powers of z^-1; den[0] != 0 (order fixed)"),
-            PortSpec::parameter("delay", Shape::scalar())
-                .unit("samples")
-                .default(&[0.0])
-                .describe("model delay d in samples, changeable on line up to max_delay"),
-            PortSpec::parameter("kf", Shape::scalar())
-                .default(&[0.0])
-                .describe("residual filter constant, 0 <= kf < 1"),
-            PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("off: y_pred = y"),
-            PortSpec::parameter("max_delay", Shape::scalar())
-                .unit("samples")
-                .default(&[DEFAULT_MAX_DELAY])
-                .fixed()
-                .describe("largest model delay an on-line change may set (the delay line's length)"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -132,7 +130,7 @@ impl Act for Smith {
                 self.enabled = value.flag();
                 Ok(())
             }
-            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => Err(Self::INFO.not_changeable(port)),
         }
     }
 

@@ -13,7 +13,7 @@ const TOL: f64 = 1e-12;
 const B: [f64; 3] = [0.0, 0.2, 0.1];
 const A: [f64; 3] = [1.0, -1.2, 0.35];
 const D: usize = 3;
-const PORT_MAX_DELAY: usize = 10;
+const PORT_MAX_DELAY: usize = port(PORTS, Role::Parameter, "max_delay");
 
 /// y(t) of z^-d b/a driven by u[0..=t], given y[0..t]: the difference equation written out.
 fn lti_at(b: &[f64], a: &[f64], d: usize, u: &[f64], y: &[f64], t: usize) -> f64 {

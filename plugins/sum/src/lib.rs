@@ -2,37 +2,54 @@
 //!
 //! The defaults (ka = 1, kb = -1) make it the error of a loop, e = setpoint - measurement.
 
-use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
+
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("a", Shape::scalar()),
+    PortSpec::input("b", Shape::scalar()),
+    PortSpec::input("c", Shape::scalar()),
+    PortSpec::output("y", Shape::scalar()),
+    PortSpec::parameter("ka", Shape::scalar()).default(&[1.0]).describe("weight of a"),
+    PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
+    PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
+    PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
+    PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).describe("lower limit"),
+    PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).describe("upper limit"),
+];
+
+const IN_A: usize = port(PORTS, Role::Input, "a");
+const IN_B: usize = port(PORTS, Role::Input, "b");
+const IN_C: usize = port(PORTS, Role::Input, "c");
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+/// The parameters' names in table order, which is the order of `Sum::k`.
+const PARAMETERS: [&str; 6] = ["ka", "kb", "kc", "bias", "lo", "hi"];
+/// The table index of the first parameter; `set_param`'s port minus this indexes `Sum::k`.
+const FIRST_PARAM: usize = port(PORTS, Role::Parameter, PARAMETERS[0]);
+// The parameters follow "ka" in the table in the order of PARAMETERS.
+const _: () = {
+    let mut i = 0;
+    while i < PARAMETERS.len() {
+        assert!(port(PORTS, Role::Parameter, PARAMETERS[i]) == FIRST_PARAM + i);
+        i += 1;
+    }
+};
 
 pub struct Sum {
     /// ka, kb, kc, bias, lo, hi: the parameter ports in table order.
     k: [f64; 6],
 }
 
-const FIRST_PARAM: usize = 4;
-
 impl Act for Sum {
     const INFO: PluginInfo = PluginInfo {
         name: "sum",
         version: env!("CARGO_PKG_VERSION"),
         description: "Weighted sum with limits: y = clamp(ka a + kb b + kc c + bias, lo, hi)",
-        ports: &[
-            PortSpec::input("a", Shape::scalar()),
-            PortSpec::input("b", Shape::scalar()),
-            PortSpec::input("c", Shape::scalar()),
-            PortSpec::output("y", Shape::scalar()),
-            PortSpec::parameter("ka", Shape::scalar()).default(&[1.0]).describe("weight of a"),
-            PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
-            PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
-            PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
-            PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).describe("lower limit"),
-            PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).describe("upper limit"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
         let mut k = [0.0; 6];
-        for (slot, name) in k.iter_mut().zip(["ka", "kb", "kc", "bias", "lo", "hi"]) {
+        for (slot, name) in k.iter_mut().zip(PARAMETERS) {
             *slot = params.get(name)?.scalar();
         }
         check(&k)?;
@@ -41,8 +58,8 @@ impl Act for Sum {
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
         let [ka, kb, kc, bias, lo, hi] = self.k;
-        let y = ka * ctx.scalar(0) + kb * ctx.scalar(1) + kc * ctx.scalar(2) + bias;
-        ctx.set(0, y.clamp(lo, hi));
+        let y = ka * ctx.scalar(IN_A) + kb * ctx.scalar(IN_B) + kc * ctx.scalar(IN_C) + bias;
+        ctx.set(OUT_Y, y.clamp(lo, hi));
         Ok(())
     }
 

@@ -5,16 +5,32 @@
 //! platforms, so a seeded run is reproducible bit for bit).
 
 use multicon_control::{Coefficients, Filter, MeasurementNoise, Polynomial};
-use multicon_sdk::{Act, Log, ModelOutput, Params, PluginInfo, PortSpec, Shape, StepContext, ValueRef};
+use multicon_sdk::{
+    Act, Log, ModelOutput, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port, table_index,
+};
 
-const IN_U: usize = 0;
-const OUT_Y: usize = 0;
-const OUT_MODEL: usize = 1;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("u", Shape::scalar()).describe("input"),
+    PortSpec::output("y", Shape::scalar()).describe("output, noise included"),
+    PortSpec::output("model", Shape::transfer_function(0, 0))
+        .describe("the model z^-d N/D (delay folded into the numerator)"),
+    PortSpec::z_numerator(),
+    PortSpec::z_denominator(),
+    PortSpec::delay_samples(),
+    PortSpec::parameter("noise_std", Shape::scalar())
+        .default(&[0.0])
+        .describe("standard deviation of white output noise"),
+    PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
+];
 
-const PORT_NUM: usize = 3;
-const PORT_DEN: usize = 4;
-const PORT_NOISE: usize = 6;
-const PORT_MODEL: usize = 2;
+const IN_U: usize = port(PORTS, Role::Input, "u");
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+const OUT_MODEL: usize = port(PORTS, Role::Output, "model");
+
+const PORT_NUM: usize = port(PORTS, Role::Parameter, "num");
+const PORT_DEN: usize = port(PORTS, Role::Parameter, "den");
+const PORT_NOISE: usize = port(PORTS, Role::Parameter, "noise_std");
+const PORT_MODEL: usize = table_index(PORTS, Role::Output, "model");
 
 pub struct Tf {
     filter: Filter,
@@ -30,19 +46,7 @@ impl Act for Tf {
         name: "tf",
         version: env!("CARGO_PKG_VERSION"),
         description: "Discrete transfer function z^-d N(z^-1)/D(z^-1) with optional output noise",
-        ports: &[
-            PortSpec::input("u", Shape::scalar()).describe("input"),
-            PortSpec::output("y", Shape::scalar()).describe("output, noise included"),
-            PortSpec::output("model", Shape::transfer_function(0, 0))
-                .describe("the model z^-d N/D (delay folded into the numerator)"),
-            PortSpec::z_numerator(),
-            PortSpec::z_denominator(),
-            PortSpec::delay_samples(),
-            PortSpec::parameter("noise_std", Shape::scalar())
-                .default(&[0.0])
-                .describe("standard deviation of white output noise"),
-            PortSpec::parameter("seed", Shape::scalar()).default(&[0.0]).fixed().describe("noise generator seed"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
@@ -78,7 +82,7 @@ impl Act for Tf {
                 Ok(())
             }
             PORT_NOISE => self.noise.set_std(value.scalar()).map_err(|e| format!("noise_std: {e}")),
-            _ => Err(format!("parameter '{}' cannot be changed on line", Self::INFO.ports[port].name)),
+            _ => Err(Self::INFO.not_changeable(port)),
         }
     }
 

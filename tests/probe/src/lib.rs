@@ -2,12 +2,32 @@
 //! parameter, reports the mode it is stepped in, and fails on demand (an error, a panic, or a
 //! NaN output) at a chosen tick, so the host's fault handling can be tested through the ABI.
 
-use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Shape, StepContext};
+use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Role, Shape, StepContext, port, table_index};
 
-const IN_X: usize = 0;
-const OUT_Y: usize = 0;
-const OUT_STEPS: usize = 1;
-const OUT_AUTO: usize = 2;
+const PORTS: &[PortSpec] = &[
+    PortSpec::input("x", Shape::vector(0)).describe("input of length n"),
+    PortSpec::output("y", Shape::vector(0)).describe("gain * x"),
+    PortSpec::output("steps", Shape::scalar()).describe("steps taken"),
+    PortSpec::output("auto", Shape::flag()).describe("1 when stepped in auto"),
+    PortSpec::parameter("n", Shape::scalar()).default(&[2.0]).fixed().describe("vector length"),
+    PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]),
+    PortSpec::parameter("fault", Shape::scalar()).default(&[0.0]).describe("0 none, 1 error, 2 panic, 3 NaN output"),
+    PortSpec::parameter("fault_at", Shape::scalar()).default(&[1e9]).describe("tick of the fault"),
+    PortSpec::parameter("work_ms", Shape::scalar())
+        .unit("ms")
+        .default(&[0.0])
+        .describe("time each step takes (sleeps), to provoke overruns"),
+];
+
+const IN_X: usize = port(PORTS, Role::Input, "x");
+const OUT_Y: usize = port(PORTS, Role::Output, "y");
+const OUT_STEPS: usize = port(PORTS, Role::Output, "steps");
+const OUT_AUTO: usize = port(PORTS, Role::Output, "auto");
+
+/// Port-table indices, for `port_shape` and `set_param`.
+const PORT_X: usize = table_index(PORTS, Role::Input, "x");
+const PORT_Y: usize = table_index(PORTS, Role::Output, "y");
+const PORT_GAIN: usize = port(PORTS, Role::Parameter, "gain");
 
 /// What `fault` asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,22 +54,7 @@ impl Act for Probe {
         name: "probe",
         version: env!("CARGO_PKG_VERSION"),
         description: "Test plugin: y = gain x on vectors, faults on demand",
-        ports: &[
-            PortSpec::input("x", Shape::vector(0)).describe("input of length n"),
-            PortSpec::output("y", Shape::vector(0)).describe("gain * x"),
-            PortSpec::output("steps", Shape::scalar()).describe("steps taken"),
-            PortSpec::output("auto", Shape::flag()).describe("1 when stepped in auto"),
-            PortSpec::parameter("n", Shape::scalar()).default(&[2.0]).fixed().describe("vector length"),
-            PortSpec::parameter("gain", Shape::scalar()).default(&[1.0]),
-            PortSpec::parameter("fault", Shape::scalar())
-                .default(&[0.0])
-                .describe("0 none, 1 error, 2 panic, 3 NaN output"),
-            PortSpec::parameter("fault_at", Shape::scalar()).default(&[1e9]).describe("tick of the fault"),
-            PortSpec::parameter("work_ms", Shape::scalar())
-                .unit("ms")
-                .default(&[0.0])
-                .describe("time each step takes (sleeps), to provoke overruns"),
-        ],
+        ports: PORTS,
     };
 
     fn create(params: &Params<'_>, log: &Log<'_>) -> Result<Self, String> {
@@ -78,7 +83,7 @@ impl Act for Probe {
     }
 
     fn port_shape(&self, port: usize) -> Option<Shape> {
-        matches!(port, 0 | 1).then_some(Shape::vector(self.n as u32))
+        matches!(port, PORT_X | PORT_Y).then_some(Shape::vector(self.n as u32))
     }
 
     fn step(&mut self, ctx: &mut StepContext<'_>) -> Result<(), String> {
@@ -103,13 +108,13 @@ impl Act for Probe {
     }
 
     fn set_param(&mut self, port: usize, value: multicon_sdk::ValueRef<'_>) -> Result<(), String> {
-        match Self::INFO.ports[port].name {
-            "gain" if value.scalar().is_finite() => {
+        match port {
+            PORT_GAIN if value.scalar().is_finite() => {
                 self.gain = value.scalar();
                 Ok(())
             }
-            "gain" => Err("gain must be finite".into()),
-            other => Err(format!("parameter '{other}' cannot be changed on line")),
+            PORT_GAIN => Err("gain must be finite".into()),
+            _ => Err(Self::INFO.not_changeable(port)),
         }
     }
 
