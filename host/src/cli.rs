@@ -1,7 +1,8 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
-//! `emulate csth`, a process I/O device on a serial line (see `io::command`), and `reproduce`,
-//! the thesis's figures and claims as a report (see `reproduce::command`).
+//! `emulate csth`, a process I/O device on a serial line (see `io::command`), `reproduce`,
+//! the thesis's figures and claims as a report (see `reproduce::command`), and `new plugin`, a
+//! new plugin from the templates (see `scaffold::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -78,6 +79,9 @@ enum Command {
     /// Reproduce the thesis's figures: run their scenario configs on simulated time, redraw the
     /// figures, judge the claims, and write a report (HTML and Markdown) with the verdicts.
     Reproduce(crate::reproduce::command::ReproduceArgs),
+    /// Create something new from a template: `multicon new plugin NAME [--lang rust|c]`.
+    #[command(subcommand)]
+    New(crate::scaffold::command::NewCommand),
 }
 
 #[derive(Args, Debug)]
@@ -134,6 +138,7 @@ pub fn main() -> ExitCode {
         Command::Operator(command) => crate::net::operator::run(command),
         Command::Emulate(command) => crate::io::command::run(command),
         Command::Reproduce(args) => crate::reproduce::command::run(args),
+        Command::New(command) => crate::scaffold::command::run(command),
     }
 }
 

@@ -15,6 +15,7 @@
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
 //! - [`chart`]: line charts of (x, y) series as PNG (plotters), for reports.
 //! - [`reproduce`]: the thesis's figures and claims, run, judged and drawn as a report.
+//! - [`scaffold`]: `multicon new plugin`, a new plugin from the templates in `host/templates/`.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -37,6 +38,7 @@ pub mod pool;
 mod progress;
 pub mod recorder;
 pub mod reproduce;
+pub mod scaffold;
 pub mod schedule;
 pub mod stats;
 pub mod wiring;

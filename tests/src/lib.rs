@@ -4,6 +4,7 @@
 pub mod forwarder;
 pub mod hosts;
 pub mod serial;
+pub mod steps;
 
 use multicon::diag::{Diagnostics, Source};
 use multicon::engine::{Engine, RunOptions, RunReport};
