@@ -8,18 +8,23 @@
 /// Which polynomial of N(z^-1)/D(z^-1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Polynomial {
+    /// The numerator N.
     Num,
+    /// The denominator D.
     Den,
 }
 
 /// Numerator and denominator in ascending powers of z^-1, as given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Coefficients {
+    /// N(z^-1), ascending powers of z^-1.
     pub num: Vec<f64>,
+    /// D(z^-1), ascending powers of z^-1.
     pub den: Vec<f64>,
 }
 
 impl Coefficients {
+    /// The coefficients as given.
     pub fn new(num: &[f64], den: &[f64]) -> Coefficients {
         Coefficients { num: num.to_vec(), den: den.to_vec() }
     }

@@ -63,11 +63,13 @@ pub enum ControlError {
         "the order of num and den is fixed once created: {num} and {den} coefficients, got {got_num} and {got_den}"
     )]
     OrderChanged {
-        /// The filter's numerator and denominator lengths.
+        /// The filter's numerator length.
         num: usize,
+        /// The filter's denominator length.
         den: usize,
-        /// The new ones.
+        /// The new numerator's length.
         got_num: usize,
+        /// The new denominator's length.
         got_den: usize,
     },
     /// A numerical routine (eigenvalues, matrix exponential, root bracketing)

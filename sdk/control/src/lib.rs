@@ -13,6 +13,9 @@
 //! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
 
 #![forbid(unsafe_code)]
+// Every public item is documented; `warn`, not `deny` as in multicon-sdk, while modules being
+// added on other branches catch up: make it `deny` once `cargo check -p multicon-control` is quiet.
+#![warn(missing_docs)]
 
 mod c2d;
 mod coefficients;

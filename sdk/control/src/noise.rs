@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
+/// One noise signal: stream `stream` of a ChaCha8 generator seeded with `seed`, scaled to `std`.
 pub struct MeasurementNoise {
     std: f64,
     seed: u64,
@@ -25,6 +26,7 @@ impl MeasurementNoise {
         Ok(noise)
     }
 
+    /// A new standard deviation (0: off) from the next sample on; the sequence goes on.
     pub fn set_std(&mut self, std: f64) -> Result<(), String> {
         check_std(std)?;
         self.std = std;

@@ -16,11 +16,24 @@ pub enum MeasureError {
     /// A sample is NaN or infinite (index in the window).
     NotFinite(usize),
     /// `constant`: the signal takes another value than its first (index, value).
-    NotConstant { first: f64, at: usize, value: f64 },
+    NotConstant {
+        /// The first sample.
+        first: f64,
+        /// Index of the first sample that differs.
+        at: usize,
+        /// Its value.
+        value: f64,
+    },
     /// `settling`: the last sample of the window is still outside the band.
-    NotSettled { band: f64 },
+    NotSettled {
+        /// The band's half-width.
+        band: f64,
+    },
     /// `overshoot`, `decay_ratio`: no half-cycle of the step's sign reaches the noise threshold.
-    NoStep { noise: f64 },
+    NoStep {
+        /// The noise threshold a half-cycle had to reach.
+        noise: f64,
+    },
     /// `growth`: the window does not hold two chunks, or a chunk's RMS is 0.
     Growth(String),
 }

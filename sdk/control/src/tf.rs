@@ -82,6 +82,7 @@ impl DiscreteTf {
         num
     }
 
+    /// The pure delay d in samples.
     pub fn delay(&self) -> usize {
         self.delay
     }
