@@ -8,8 +8,8 @@
 //! - C: `NAME.c` against `multicon.h`, a test program and a Makefile.
 //!
 //! Nothing is written unless everything can be: a bad name, an existing directory, a name a
-//! workspace crate or a plugin on the default plugin path already has, an SDK that is not one,
-//! are refused with the reason first.
+//! workspace crate (or, outside a checkout, a plugin on the default plugin path) already has, an
+//! SDK that is not one, are refused with the reason first.
 
 pub mod command;
 mod templates;
@@ -75,8 +75,10 @@ pub fn new_plugin(request: &Request, cwd: &Path) -> Result<Created, String> {
     if dir.exists() {
         return Err(format!("{} already exists: choose another NAME or --dir", dir.display()));
     }
-    check_not_on_plugin_path(name)?;
     let workspace = Workspace::containing(&dir);
+    if workspace.is_none() {
+        check_not_on_plugin_path(name)?;
+    }
     let crate_name = format!("multicon-act-{name}");
     if let (Some(ws), Some(sdk)) = (&workspace, &request.sdk) {
         return Err(format!(
@@ -165,8 +167,10 @@ fn check_name(name: &str) -> Result<String, String> {
     Ok(type_name)
 }
 
-/// A new plugin must not share its name with one a config would find on the default plugin
-/// path (`MULTICON_PLUGIN_PATH`, next to this program): the two would shadow each other.
+/// Outside a checkout, a new plugin must not share its name with one a config would find on the
+/// default plugin path (`MULTICON_PLUGIN_PATH`, next to this program): the two would shadow each
+/// other. (Inside one, the workspace's crates are what must not clash: a plugin of the same name
+/// left in `target/` by an earlier build is the file the new one's build replaces.)
 fn check_not_on_plugin_path(name: &str) -> Result<(), String> {
     let search: Vec<PathBuf> = env_search_path().into_iter().chain(default_search_path()).collect();
     match PluginRegistry::new(search).available().into_iter().find(|(n, _)| n == name) {
@@ -212,6 +216,8 @@ struct Layout {
     tail: String,
     plugin_dir: String,
     include: String,
+    /// Where the steps run, as the README says it.
+    run_from_text: &'static str,
     run_from: PathBuf,
     steps: Vec<String>,
 }
@@ -269,7 +275,12 @@ impl Layout {
                 "\n# A workspace of its own, wherever it lies.\n[workspace]".to_string(),
             ),
         };
-        Layout { package, sdk_dependency, tail, plugin_dir, include, run_from, steps }
+        let run_from_text = if lang == Lang::Rust && workspace.is_some() {
+            "From the root of the workspace"
+        } else {
+            "From this directory"
+        };
+        Layout { package, sdk_dependency, tail, plugin_dir, include, run_from_text, run_from, steps }
     }
 
     fn values<'a>(&'a self, name: &'a str, type_name: &'a str, crate_name: &'a str) -> Vec<(&'a str, String)> {
@@ -285,6 +296,7 @@ impl Layout {
             ("plugin_dir", self.plugin_dir.clone()),
             ("include", self.include.clone()),
             ("steps", steps),
+            ("where", self.run_from_text.to_string()),
         ]
     }
 }

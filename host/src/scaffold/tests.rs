@@ -83,6 +83,10 @@ fn inside_a_checkout_a_rust_plugin_goes_to_plugins_and_joins_the_workspace() {
     assert_eq!(created.run_from, root);
     assert_eq!(created.steps[0], "cargo test -p multicon-act-imc_pi");
     assert_eq!(created.steps.last().unwrap(), "multicon run plugins/imc_pi/imc_pi.toml");
+    assert!(read(&created.dir.join("README.md")).contains("From the root of the workspace:"));
+    // Inside a checkout only its crates' names are taken: a library of the name left next to
+    // this program by an earlier build is what the new plugin's build replaces.
+    assert!(new_plugin(&request("tf", Lang::Rust), &root).is_ok(), "this workspace has no tf crate");
 }
 
 #[test]
