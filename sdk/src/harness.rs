@@ -1,6 +1,6 @@
 //! Drive an [`Act`] directly, without a host: for plugin unit tests and benchmarks.
 //!
-//! The harness owns one buffer per port and builds the same [`StepContext`] the host builds, so
+//! The harness owns one buffer per port and builds the same [`StepContext`](crate::StepContext) the host builds, so
 //! an ACT's code runs exactly as it would under the host. It makes the checks the SDK's C layer
 //! makes before it calls the ACT (parameter ranges at create time; role, fixed and range for an
 //! on-line change through [`Harness::set_param`]).
