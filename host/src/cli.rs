@@ -2,8 +2,8 @@
 //! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
 //! `emulate csth`, a process I/O device on a serial line (see `io::command`), `reproduce`, the
 //! thesis's figures and claims as a report (see `reproduce::command`), `study prediction` (see
-//! `study::prediction`), the operator's `console` (see `console`), and `autotune` on a running
-//! host (see `autotune`).
+//! `study::prediction`), the operator's `console` (see `console`), `autotune` on a running host
+//! (see `autotune`), and `new plugin`, a new plugin from the templates (see `scaffold::command`).
 //!
 //! Exit codes: 0 success; 1 a failure while running (I/O, a historian file); 2 an invalid
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
@@ -90,6 +90,9 @@ enum Command {
     /// Reproduce the thesis's figures: run their scenario configs on simulated time, redraw the
     /// figures, judge the claims, and write a report (HTML and Markdown) with the verdicts.
     Reproduce(crate::reproduce::command::ReproduceArgs),
+    /// Create something new from a template: `multicon new plugin NAME [--lang rust|c]`.
+    #[command(subcommand)]
+    New(crate::scaffold::command::NewCommand),
     /// Run a config several times on simulated time with parameters varied, and tabulate.
     #[command(subcommand)]
     Study(StudyCommand),
@@ -252,6 +255,7 @@ pub fn main() -> ExitCode {
         Command::Emulate(command) => crate::io::command::run(command),
         Command::Reproduce(args) => crate::reproduce::command::run(args),
         Command::Study(StudyCommand::Prediction(args)) => study_prediction(args),
+        Command::New(command) => crate::scaffold::command::run(command),
     }
 }
 

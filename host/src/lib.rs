@@ -18,6 +18,7 @@
 //! - [`study`]: a config run several times with parameters varied, reduced to a table.
 //! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
 //! - [`autotune`]: starting, watching and confirming the `autotune` ACT's experiments.
+//! - [`scaffold`]: `multicon new plugin`, a new plugin from the templates in `host/templates/`.
 //! - [`cli`]: the `multicon` command.
 
 #![deny(unsafe_code)]
@@ -43,6 +44,7 @@ pub mod pool;
 mod progress;
 pub mod recorder;
 pub mod reproduce;
+pub mod scaffold;
 pub mod schedule;
 pub mod stats;
 pub mod study;

@@ -23,6 +23,9 @@
 //! * [`mkfp`] — the Modified Kalman Filter Predictor: model, filter, innovations model, G_f.
 
 #![forbid(unsafe_code)]
+// Every public item is documented; `warn`, not `deny` as in multicon-sdk, while modules being
+// added on other branches catch up: make it `deny` once `cargo check -p multicon-control` is quiet.
+#![warn(missing_docs)]
 
 pub mod augmented;
 mod c2d;
