@@ -10,6 +10,7 @@ use crate::diag::Source;
 use crate::duration::parse_duration;
 use crate::engine::{Engine, RunOptions, RunReport};
 use crate::ffi::plugin::{PluginLibrary, PluginRegistry, default_search_path, env_search_path};
+use crate::output::say;
 use crate::recorder::RerunRecorder;
 use crate::recorder::settings::RerunSettings;
 use crate::wiring::{self, BuildOptions, ClockKind, System};
@@ -230,10 +231,36 @@ fn run(args: RunArgs) -> ExitCode {
     }
     print_report(&name, &report, clock, started.elapsed());
     if let Some(path) = &rerun.save {
-        println!("rerun: {}", path.display());
+        say!("rerun: {}", path.display());
+    }
+    if let Some(line) = how_to_view(&rerun, clock) {
+        say!("{line}");
     }
     let faulted = report.loops.iter().any(|l| !l.faults.is_empty());
     if faulted || !report.schedule_refused.is_empty() { ExitCode::from(3) } else { ExitCode::SUCCESS }
+}
+
+/// The summary's last line: the one command that opens the run in Rerun. A saved recording
+/// opens in the viewer; a run streamed to a viewer is there already (no line); any other is
+/// run again with `--spawn-viewer` (on simulated time the same run, bit for bit).
+fn how_to_view(rerun: &RerunSettings, clock: ClockKind) -> Option<String> {
+    if let Some(path) = &rerun.save {
+        return Some(format!("open it in Rerun: rerun {}", shell_word(&path.display().to_string())));
+    }
+    if rerun.is_enabled() {
+        return None;
+    }
+    let mut command: Vec<String> = std::env::args().map(|a| shell_word(&a)).collect();
+    command.push("--spawn-viewer".into());
+    let which = if clock == ClockKind::Simulated { "it" } else { "the next run" };
+    Some(format!("watch {which} in Rerun: {}", command.join(" ")))
+}
+
+/// `word` as one word of a POSIX shell command line: as is when it is made of safe characters,
+/// in single quotes otherwise.
+fn shell_word(word: &str) -> String {
+    let safe = |c: char| c.is_ascii_alphanumeric() || "_-./:=,+@%".contains(c);
+    if !word.is_empty() && word.chars().all(safe) { word.into() } else { format!("'{}'", word.replace('\'', "'\\''")) }
 }
 
 /// The config's `[rerun]` with the command line's sinks added (`--rrd` replaces `save`).
@@ -256,22 +283,31 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
     } else {
         String::new()
     };
-    println!("run '{name}': {how} t = {} s in {:.3} s of wall time{speed}", report.time, wall.as_secs_f64());
+    say!("run '{name}': {how} t = {} s in {:.3} s of wall time{speed}", report.time, wall.as_secs_f64());
     if let Some(p) = report.fifo_priority {
-        println!("control thread: SCHED_FIFO priority {p}");
+        say!("control thread: SCHED_FIFO priority {p}");
     }
     if let Some(us) = report.cpu_latency_us {
-        println!("CPU wake-up latency held at {us} µs");
+        say!("CPU wake-up latency held at {us} µs");
     }
     // Percentiles to within 12.5 % (see stats); lateness only means something in real time.
-    println!(
+    say!(
         "{:<16} {:>10} {:>9} {:>9} {:>7} {:>11} {:>11} {:>11} {:>11} {:>11}",
-        "loop", "period", "ticks", "overruns", "mode", "exec p50", "exec p99", "exec max", "late p99", "late max"
+        "loop",
+        "period",
+        "ticks",
+        "overruns",
+        "mode",
+        "exec p50",
+        "exec p99",
+        "exec max",
+        "late p99",
+        "late max"
     );
     for l in &report.loops {
         let late =
             |q: f64| if clock == ClockKind::RealTime { micros(l.lateness.quantile(q) as f64) } else { "-".into() };
-        println!(
+        say!(
             "{:<16} {:>10} {:>9} {:>9} {:>7} {:>11} {:>11} {:>11} {:>11} {:>11}",
             l.name,
             format!("{:?}", l.period),
@@ -285,14 +321,14 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
             late(1.0)
         );
         for f in &l.faults {
-            println!("  fault: {f}");
+            say!("  fault: {f}");
         }
     }
     for refused in &report.schedule_refused {
-        println!("schedule refused: {refused}");
+        say!("schedule refused: {refused}");
     }
     for (path, rows) in &report.historians {
-        println!("historian: {} ({rows} rows)", path.display());
+        say!("historian: {} ({rows} rows)", path.display());
     }
 }
 
@@ -303,7 +339,7 @@ fn micros(ns: f64) -> String {
 fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
     match load(Some(config), &path.dirs) {
         Ok(system) => {
-            println!(
+            say!(
                 "{}: ok ({} instance(s), {} loop(s), {} variable(s), {} scheduled change(s))",
                 config.display(),
                 system.instance_count(),
@@ -347,13 +383,13 @@ fn analyze(
         Ok(a) => a,
         Err(e) => return fail(2, &e),
     };
-    print!("{}", analysis.report());
+    crate::output::print(format_args!("{}", analysis.report()));
     if let Some(points) = bode {
         match analysis.bode(points) {
             Ok(response) => {
-                println!("{:>14} {:>12} {:>12}", "omega (rad/s)", "mag (dB)", "phase (deg)");
+                say!("{:>14} {:>12} {:>12}", "omega (rad/s)", "mag (dB)", "phase (deg)");
                 for p in response {
-                    println!("{:>14.6e} {:>12.4} {:>12.4}", p.omega, p.mag_db, p.phase_deg);
+                    say!("{:>14.6e} {:>12.4} {:>12.4}", p.omega, p.mag_db, p.phase_deg);
                 }
             }
             Err(e) => return fail(1, &e),
@@ -379,17 +415,17 @@ fn plugins(name: Option<&str>, path: &PluginPathArgs) -> ExitCode {
             let found = registry.available();
             if found.is_empty() {
                 let dirs: Vec<_> = search.iter().map(|d| d.display().to_string()).collect();
-                println!("no plugins found in [{}]", dirs.join(", "));
+                say!("no plugins found in [{}]", dirs.join(", "));
             }
             let mut failed = false;
             for (name, file) in found {
                 match PluginLibrary::load(&file) {
                     Ok(lib) => {
-                        println!("{:<14} {:<8} {}  ({})", lib.name, lib.version, lib.description, file.display())
+                        say!("{:<14} {:<8} {}  ({})", lib.name, lib.version, lib.description, file.display())
                     }
                     Err(e) => {
                         failed = true;
-                        println!("{name:<14} {:<8} refused: {e}", "-");
+                        say!("{name:<14} {:<8} refused: {e}", "-");
                     }
                 }
             }
@@ -399,14 +435,14 @@ fn plugins(name: Option<&str>, path: &PluginPathArgs) -> ExitCode {
 }
 
 fn print_plugin(lib: &PluginLibrary) {
-    println!("{} {} (ABI 1.{}) — {}", lib.name, lib.version, lib.abi_minor, lib.description);
-    println!("file: {}", lib.path.display());
-    println!("{:<16} {:<10} {:<26} {:<10} {:<14} description", "port", "role", "type", "unit", "default");
+    say!("{} {} (ABI 1.{}) — {}", lib.name, lib.version, lib.abi_minor, lib.description);
+    say!("file: {}", lib.path.display());
+    say!("{:<16} {:<10} {:<26} {:<10} {:<14} description", "port", "role", "type", "unit", "default");
     for p in &lib.ports {
         let role = if p.fixed { "param*" } else { p.role.name() };
         let default =
             if p.default.is_empty() { String::new() } else { format!("{:?}", p.default).replace("inf", "∞") };
-        println!(
+        say!(
             "{:<16} {:<10} {:<26} {:<10} {:<14} {}",
             p.name,
             role,
@@ -417,7 +453,7 @@ fn print_plugin(lib: &PluginLibrary) {
         );
     }
     if lib.ports.iter().any(|p| p.fixed) {
-        println!("(param*: fixed at create time)");
+        say!("(param*: fixed at create time)");
     }
 }
 

@@ -13,7 +13,7 @@
 //! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
 //! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
 //! - [`analysis`]: open-loop frequency response and margins of a wired loop.
-//! - [`cli`]: the `multicon` command.
+//! - [`cli`]: the `multicon` command; [`output`]: what it prints, ending quietly on a closed pipe.
 
 #![deny(unsafe_code)]
 
@@ -30,6 +30,7 @@ pub mod historian;
 pub mod io;
 pub mod net;
 pub mod observe;
+pub mod output;
 pub mod pool;
 mod progress;
 pub mod recorder;

@@ -187,3 +187,35 @@ pub fn rerun_cli(args: &[&str]) -> std::process::Output {
         .output()
         .unwrap_or_else(|e| panic!("cannot run `rerun` ({e}); the Rerun tests need: {RERUN_PYTHON}"))
 }
+
+/// Run `multicon <args>` in `dir` with its standard output a pipe whose reader has already
+/// closed, as in `multicon ls | head` once `head` has its lines: every write to it fails with
+/// `EPIPE`. Returns the exit status and standard error (killed after 60 s).
+pub fn run_into_closed_pipe(dir: &Path, args: &[&str]) -> (std::process::ExitStatus, String) {
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    let child = Command::new(multicon_bin())
+        .args(args)
+        .current_dir(dir)
+        .env_remove("RUST_LOG")
+        .stdin(std::process::Stdio::null())
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run multicon");
+    let out = hosts::wait_output(child, Duration::from_secs(60), &args.join(" "));
+    (out.status, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// Assert that a command whose output pipe closed ended as a Unix tool does: killed by
+/// `SIGPIPE` (status 141 in the shell), without a panic or an error message about the pipe.
+pub fn assert_ended_by_closed_pipe(what: &str, status: std::process::ExitStatus, stderr: &str) {
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(SIGPIPE), "`{what}` into a closed pipe: {status:?}\n{stderr}");
+    for noise in ["panicked", "Broken pipe", "error:"] {
+        assert!(!stderr.contains(noise), "`{what}` into a closed pipe said {noise:?}:\n{stderr}");
+    }
+}
+
+/// `SIGPIPE`'s number (POSIX leaves it open; 13 on Linux and the BSDs).
+const SIGPIPE: i32 = 13;

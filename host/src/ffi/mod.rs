@@ -1,7 +1,8 @@
-//! Everything in the host that calls foreign code: plugin libraries, the OS clock and real-time
-//! scheduling. The rest of the host is safe Rust (`#![deny(unsafe_code)]` in lib.rs, lifted only
-//! here).
+//! Everything in the host that calls foreign code: plugin libraries, the OS clock, real-time
+//! scheduling, and the process's end when its output pipe closes. The rest of the host is safe
+//! Rust (`#![deny(unsafe_code)]` in lib.rs, lifted only here).
 
 pub mod clock;
+pub mod pipe;
 pub mod plugin;
 pub mod realtime;

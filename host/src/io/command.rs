@@ -71,7 +71,7 @@ pub fn run(command: EmulateCommand) -> ExitCode {
             }
         }
     });
-    match emulator::run(&options, &commands, &stop, &mut std::io::stdout()) {
+    match emulator::run(&options, &commands, &stop, &mut crate::output::Stdout) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

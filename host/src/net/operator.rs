@@ -9,6 +9,7 @@ use super::protocol::{Assignment, Command, HostInfo, PROTOCOL_VERSION, Reply, Re
 use super::settings::{DEFAULT_ENDPOINT, SessionMode, check_endpoint, session_config};
 use super::wire;
 use crate::duration::parse_duration;
+use crate::output::say;
 use clap::{Args, Subcommand, ValueEnum};
 use std::collections::BTreeMap;
 use std::process::ExitCode;
@@ -235,7 +236,7 @@ impl Client {
 
     fn command(&self, host: &HostInfo, command: Command) -> Result<(), String> {
         let reply = self.ask(host, command)?;
-        println!("{}", reply.message.unwrap_or_else(|| "done".into()));
+        say!("{}", reply.message.unwrap_or_else(|| "done".into()));
         Ok(())
     }
 
@@ -319,7 +320,7 @@ impl Client {
             return Err(format!("no value for {selector}: no host answered within {:?}", self.target.timeout));
         }
         for (key, v) in &latest {
-            println!("{}", value_line(key, v));
+            say!("{}", value_line(key, v));
         }
         Ok(())
     }
@@ -335,7 +336,7 @@ impl Client {
             let key = sample.key_expr().to_string();
             match wire::decode(&sample.payload().to_bytes()) {
                 Ok(v) => {
-                    println!("{}", value_line(&key, &v));
+                    say!("{}", value_line(&key, &v));
                     seen += 1;
                 }
                 Err(e) => eprintln!("warning: {key}: malformed value: {e}"),
@@ -364,7 +365,7 @@ fn value_line(key: &str, v: &wire::WireValue) -> String {
 fn print_host(h: &HostInfo) {
     let loops: Vec<String> = h.loops.iter().map(|l| format!("{} ({} s, {})", l.name, l.period, l.mode)).collect();
     let state = if h.paused { "paused" } else { "running" };
-    println!("host '{}' of system '{}', {state}; loops: {}", h.host, h.system, loops.join(", "));
+    say!("host '{}' of system '{}', {state}; loops: {}", h.host, h.system, loops.join(", "));
 }
 
 fn print_variables(vars: &[VariableInfo]) {
@@ -379,6 +380,6 @@ fn print_variables(vars: &[VariableInfo]) {
     }
     for row in std::iter::once(&header).chain(&rows) {
         let cells: Vec<String> = row.iter().zip(widths).map(|(c, w)| format!("{c:<w$}")).collect();
-        println!("  {}", cells.join("  ").trim_end());
+        say!("  {}", cells.join("  ").trim_end());
     }
 }

@@ -32,6 +32,22 @@ fn the_default_job_runs_a_simulated_loop_and_writes_its_history() {
 }
 
 #[test]
+fn a_run_summary_ends_with_the_command_that_opens_it_in_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let last_line = |out: &Output| text(&out.stdout).lines().last().unwrap_or_default().to_string();
+    // Not recorded: the same run again, streamed to a viewer.
+    let out = multicon(dir.path(), &["run", "--until", "80s"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bin = multicon_bin();
+    assert_eq!(last_line(&out), format!("watch it in Rerun: {} run --until 80s --spawn-viewer", bin.display()));
+    // Saved: the viewer on the file, quoted for the shell when it needs it.
+    let out = multicon(dir.path(), &["run", "--until", "16s", "--rrd", "my run.rrd"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(last_line(&out), "open it in Rerun: rerun 'my run.rrd'");
+    assert!(dir.path().join("my run.rrd").is_file());
+}
+
+#[test]
 fn csv_and_until_override_the_config() {
     let dir = tempfile::tempdir().unwrap();
     let out = multicon(dir.path(), &["run", "--until", "80s", "--csv", "sub/out.csv"]);
@@ -217,4 +233,27 @@ fn overruns_in_real_time_are_counted_reported_and_recorded() {
     let reported: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
     assert_eq!(reported as f64, last, "the summary reports the same count: {line}");
     assert!(text(&out.stderr).contains("late: skipping"), "missed ticks are logged");
+}
+
+#[test]
+fn every_printing_command_ends_quietly_when_its_reader_closes_the_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let default = multicon_tests::workspace_root().join("configs/default.toml");
+    let default = default.to_str().unwrap();
+    for args in [
+        &["plugins"][..],
+        &["plugins", "tf"],
+        &["check", default],
+        &["run", "--until", "80s"],
+        &["analyze", default, "--open-loop", "plant.model", "--bode", "5"],
+        &["--help"],
+    ] {
+        let (status, stderr) = multicon_tests::run_into_closed_pipe(dir.path(), args);
+        if args == ["--help"] {
+            // clap's own help: no panic, and the status of a successful help.
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            continue;
+        }
+        multicon_tests::assert_ended_by_closed_pipe(&args.join(" "), status, &stderr);
+    }
 }

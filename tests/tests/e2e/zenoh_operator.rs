@@ -280,3 +280,15 @@ fn a_malformed_or_foreign_command_gets_a_reason_back_and_the_host_goes_on() {
     let clock = value(&at, "clock");
     wait_until(Duration::from_secs(5), "the host to go on ticking", || value(&at, "clock") != clock);
 }
+
+#[test]
+fn ls_and_get_into_a_closed_pipe_end_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_host, at) = start(dir.path());
+    for command in [&["ls"][..], &["get", "sp"]] {
+        let mut args = command.to_vec();
+        args.extend(["--connect", &at]);
+        let (status, stderr) = multicon_tests::run_into_closed_pipe(dir.path(), &args);
+        multicon_tests::assert_ended_by_closed_pipe(&args.join(" "), status, &stderr);
+    }
+}
