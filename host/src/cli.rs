@@ -155,9 +155,9 @@ fn init_logging(verbose: u8, quiet: bool) {
 pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, String> {
     let (source, dir) = match config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
             let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-            (Source::new(path.display().to_string(), text), dir)
+            (Source::from_bytes(path.display().to_string(), bytes).map_err(|d| d.to_string())?, dir)
         }
         None => (Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG), PathBuf::from(".")),
     };
@@ -177,9 +177,22 @@ fn run(args: RunArgs) -> ExitCode {
     } else {
         system.clock.unwrap_or(ClockKind::RealTime)
     };
+    if let Some(csv) = &args.csv
+        && let Err(e) = crate::historian::check_file(&csv.to_string_lossy())
+    {
+        return fail(2, &format!("--csv: {e}"));
+    }
     let until = args.until.or(system.duration);
-    if clock == ClockKind::Simulated && until.is_none() {
-        return fail(2, "a simulated run needs an end: give --until (e.g. --until 600s) or run.duration in the config");
+    if clock == ClockKind::Simulated {
+        let Some(until) = until else {
+            return fail(
+                2,
+                "a simulated run needs an end: give --until (e.g. --until 600s) or run.duration in the config",
+            );
+        };
+        if let Err(e) = system.check_simulated_run(until) {
+            return fail(2, &e);
+        }
     }
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -337,7 +350,14 @@ fn micros(ns: f64) -> String {
 }
 
 fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
-    match load(Some(config), &path.dirs) {
+    let loaded = load(Some(config), &path.dirs).and_then(|system| {
+        // A simulated run as the config says: refused if it would tick absurdly often.
+        match (system.clock, system.duration) {
+            (Some(ClockKind::Simulated), Some(until)) => system.check_simulated_run(until).map(|()| system),
+            _ => Ok(system),
+        }
+    });
+    match loaded {
         Ok(system) => {
             say!(
                 "{}: ok ({} instance(s), {} loop(s), {} variable(s), {} scheduled change(s))",
@@ -368,6 +388,9 @@ fn analyze(
     system.historians.clear();
     let longest = system.loops.iter().map(|l| l.period).max().unwrap_or_default();
     let until = at.unwrap_or_default().max(longest) + Duration::from_nanos(1);
+    if let Err(e) = system.check_simulated_run(until) {
+        return fail(2, &format!("--at: {e}"));
+    }
     let mut engine = match Engine::new(system, None) {
         Ok(e) => e,
         Err(e) => return fail(1, &format!("{e:#}")),

@@ -52,6 +52,22 @@ impl Source {
         Source { name: name.into(), text, line_starts }
     }
 
+    /// A config read as bytes: its text, or where its first byte that is not UTF-8 is (TOML is
+    /// UTF-8 throughout).
+    pub fn from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Diagnostic> {
+        let name = name.into();
+        match String::from_utf8(bytes) {
+            Ok(text) => Ok(Source::new(name, text)),
+            Err(e) => {
+                let valid = e.utf8_error().valid_up_to();
+                let bytes = e.into_bytes();
+                let prefix = Source::new(name, String::from_utf8_lossy(&bytes[..valid]).into_owned());
+                let message = format!("byte 0x{:02x} is not UTF-8 (a config is UTF-8 text)", bytes[valid]);
+                Err(prefix.at(valid..valid, message))
+            }
+        }
+    }
+
     /// 1-based line and column (in characters) of byte offset `at`.
     pub fn line_column(&self, at: usize) -> (usize, usize) {
         let at = at.min(self.text.len());
@@ -105,5 +121,14 @@ mod tests {
         assert_eq!(s.line_column(6), (2, 1));
         // 'é' is two bytes but one column.
         assert_eq!(s.line_column(9), (2, 3));
+    }
+
+    #[test]
+    fn a_byte_that_is_not_utf8_is_placed_by_line_and_column() {
+        let d = Source::from_bytes("x.toml", b"a = 1\nb\xc3\xa9 = \"\xff\"\n".to_vec()).unwrap_err();
+        assert_eq!(d.to_string(), "x.toml:2:7: byte 0xff is not UTF-8 (a config is UTF-8 text)");
+        let d = Source::from_bytes("x.toml", b"\xe9t\xe9".to_vec()).unwrap_err();
+        assert_eq!((d.line, d.column), (1, 1));
+        assert_eq!(Source::from_bytes("x.toml", b"ok = 1".to_vec()).unwrap().text, "ok = 1");
     }
 }

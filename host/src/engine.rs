@@ -488,6 +488,11 @@ impl Engine {
                     return Err(format!("{}.{} is fixed once the instance is created", c.instance, c.param));
                 }
                 let &(_, var) = task.params.iter().find(|(p, _)| *p == port).expect("every parameter has a variable");
+                if !lib.ports[port].non_finite
+                    && let Some(bad) = c.data.iter().find(|v| !v.is_finite())
+                {
+                    return Err(format!("{}.{}: {bad} is not a finite number", c.instance, c.param));
+                }
                 let len = self.pool.data(var).len();
                 if c.data.len() != len {
                     return Err(format!(

@@ -25,6 +25,62 @@ pub struct Historian {
     pub rows: u64,
 }
 
+/// The longest path the system opens (`PATH_MAX` on Linux, less its NUL).
+const MAX_PATH_BYTES: usize = 4095;
+/// The longest name of one file or directory (`NAME_MAX`).
+const MAX_NAME_BYTES: usize = 255;
+/// The kernel's virtual file systems: a file there is no file a historian can create.
+const VIRTUAL_FILE_SYSTEMS: [&str; 2] = ["/proc", "/sys"];
+
+/// Check, before anything runs, that `file` (relative to the working directory) can be a
+/// historian's file: not empty, no NUL, within the system's limits on names and paths, not a
+/// directory, not in `/proc` or `/sys`, and every existing part of its directory a directory.
+pub fn check_file(file: &str) -> Result<(), String> {
+    if file.is_empty() {
+        return Err("the historian's file name is empty".into());
+    }
+    if file.contains('\0') {
+        return Err("the historian's file name contains a NUL character".into());
+    }
+    if file.len() > MAX_PATH_BYTES {
+        return Err(format!(
+            "the historian's file name is {} bytes, longer than a path may be ({MAX_PATH_BYTES})",
+            file.len()
+        ));
+    }
+    let path = Path::new(file);
+    if let Some(long) = path.iter().find(|c| c.len() > MAX_NAME_BYTES) {
+        return Err(format!(
+            "'{}…' is {} bytes, longer than a file or directory name may be ({MAX_NAME_BYTES})",
+            long.to_string_lossy().chars().take(20).collect::<String>(),
+            long.len()
+        ));
+    }
+    if file.ends_with('/') || path.file_name().is_none() || path.is_dir() {
+        return Err(format!(
+            "'{file}' is a directory: give the historian a file name, e.g. '{}'",
+            path.join("run.csv").display()
+        ));
+    }
+    // The deepest part of the path that exists must be a directory the file can go in.
+    let existing = path.ancestors().skip(1).find(|a| a.as_os_str().is_empty() || a.exists());
+    let dir = match existing {
+        Some(a) if a.as_os_str().is_empty() => Path::new("."),
+        Some(a) => a,
+        None => Path::new("/"),
+    };
+    if !dir.is_dir() {
+        return Err(format!("'{}' is not a directory, so '{file}' cannot be created", dir.display()));
+    }
+    let real = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    if let Some(fs) = VIRTUAL_FILE_SYSTEMS.iter().find(|fs| real.starts_with(fs)) {
+        return Err(format!(
+            "'{file}' is in {fs}, the kernel's virtual file system: no historian file can be written there"
+        ));
+    }
+    Ok(())
+}
+
 impl Historian {
     /// Create the file (and its directory) and write the header.
     pub fn create(path: &Path, loop_index: usize, variables: Vec<VarId>, pool: &Pool) -> std::io::Result<Historian> {

@@ -18,7 +18,7 @@ use crate::config::ScheduleSection;
 use crate::diag::{Reporter, Source};
 use crate::engine::ParamChange;
 use crate::pool::Pool;
-use crate::wiring::{LoopPlan, value_for_port};
+use crate::wiring::{LoopPlan, Numbers, value_for_port};
 use multicon_sdk::{Mode, Role};
 use std::collections::HashSet;
 use std::time::Duration;
@@ -122,6 +122,7 @@ fn parameter_change(key: &str, value: &toml::Value, built: &Built) -> Result<Opt
     }
     // The instance's own shape of the parameter (a vector's length is fixed at create).
     let &(_, var) = task.params.iter().find(|(p, _)| *p == port).expect("every parameter has a variable");
-    let (_, data) = value_for_port(value, pool.get(var).shape).map_err(|e| format!("{key}: {e}"))?;
+    let numbers = Numbers::of(&library.ports[port]);
+    let (_, data) = value_for_port(value, pool.get(var).shape, numbers).map_err(|e| format!("{key}: {e}"))?;
     Ok(Some(ParamChange { instance: instance.to_string(), param: param.to_string(), data }))
 }

@@ -10,8 +10,9 @@
 use crate::config::{Config, HistorianSection, InstanceSection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::duration;
-use crate::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, PortMeta};
+use crate::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, PortMeta};
 use crate::pool::{Pool, Quality, VarId, Variable, Writer};
+use multicon_sdk::limits::MAX_PORT_VALUES;
 use multicon_sdk::{Kind, Role, Shape, transfer_function_data};
 use std::collections::{HashMap, HashSet};
 use std::ops::Range;
@@ -73,6 +74,8 @@ pub struct System {
     pub historians: Vec<HistorianPlan>,
     pub clock: Option<ClockKind>,
     pub duration: Option<Duration>,
+    /// Where `run.duration` is written, for errors about the run's length.
+    pub duration_span: Option<Range<usize>>,
     /// What to stream to Rerun (`[rerun]`); nothing unless it names a sink.
     pub rerun: crate::recorder::settings::RerunSettings,
     /// The pool over Zenoh (`[zenoh]`); `None` without the section: no network.
@@ -90,6 +93,17 @@ pub struct System {
 impl System {
     pub fn instance_count(&self) -> usize {
         self.loops.iter().map(|l| l.tasks.len()).sum::<usize>() + self.idle.len()
+    }
+
+    /// Whether a simulated run to `until` stays within [`MAX_SIMULATED_TICKS`]; the error is at
+    /// `run.duration`'s place when `until` is the config's, so `check` finds it.
+    pub fn check_simulated_run(&self, until: Duration) -> Result<(), String> {
+        check_simulated_ticks(&self.loops, until).map_err(|e| match &self.duration_span {
+            Some(span) if self.duration == Some(until) => {
+                self.source.at(span.clone(), format!("run.duration: {e}")).to_string()
+            }
+            _ => e,
+        })
     }
 }
 
@@ -194,6 +208,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         historians,
         clock,
         duration: run_duration,
+        duration_span: config.run.duration.as_ref().map(|d| d.span()),
         rerun,
         zenoh,
         serial,
@@ -254,14 +269,63 @@ pub(crate) fn duration_value(value: &Spanned<toml::Value>, what: &str, r: &mut R
 }
 
 fn parse_duration_value(value: &toml::Value, what: &str) -> Result<Duration, String> {
+    let seconds = seconds_value(value, what)?;
+    duration::seconds_to_duration(seconds).map_err(|e| format!("{what} {e}"))
+}
+
+/// The seconds a duration value says (a number, or a string like "100ms"), unchecked.
+fn seconds_value(value: &toml::Value, what: &str) -> Result<f64, String> {
     match value {
-        toml::Value::Integer(i) => duration::seconds_to_duration(*i as f64).map_err(|e| format!("{what} {e}")),
-        toml::Value::Float(f) => duration::seconds_to_duration(*f).map_err(|e| format!("{what} {e}")),
-        toml::Value::String(s) => duration::parse_duration(s).map_err(|e| format!("{what}: {e}")),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        toml::Value::Float(f) => Ok(*f),
+        toml::Value::String(s) => duration::parse_seconds(s).map_err(|e| format!("{what}: {e}")),
         other => {
             Err(format!("{what} must be a number of seconds or a string like \"100ms\", not a {}", other.type_str()))
         }
     }
+}
+
+/// The shortest loop period: 1 µs. Shorter ones are no period a clock keeps (the engine counts
+/// nanoseconds) and give plants delay lines of gigabytes.
+pub const MIN_PERIOD: Duration = Duration::from_micros(1);
+/// The longest loop period: 10^6 s (11.6 days). Tick times are nanoseconds in 64 bits, which
+/// a period of 2^64 ns (584 years) and more would wrap.
+pub const MAX_PERIOD: Duration = Duration::from_secs(1_000_000);
+/// The most ticks a simulated run may have, all loops together: 10^8 (about a minute at the
+/// 1.5 million ticks a second measured for a PI + Smith + CSTH loop; `cargo bench --bench loops`).
+pub const MAX_SIMULATED_TICKS: u128 = 100_000_000;
+
+/// A loop's period as written, within [`MIN_PERIOD`, `MAX_PERIOD`].
+fn loop_period(value: &toml::Value) -> Result<Duration, String> {
+    let seconds = seconds_value(value, "period")?;
+    let range = MIN_PERIOD.as_secs_f64()..=MAX_PERIOD.as_secs_f64();
+    if seconds > 0.0 && !range.contains(&seconds) {
+        let written = match value {
+            toml::Value::String(s) => format!("'{s}'"),
+            _ => format!("{seconds:e} s"),
+        };
+        return Err(format!("period must be from 1 µs to {} s, got {written}", MAX_PERIOD.as_secs()));
+    }
+    parse_duration_value(value, "period")
+}
+
+/// `Err` when a simulated run of `until` would tick more than [`MAX_SIMULATED_TICKS`] times,
+/// with the loops' share in the message; checked before the run starts.
+pub fn check_simulated_ticks(loops: &[LoopPlan], until: Duration) -> Result<(), String> {
+    let ticks = |l: &LoopPlan| until.as_nanos().div_ceil(l.period.as_nanos().max(1));
+    let total: u128 = loops.iter().map(ticks).sum();
+    if total <= MAX_SIMULATED_TICKS {
+        return Ok(());
+    }
+    let fastest = loops.iter().max_by_key(|l| ticks(l)).expect("ticks need a loop");
+    Err(format!(
+        "a simulated run of {} would be {total} ticks (loop '{}' every {}: {}); a run has at most {MAX_SIMULATED_TICKS}: \
+         shorten the run or lengthen the period",
+        crate::duration::describe(until),
+        fastest.name,
+        crate::duration::describe(fastest.period),
+        ticks(fastest)
+    ))
 }
 
 /// The period of the loop each instance is a task of, in seconds, which its plugin learns at
@@ -270,7 +334,7 @@ fn parse_duration_value(value: &toml::Value, what: &str) -> Result<Duration, Str
 fn task_periods(config: &Config) -> HashMap<&str, f64> {
     let mut periods = HashMap::new();
     for l in &config.loops {
-        let Ok(period) = parse_duration_value(l.period.get_ref(), "period") else {
+        let Ok(period) = loop_period(l.period.get_ref()) else {
             continue;
         };
         for task in l.tasks.get_ref() {
@@ -348,7 +412,7 @@ fn prepare_instance<'c>(
     for port in library.ports.iter().filter(|p| p.role == Role::Parameter) {
         let given = section.params.iter().find(|(k, _)| k.get_ref() == &port.name);
         let value = match given {
-            Some((_, v)) => value_for_port(v.get_ref(), port.shape)
+            Some((_, v)) => value_for_port(v.get_ref(), port.shape, Numbers::of(port))
                 .map_err(|e| r.error(v.span(), format!("parameter '{}' of '{name}': {e}", port.name)))
                 .ok(),
             None => Some(default_value(port)),
@@ -382,7 +446,14 @@ fn prepare_instance<'c>(
     }
 
     let instance = Instance::create(library.clone(), name, &params, period)
-        .map_err(|e| r.error(section.name.span(), format!("plugin '{}' refused instance '{name}': {e}", library.name)))
+        .map_err(|e| {
+            let lib = &library.name;
+            let message = match e {
+                CreateError::Refused(e) => format!("plugin '{lib}' refused instance '{name}': {e}"),
+                CreateError::TooLarge(e) => format!("instance '{name}' of plugin '{lib}' is refused: {e}"),
+            };
+            r.error(section.name.span(), message)
+        })
         .ok()?;
     let names = library
         .ports
@@ -466,17 +537,34 @@ pub(crate) fn default_value(port: &PortMeta) -> (Shape, Vec<f64>) {
     (shape, data)
 }
 
-/// Convert a TOML value to a value of `shape` (a zero dimension takes the value's size).
-pub fn value_for_port(value: &toml::Value, shape: Shape) -> Result<(Shape, Vec<f64>), String> {
+/// Which numbers a value given in a config (or by a schedule, or an operator) may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Numbers {
+    /// Finite ones only: every variable, and every port that does not declare otherwise.
+    Finite,
+    /// NaN and ±infinity too (`inf`, `nan` in TOML): a port flagged `MC_PORT_NON_FINITE`.
+    Any,
+}
+
+impl Numbers {
+    /// What a port takes.
+    pub fn of(port: &PortMeta) -> Numbers {
+        if port.non_finite { Numbers::Any } else { Numbers::Finite }
+    }
+}
+
+/// Convert a TOML value to a value of `shape` (a zero dimension takes the value's size),
+/// holding only the `numbers` allowed and at most `MC_MAX_PORT_VALUES` of them.
+pub fn value_for_port(value: &toml::Value, shape: Shape, numbers: Numbers) -> Result<(Shape, Vec<f64>), String> {
     let (got_shape, data) = match shape.kind {
-        Kind::Scalar => (Shape::scalar(), vec![number(value)?]),
+        Kind::Scalar => (Shape::scalar(), vec![number(value, numbers)?]),
         Kind::Flag => (Shape::flag(), vec![flag(value)?]),
         Kind::Vector => {
-            let v = numbers(value)?;
+            let v = number_array(value, numbers)?;
             (Shape::vector(v.len() as u32), v)
         }
-        Kind::Matrix => matrix(value)?,
-        Kind::TransferFunction => transfer_function(value)?,
+        Kind::Matrix => matrix(value, numbers)?,
+        Kind::TransferFunction => transfer_function(value, numbers)?,
     };
     let fits = |want: u32, got: u32| want == 0 || want == got;
     if !fits(shape.dim0, got_shape.dim0) || !fits(shape.dim1, got_shape.dim1) {
@@ -485,14 +573,15 @@ pub fn value_for_port(value: &toml::Value, shape: Shape) -> Result<(Shape, Vec<f
     Ok((got_shape, data))
 }
 
-/// The shape a TOML value has on its own: for `[variables]`.
+/// The shape a TOML value has on its own: for `[variables]` (finite numbers only).
 pub fn value_of_own_shape(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+    let finite = Numbers::Finite;
     match value {
-        toml::Value::Integer(_) | toml::Value::Float(_) => Ok((Shape::scalar(), vec![number(value)?])),
+        toml::Value::Integer(_) | toml::Value::Float(_) => Ok((Shape::scalar(), vec![number(value, finite)?])),
         toml::Value::Boolean(b) => Ok((Shape::flag(), vec![f64::from(u8::from(*b))])),
-        toml::Value::Array(a) if a.first().is_some_and(|x| x.is_array()) => matrix(value),
-        toml::Value::Array(_) => numbers(value).map(|v| (Shape::vector(v.len() as u32), v)),
-        toml::Value::Table(_) => transfer_function(value),
+        toml::Value::Array(a) if a.first().is_some_and(|x| x.is_array()) => matrix(value, finite),
+        toml::Value::Array(_) => number_array(value, finite).map(|v| (Shape::vector(v.len() as u32), v)),
+        toml::Value::Table(_) => transfer_function(value, finite),
         other => Err(format!(
             "a {} is not a value (expected a number, boolean, array or {{ num, den, ts }})",
             other.type_str()
@@ -500,10 +589,10 @@ pub fn value_of_own_shape(value: &toml::Value) -> Result<(Shape, Vec<f64>), Stri
     }
 }
 
-fn number(value: &toml::Value) -> Result<f64, String> {
+fn number(value: &toml::Value, numbers: Numbers) -> Result<f64, String> {
     match value {
         toml::Value::Integer(i) => Ok(*i as f64),
-        toml::Value::Float(f) if f.is_finite() => Ok(*f),
+        toml::Value::Float(f) if f.is_finite() || numbers == Numbers::Any => Ok(*f),
         toml::Value::Float(f) => Err(format!("expected a finite number, got {f}")),
         other => Err(format!("expected a number, got {}", a_type(other))),
     }
@@ -518,44 +607,59 @@ fn flag(value: &toml::Value) -> Result<f64, String> {
     }
 }
 
-fn numbers(value: &toml::Value) -> Result<Vec<f64>, String> {
+/// At most `MC_MAX_PORT_VALUES` numbers: what a port or variable may hold.
+fn check_count(count: usize) -> Result<(), String> {
+    if count > MAX_PORT_VALUES {
+        return Err(format!("{count} numbers: a value holds at most {MAX_PORT_VALUES} (MC_MAX_PORT_VALUES)"));
+    }
+    Ok(())
+}
+
+fn number_array(value: &toml::Value, numbers: Numbers) -> Result<Vec<f64>, String> {
     match value {
         toml::Value::Array(a) => {
-            a.iter().enumerate().map(|(i, x)| number(x).map_err(|e| format!("element {i}: {e}"))).collect()
+            check_count(a.len())?;
+            a.iter().enumerate().map(|(i, x)| number(x, numbers).map_err(|e| format!("element {i}: {e}"))).collect()
         }
         other => Err(format!("expected an array of numbers, got {}", a_type(other))),
     }
 }
 
-fn matrix(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+fn matrix(value: &toml::Value, numbers: Numbers) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Array(rows) = value else {
         return Err(format!("expected an array of rows, got {}", a_type(value)));
     };
     let mut data = Vec::new();
     let mut cols = None;
     for (i, row) in rows.iter().enumerate() {
-        let row = numbers(row).map_err(|e| format!("row {i}: {e}"))?;
+        let row = number_array(row, numbers).map_err(|e| format!("row {i}: {e}"))?;
         if *cols.get_or_insert(row.len()) != row.len() {
             return Err(format!("row {i} has {} columns, row 0 has {}", row.len(), cols.unwrap_or(0)));
         }
         data.extend(row);
+        check_count(data.len())?;
     }
     Ok((Shape::matrix(rows.len() as u32, cols.unwrap_or(0) as u32), data))
 }
 
-fn transfer_function(value: &toml::Value) -> Result<(Shape, Vec<f64>), String> {
+fn transfer_function(value: &toml::Value, numbers: Numbers) -> Result<(Shape, Vec<f64>), String> {
     let toml::Value::Table(t) = value else {
         return Err(format!("expected {{ num = [...], den = [...], ts = seconds }}, got {}", a_type(value)));
     };
     if let Some(k) = t.keys().find(|k| !matches!(k.as_str(), "num" | "den" | "ts")) {
         return Err(format!("unknown key '{k}' in a transfer function (expected num, den, ts)"));
     }
-    let num = numbers(t.get("num").ok_or("a transfer function needs num")?).map_err(|e| format!("num: {e}"))?;
-    let den = numbers(t.get("den").ok_or("a transfer function needs den")?).map_err(|e| format!("den: {e}"))?;
+    let part = |key: &str| {
+        let value = t.get(key).ok_or_else(|| format!("a transfer function needs {key}"))?;
+        number_array(value, numbers).map_err(|e| format!("{key}: {e}"))
+    };
+    let (num, den) = (part("num")?, part("den")?);
+    check_count(num.len() + den.len() + 1)?;
     if num.is_empty() || den.is_empty() || den[0] == 0.0 {
         return Err("num and den must not be empty and den[0] must not be 0".into());
     }
-    let ts = t.get("ts").map(number).transpose()?.unwrap_or(0.0);
+    let ts = t.get("ts").map(|ts| number(ts, Numbers::Finite)).transpose().map_err(|e| format!("ts: {e}"))?;
+    let ts = ts.unwrap_or(0.0);
     Ok((Shape::transfer_function(num.len() as u32, den.len() as u32), transfer_function_data(&num, &den, ts)))
 }
 
@@ -796,7 +900,7 @@ fn place_in_loops(
     let mut placement: Vec<Option<(usize, usize)>> = vec![None; prepared.len()];
     let mut periods = Vec::new();
     for (li, l) in config.loops.iter().enumerate() {
-        periods.push(duration_value(&l.period, "period", r));
+        periods.push(loop_period(l.period.get_ref()).map_err(|e| r.error(l.period.span(), e)).ok());
         for (ti, task) in l.tasks.get_ref().iter().enumerate() {
             let name = task.get_ref().as_str();
             match index_of.get(name) {
@@ -949,6 +1053,9 @@ fn plan_historians(
 ) -> Vec<HistorianPlan> {
     let mut plans = Vec::new();
     for h in sections {
+        if let Err(e) = crate::historian::check_file(h.file.get_ref()) {
+            r.error(h.file.span(), format!("historian: {e}"));
+        }
         let loop_index = loops.iter().position(|l| &l.name == h.loop_name.get_ref());
         if loop_index.is_none() {
             let names: Vec<&str> = loops.iter().map(|l| l.name.as_str()).collect();

@@ -34,8 +34,9 @@ static const McPortDesc PORTS[N_PORTS] = {
     {"saturated", MC_ROLE_OUTPUT, 0, FLAG, 0, "", "1 while the output is at a limit", NULL, 0},
     {"gain", MC_ROLE_PARAMETER, 0, SCALAR, 0, "", "gain", &DEFAULT_GAIN, 1},
     {"bias", MC_ROLE_PARAMETER, 0, SCALAR, 0, "", "bias added after the gain", &DEFAULT_BIAS, 1},
-    {"lo", MC_ROLE_PARAMETER, 0, SCALAR, 0, "", "lower limit", &DEFAULT_LO, 1},
-    {"hi", MC_ROLE_PARAMETER, 0, SCALAR, 0, "", "upper limit", &DEFAULT_HI, 1},
+    /* MC_PORT_NON_FINITE: a config may give -inf/inf (no limit); NaN is refused by check(). */
+    {"lo", MC_ROLE_PARAMETER, MC_PORT_NON_FINITE, SCALAR, 0, "", "lower limit; -inf: none", &DEFAULT_LO, 1},
+    {"hi", MC_ROLE_PARAMETER, MC_PORT_NON_FINITE, SCALAR, 0, "", "upper limit; inf: none", &DEFAULT_HI, 1},
 };
 
 static void set_error(McErrorBuf err, const char *message) {

@@ -58,6 +58,22 @@
 // Port flag (parameters): may only be given at create time; `set_param` is never called for it.
 #define MC_PORT_FIXED 1
 
+// Port flag (parameters): NaN and ±infinity are meaningful values of this port (e.g. an
+// infinite limit: no limit), which a config may give. Without it the host refuses a value that
+// is not finite where a config, a schedule or an operator gives one. Hosts that predate the
+// flag ignore it, and plugins that predate it get only finite values.
+#define MC_PORT_NON_FINITE 2
+
+// The most numbers one value of a port may hold: 2^20 (8 MiB of `f64`). The host refuses a
+// plugin whose port table, or whose instance's `port_shape` answer, asks for more, and a
+// config value larger than that.
+#define MC_MAX_PORT_VALUES (1 << 20)
+
+// The most memory an instance may size from its parameters and its loop period (delay lines,
+// histories, tables), in bytes: 64 MiB. A plugin refuses, in `create`, parameters that would
+// need more; the host refuses an instance whose ports together hold more.
+#define MC_MAX_INSTANCE_BYTES (64 << 20)
+
 // Log level passed to [`McHost::log`].
 #define MC_LOG_ERROR 1
 

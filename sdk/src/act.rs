@@ -57,11 +57,14 @@ pub struct PortSpec {
     pub default: &'static [f64],
     /// Parameters only: given at create time, never changed on line.
     pub fixed: bool,
+    /// NaN and ±infinity are meaningful values (e.g. an infinite limit: none), which a config
+    /// may give; without it the host gives the port finite values only.
+    pub non_finite: bool,
 }
 
 impl PortSpec {
     const fn new(name: &'static str, role: Role, shape: Shape) -> PortSpec {
-        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false }
+        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false, non_finite: false }
     }
     pub const fn input(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Input, shape)
@@ -87,6 +90,12 @@ impl PortSpec {
     /// Mark a parameter as structural (an order, a length): only settable at create time.
     pub const fn fixed(mut self) -> PortSpec {
         self.fixed = true;
+        self
+    }
+    /// Let a config give this parameter NaN or ±infinity (`inf` in TOML), which the plugin gives a
+    /// meaning (e.g. no limit) and checks itself; other ports get finite values only.
+    pub const fn non_finite(mut self) -> PortSpec {
+        self.non_finite = true;
         self
     }
 

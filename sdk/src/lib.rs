@@ -36,6 +36,7 @@
 pub mod abi;
 mod act;
 pub mod harness;
+pub mod limits;
 pub mod raw;
 mod value;
 

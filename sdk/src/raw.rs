@@ -45,7 +45,8 @@ impl DescriptorHolder {
             .map(|p| McPortDesc {
                 name: c(p.name),
                 role: p.role.to_raw(),
-                flags: if p.fixed { abi::MC_PORT_FIXED } else { 0 },
+                flags: if p.fixed { abi::MC_PORT_FIXED } else { 0 }
+                    | if p.non_finite { abi::MC_PORT_NON_FINITE } else { 0 },
                 shape: p.shape.to_raw(),
                 reserved: 0,
                 unit: c(p.unit),

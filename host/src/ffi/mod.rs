@@ -3,6 +3,7 @@
 //! Rust (`#![deny(unsafe_code)]` in lib.rs, lifted only here).
 
 pub mod clock;
+pub mod elf;
 pub mod pipe;
 pub mod plugin;
 pub mod realtime;

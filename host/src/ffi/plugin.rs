@@ -9,7 +9,8 @@ use multicon_sdk::abi::{
     self, McAbiHeader, McDescriptorFn, McErrorBuf, McHost, McPluginDescriptor, McPortDesc, McShape, McStepContext,
     McValue, McValueMut,
 };
-use multicon_sdk::{Mode, Role, Shape};
+use multicon_sdk::limits::{MAX_INSTANCE_VALUES, MAX_PORT_VALUES};
+use multicon_sdk::{Kind, Mode, Role, Shape};
 use std::collections::HashMap;
 use std::ffi::{CStr, c_char, c_void};
 use std::mem::ManuallyDrop;
@@ -40,6 +41,9 @@ pub struct PortMeta {
     pub description: String,
     pub default: Vec<f64>,
     pub fixed: bool,
+    /// NaN and ±infinity are meaningful values of this port (`MC_PORT_NON_FINITE`): a config may
+    /// give them. Without the flag the host gives it finite values only.
+    pub non_finite: bool,
 }
 
 /// A loaded, checked plugin library.
@@ -71,10 +75,12 @@ impl PluginLibrary {
     /// Load `path`, check its ABI version and descriptor, and keep it loaded for good.
     pub fn load(path: &Path) -> Result<PluginLibrary, LoadError> {
         let path = path.to_path_buf();
+        // dlopen would map a library cut short and die of SIGBUS reading past its end.
+        super::elf::check_complete(&path).map_err(|reason| LoadError::NotALibrary { path: path.clone(), reason })?;
         // SAFETY: loading a library runs its initialisers. That is the point of a plugin; the
         // user chose this file by naming it in a config or plugin path.
         let library = unsafe { libloading::Library::new(&path) }
-            .map_err(|e| LoadError::NotALibrary { path: path.clone(), reason: e.to_string() })?;
+            .map_err(|e| LoadError::NotALibrary { path: path.clone(), reason: dlopen_reason(&e, &path) })?;
         // SAFETY: the symbol, if present, has the ABI's signature: that is what exporting
         // `multicon_plugin_descriptor` promises (and the SDK's macro checks at compile time).
         let entry: McDescriptorFn = unsafe { library.get::<McDescriptorFn>(abi::MC_DESCRIPTOR_SYMBOL.as_bytes()) }
@@ -191,12 +197,52 @@ unsafe fn port_meta(port: &McPortDesc) -> Result<PortMeta, String> {
     let unit = unsafe { c_text(port.unit) }.unwrap_or_default();
     // SAFETY: as above.
     let description = unsafe { c_text(port.description) }.unwrap_or_default();
-    if port.default_len > 1 << 20 {
-        return Err(format!("'{name}': default of {} values", port.default_len));
+    if port.default_len > MAX_PORT_VALUES {
+        return Err(format!(
+            "'{name}': a default of {} values (a port holds at most {MAX_PORT_VALUES})",
+            port.default_len
+        ));
     }
+    check_port_size(&name, shape)?;
     // SAFETY: `default_value` holds `default_len` f64s (or is null).
     let default = unsafe { multicon_sdk::raw_slice(port.default_value, port.default_len) }.to_vec();
-    Ok(PortMeta { name, role, shape, unit, description, default, fixed: port.flags & abi::MC_PORT_FIXED != 0 })
+    let (fixed, non_finite) = (port.flags & abi::MC_PORT_FIXED != 0, port.flags & abi::MC_PORT_NON_FINITE != 0);
+    Ok(PortMeta { name, role, shape, unit, description, default, fixed, non_finite })
+}
+
+/// How many numbers a value of `shape` holds, without overflow whatever its dimensions.
+fn values_in(shape: Shape) -> u64 {
+    let (a, b) = (u64::from(shape.dim0), u64::from(shape.dim1));
+    match shape.kind {
+        Kind::Scalar | Kind::Flag => 1,
+        Kind::Vector => a,
+        Kind::Matrix => a * b,
+        Kind::TransferFunction => a + b + 1,
+    }
+}
+
+/// A port's shape must fit [`MAX_PORT_VALUES`]: the host allocates its buffers.
+fn check_port_size(port: &str, shape: Shape) -> Result<(), String> {
+    let values = values_in(shape);
+    if values > MAX_PORT_VALUES as u64 {
+        return Err(format!(
+            "port '{port}' is a {shape} of {values} numbers; a port holds at most {MAX_PORT_VALUES} (MC_MAX_PORT_VALUES)"
+        ));
+    }
+    Ok(())
+}
+
+/// The system's reason a library would not load (`dlerror`: "file too short", "invalid ELF
+/// header"), without the path it repeats.
+fn dlopen_reason(error: &libloading::Error, path: &Path) -> String {
+    let mut reason = error.to_string();
+    let mut source = std::error::Error::source(error);
+    while let Some(inner) = source {
+        reason = inner.to_string();
+        source = inner.source();
+    }
+    let shown = path.display().to_string();
+    reason.strip_prefix(&shown).and_then(|r| r.strip_prefix(": ")).map(str::to_owned).unwrap_or(reason)
 }
 
 fn check_ports(ports: &[PortMeta]) -> Result<(), String> {
@@ -355,6 +401,29 @@ unsafe impl Send for Instance {}
 /// Size of the buffer plugins write error messages into.
 const ERROR_CAPACITY: usize = 1024;
 
+/// Why an instance was not created.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CreateError {
+    /// The plugin refused (its `create` failed, or it answered no valid shape): its message.
+    Refused(String),
+    /// The host refused what the instance asks for (ports larger than the ABI's bounds).
+    TooLarge(String),
+}
+
+impl std::fmt::Display for CreateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CreateError::Refused(m) | CreateError::TooLarge(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<CreateError> for String {
+    fn from(e: CreateError) -> String {
+        e.to_string()
+    }
+}
+
 impl Instance {
     /// Create an instance: `params` holds one value per parameter port, in port-table order;
     /// `period` is the sample period it will be stepped at (0: not at a fixed period).
@@ -363,7 +432,7 @@ impl Instance {
         name: &str,
         params: &[(Shape, Vec<f64>)],
         period: f64,
-    ) -> Result<Instance, String> {
+    ) -> Result<Instance, CreateError> {
         let log_context = Box::new(LogContext { instance: name.to_string() });
         let host = Box::new(McHost {
             size: std::mem::size_of::<McHost>() as u32,
@@ -381,10 +450,10 @@ impl Instance {
         // outlive the instance; `handle` and `error` are writable.
         let status = unsafe { create(raw.as_ptr(), raw.len(), &*host, &mut handle, error_buf(&mut error)) };
         if status != abi::MC_OK {
-            return Err(error_text(&error, status));
+            return Err(CreateError::Refused(error_text(&error, status)));
         }
         if handle.is_null() {
-            return Err("create reported success but returned no instance".into());
+            return Err(CreateError::Refused("create reported success but returned no instance".into()));
         }
         let mut instance = Instance {
             name: name.to_string(),
@@ -408,28 +477,46 @@ impl Instance {
                 Role::Parameter => {}
             }
         }
+        // Every port is a pool variable, outputs a step buffer too: bounded like the plugin's own.
+        let values: u64 = inputs.iter().chain(&outputs).map(|&s| values_in(s)).sum::<u64>()
+            + outputs.iter().map(|&s| values_in(s)).sum::<u64>()
+            + params.iter().map(|(_, d)| d.len() as u64).sum::<u64>();
+        if values > MAX_INSTANCE_VALUES as u64 {
+            return Err(CreateError::TooLarge(format!(
+                "its ports need {values} numbers in all, more than an instance may hold ({MAX_INSTANCE_VALUES}: \
+                 MC_MAX_INSTANCE_BYTES)"
+            )));
+        }
         instance.input_shapes = inputs;
         instance.output_shapes = outputs;
         Ok(instance)
     }
 
     /// The instance's shape of port `port`: the declared one, or the instance's answer where
-    /// the declaration leaves a dimension open.
-    pub fn port_shape(&self, port: usize) -> Result<Shape, String> {
+    /// the declaration leaves a dimension open (refused above [`MAX_PORT_VALUES`]).
+    pub fn port_shape(&self, port: usize) -> Result<Shape, CreateError> {
         let meta = &self.library.ports[port];
         if meta.shape.is_concrete() {
             return Ok(meta.shape);
         }
         let Some(query) = self.library.descriptor.port_shape else {
-            return Err(format!("port '{}' has an open shape but the plugin has no port_shape function", meta.name));
+            return Err(CreateError::Refused(format!(
+                "port '{}' has an open shape but the plugin has no port_shape function",
+                meta.name
+            )));
         };
         let mut raw = McShape { kind: 0, dim0: 0, dim1: 0 };
         // SAFETY: `handle` is a live instance of this library; `raw` is writable.
         let status = unsafe { query(self.handle, port as u32, &mut raw) };
         let shape = Shape::from_raw(raw).filter(|_| status == abi::MC_OK);
         match shape {
-            Some(s) if s.kind == meta.shape.kind && s.is_concrete() => Ok(s),
-            _ => Err(format!("the plugin gave no valid shape for port '{}' ({raw:?}, status {status})", meta.name)),
+            Some(s) if s.kind == meta.shape.kind && s.is_concrete() => {
+                check_port_size(&meta.name, s).map(|()| s).map_err(CreateError::TooLarge)
+            }
+            _ => Err(CreateError::Refused(format!(
+                "the plugin gave no valid shape for port '{}' ({raw:?}, status {status})",
+                meta.name
+            ))),
         }
     }
 

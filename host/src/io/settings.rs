@@ -97,7 +97,17 @@ pub fn declare_variables(sections: &[SerialSection], pool: &mut Pool, r: &mut Re
                 r.error(input.var.span(), format!("'{name}' is not a valid variable name"));
                 continue;
             }
-            let initial = input.initial.as_ref().map(|v| *v.get_ref()).unwrap_or(0.0);
+            let initial = match &input.initial {
+                Some(v) if !v.get_ref().is_finite() => {
+                    r.error(
+                        v.span(),
+                        format!("serial input '{name}': initial must be a finite number, got {}", v.get_ref()),
+                    );
+                    0.0
+                }
+                Some(v) => *v.get_ref(),
+                None => 0.0,
+            };
             let unit = input.unit.as_ref().map(|u| u.get_ref().as_str()).unwrap_or("");
             let description = format!("register {} of serial device {device}", input.register.get_ref());
             let writer = Writer::Driver { device: device.clone() };
@@ -323,6 +333,7 @@ fn output(s: &SerialOutputSection, pool: &Pool, r: &mut Reporter) -> Option<Outp
         None => Limits { lo: scale.eng.0.min(scale.eng.1), hi: scale.eng.0.max(scale.eng.1) },
     };
     let safe = match &s.safe {
+        // NaN is in no range: refused here with the limits.
         Some(v) if !(limits.lo..=limits.hi).contains(v.get_ref()) => {
             r.error(
                 v.span(),

@@ -134,7 +134,9 @@ fn param_change(engine: &Engine, a: &Assignment) -> Result<ParamChange, String> 
     }
     let shape = engine.pool.get(var).shape;
     let value = parse_value(&a.value).map_err(|e| format!("{}: {e}", a.param))?;
-    let (_, data) = crate::wiring::value_for_port(&value, shape).map_err(|e| format!("{}: {e}", a.param))?;
+    // Whether the port takes NaN or infinity is the engine's to check, as for every set.
+    let numbers = crate::wiring::Numbers::Any;
+    let (_, data) = crate::wiring::value_for_port(&value, shape, numbers).map_err(|e| format!("{}: {e}", a.param))?;
     Ok(ParamChange { instance: instance.into(), param: param.into(), data })
 }
 

@@ -76,11 +76,49 @@ pub fn session_config(mode: SessionMode, listen: &[String], connect: &[String]) 
     Ok(config)
 }
 
-/// Check an endpoint's syntax, e.g. "tcp/127.0.0.1:7447".
+/// Check an endpoint's syntax, e.g. "tcp/127.0.0.1:7447": Zenoh's own parse, then the address
+/// as TCP takes it (the one transport this build has), so a malformed one is refused here rather
+/// than when the session opens.
 pub fn check_endpoint(text: &str) -> Result<(), String> {
-    text.parse::<zenoh::config::EndPoint>()
-        .map(|_| ())
-        .map_err(|e| format!("'{text}' is not a Zenoh endpoint like \"{DEFAULT_ENDPOINT}\": {e}"))
+    let endpoint = text
+        .parse::<zenoh::config::EndPoint>()
+        .map_err(|e| format!("'{text}' is not a Zenoh endpoint like \"{DEFAULT_ENDPOINT}\": {e}"))?;
+    let protocol = endpoint.protocol();
+    if protocol.as_str() != "tcp" {
+        return Err(format!(
+            "'{text}': this build speaks Zenoh over tcp only, not '{}' (e.g. \"{DEFAULT_ENDPOINT}\")",
+            protocol.as_str()
+        ));
+    }
+    check_tcp_address(endpoint.address().as_str()).map_err(|e| format!("'{text}': {e} (e.g. \"{DEFAULT_ENDPOINT}\")"))
+}
+
+/// `host:port` with an IPv4 address, `[IPv6]` or a DNS name (RFC 1123) and a port 0-65535.
+fn check_tcp_address(address: &str) -> Result<(), String> {
+    let Some((host, port)) = address.rsplit_once(':') else {
+        return Err(format!("the address '{address}' has no :port"));
+    };
+    if port.parse::<u16>().is_err() {
+        return Err(format!("'{port}' is not a TCP port (0 to 65535)"));
+    }
+    if let Some(v6) = host.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+        return v6.parse::<std::net::Ipv6Addr>().map(|_| ()).map_err(|_| format!("'{v6}' is not an IPv6 address"));
+    }
+    if host.parse::<std::net::Ipv4Addr>().is_ok() {
+        return Ok(());
+    }
+    let label_ok = |l: &str| {
+        (1..=63).contains(&l.len())
+            && l.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+            && !l.starts_with('-')
+            && !l.ends_with('-')
+    };
+    let labels: Vec<&str> = host.strip_suffix('.').unwrap_or(host).split('.').collect();
+    let numeric_top = labels.last().is_some_and(|l| l.chars().all(|c| c.is_ascii_digit()));
+    if host.len() > 253 || !labels.iter().all(|l| label_ok(l)) || numeric_top {
+        return Err(format!("'{host}' is neither an IP address nor a host name"));
+    }
+    Ok(())
 }
 
 /// Check a `[zenoh]` section; `None` when it is disabled or has errors (reported at their place).
@@ -201,6 +239,26 @@ mod tests {
     }
 
     #[test]
+    fn endpoints_are_checked_as_tcp_takes_them() {
+        for good in ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tcp/localhost:0", "tcp/plant-host.lab.example:7447"] {
+            assert_eq!(check_endpoint(good), Ok(()), "{good}");
+        }
+        for (bad, why) in [
+            ("tcp/-inf.0.1:7448", "'-inf.0.1' is neither an IP address nor a host name"),
+            ("tcp/1.2.3.999:7447", "'1.2.3.999' is neither"),
+            ("tcp/127.0.0.1:74470", "'74470' is not a TCP port"),
+            ("tcp/127.0.0.1", "has no :port"),
+            ("tcp/[::g]:7447", "'::g' is not an IPv6 address"),
+            ("tcp/a..b:7447", "'a..b' is neither"),
+            ("udp/127.0.0.1:7447", "tcp only, not 'udp'"),
+            ("127.0.0.1:7447", "not a Zenoh endpoint"),
+        ] {
+            let e = check_endpoint(bad).unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+    }
+
+    #[test]
     fn bad_values_are_reported_at_their_line() {
         let err = settings("[zenoh]\nmode = \"broker\"\nlisten = [\"127.0.0.1\"]\nprefix = \"a/*\"\nstale_after = 0\n")
             .unwrap_err();
@@ -209,6 +267,8 @@ mod tests {
         {
             assert!(err.contains(&format!("c.toml:{line}")) && err.contains(what), "{what}: {err}");
         }
+        let err = settings("[zenoh]\nlisten = [\"tcp/127.0.0.1:7447\",\n  \"tcp/-inf.0.1:7448\"]\n").unwrap_err();
+        assert!(err.starts_with("c.toml:3:3: 'tcp/-inf.0.1:7448': '-inf.0.1' is neither an IP address"), "{err}");
         let err = settings("[zenoh]\nmode = \"client\"\n").unwrap_err();
         assert!(err.contains("needs connect"), "{err}");
     }

@@ -213,6 +213,13 @@ impl Act for Csth {
             applied: (nominal.valve, nominal.flow),
         };
         if let Some(period) = model_period {
+            // The pipe keeps one interval per period over the longest dead time.
+            let longest = csth.thermocouples.longest_dead_time();
+            let intervals = (longest / period).ceil() as usize; // saturating
+            multicon_sdk::limits::check_bytes(
+                &format!("the exit pipe's history ({longest} s of dead time in periods of {period} s)"),
+                intervals.saturating_add(2).saturating_mul(size_of::<Interval>()),
+            )?;
             let models = csth.model_values_at(period)?;
             csth.model_shape = Shape::transfer_function((models[0].len() - 3) as u32, 2);
         }

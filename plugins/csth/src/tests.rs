@@ -227,3 +227,12 @@ fn unphysical_parameters_are_refused() {
     h.set_input(IN_THERMOCOUPLE, &[1.0]);
     assert!(h.step().unwrap_err().contains("created for a loop period of 8 s"));
 }
+
+#[test]
+fn a_pipe_history_longer_than_an_instance_may_allocate_is_refused() {
+    // 78 s of dead time in 1 µs periods: 7.8e7 intervals of history, 3 GB.
+    let e = heater(&[], 1e-6).err().unwrap();
+    assert!(e.starts_with("the exit pipe's history (78 s of dead time in periods of 0.000001 s) needs 3.1 GB"), "{e}");
+    // In 1 ms periods it is 78 000 intervals, and the models have 78 000 coefficients.
+    assert!(heater(&[], 1e-3).is_ok());
+}

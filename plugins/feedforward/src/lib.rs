@@ -61,9 +61,13 @@ impl Act for FeedforwardAct {
                 .default(&[0.0])
                 .describe("nominal disturbance V̄ (units of v)"),
             PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),
-            PortSpec::parameter("fade_time", Shape::scalar()).unit("s").default(&[f64::INFINITY]).describe(
-                "time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching",
-            ),
+            PortSpec::parameter("fade_time", Shape::scalar())
+                .unit("s")
+                .default(&[f64::INFINITY])
+                .non_finite()
+                .describe(
+                    "time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching",
+                ),
         ],
     };
 

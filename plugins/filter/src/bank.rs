@@ -16,6 +16,9 @@ pub struct FilterBank {
 impl FilterBank {
     pub fn new(num: &[f64], den: &[f64], delay: usize, n: usize) -> Result<FilterBank, String> {
         let filter = Filter::new(num, den, delay).map_err(control_error)?;
+        // Each element keeps its own histories and coefficients.
+        let per_filter = 2 * (delay + num.len() + den.len()) + size_of::<Filter>() / size_of::<f64>();
+        multicon_sdk::limits::check_values(&format!("n = {n} filters"), n.saturating_mul(per_filter))?;
         Ok(FilterBank { filters: vec![filter; n], started: false })
     }
 

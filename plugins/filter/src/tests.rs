@@ -180,3 +180,10 @@ fn bad_parameters_are_refused_and_state_round_trips() {
     let mut c = filter(2, false);
     assert!(c.act.load_state(&a.act.save_state()).is_err(), "state of another n");
 }
+
+#[test]
+fn more_filters_than_an_instance_may_allocate_are_refused() {
+    let many = Params::defaults(&FilterAct::INFO).with("n", Shape::scalar(), &[1e9]);
+    let e = Harness::<FilterAct>::new(&many, 1.0).err().unwrap();
+    assert!(e.contains("n = 1000000000 filters needs") && e.contains("more than an instance may allocate"), "{e}");
+}

@@ -173,10 +173,12 @@ impl Act for Pid {
                 .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
             PortSpec::parameter("u_min", Shape::scalar())
                 .default(&[f64::NEG_INFINITY])
-                .describe("low output limit (thesis cntl)"),
+                .non_finite()
+                .describe("low output limit (thesis cntl); -inf: none"),
             PortSpec::parameter("u_max", Shape::scalar())
                 .default(&[f64::INFINITY])
-                .describe("high output limit (thesis cnth)"),
+                .non_finite()
+                .describe("high output limit (thesis cnth); inf: none"),
             PortSpec::parameter("deriv_tau", Shape::scalar())
                 .unit("s")
                 .default(&[0.0])

@@ -38,7 +38,8 @@ impl Act for Signal {
             PortSpec::parameter("ramp_stop", Shape::scalar())
                 .unit("s")
                 .default(&[f64::INFINITY])
-                .describe("ramp stop time (the ramp then holds)"),
+                .non_finite()
+                .describe("ramp stop time (the ramp then holds); inf: never"),
             PortSpec::parameter("prbs_amplitude", Shape::scalar()).default(&[0.0]).describe("PRBS amplitude (0: off)"),
             PortSpec::parameter("prbs_order", Shape::scalar())
                 .default(&[7.0])

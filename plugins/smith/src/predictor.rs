@@ -33,6 +33,7 @@ pub struct DelayLine {
 impl DelayLine {
     pub fn new(delay: usize, max: usize) -> Result<DelayLine, String> {
         check_delay(delay, max)?;
+        multicon_sdk::limits::check_values(&format!("max_delay = {max} samples"), max.saturating_add(1))?;
         Ok(DelayLine { past: VecDeque::from(vec![0.0; max + 1]), delay })
     }
 

@@ -252,3 +252,11 @@ fn model_delay_changes_on_line_and_reads_the_true_past_at_once() {
         .with("max_delay", Shape::scalar(), &[8.0]);
     assert!(Harness::<Smith>::new(&too_long, 2.0).is_err());
 }
+
+#[test]
+fn a_delay_line_longer_than_an_instance_may_allocate_is_refused() {
+    // 10^12 samples of max_delay would be an 8 TB delay line: refused before it is attempted.
+    let huge = Params::defaults(&Smith::INFO).with("max_delay", Shape::scalar(), &[1e12]);
+    let e = Harness::<Smith>::new(&huge, 2.0).err().unwrap();
+    assert!(e.contains("max_delay = 1000000000000 samples needs 8.0 TB, more than an instance may allocate"), "{e}");
+}

@@ -25,8 +25,14 @@ impl Act for Sum {
             PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
             PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
             PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
-            PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).describe("lower limit"),
-            PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).describe("upper limit"),
+            PortSpec::parameter("lo", Shape::scalar())
+                .default(&[f64::NEG_INFINITY])
+                .non_finite()
+                .describe("lower limit; -inf: none"),
+            PortSpec::parameter("hi", Shape::scalar())
+                .default(&[f64::INFINITY])
+                .non_finite()
+                .describe("upper limit; inf: none"),
         ],
     };
 

@@ -43,6 +43,13 @@ use crate::tf::DiscreteTf;
 /// despite `0.3 / 0.1 = 2.9999999999999996` in floating point.
 const SNAP: f64 = 1e-12;
 
+/// The highest order of a continuous model [`ContinuousTf::new`] accepts. The exact ZOH costs
+/// three matrix exponentials and a root-finding of that order (O(n³) each: a 200th-order model
+/// took 16 s to discretize in a debug build, a 1000th-order one 32 s optimised), and the
+/// controllable canonical form and the polynomial roots lose their accuracy long before; process
+/// models are of order 1 to 5.
+pub const MAX_CONTINUOUS_ORDER: usize = 20;
+
 /// Continuous transfer function `num(s)/den(s)`, coefficients in
 /// **descending** powers of s (as python-control / Matlab).
 #[derive(Debug, Clone, PartialEq)]
@@ -57,7 +64,7 @@ impl ContinuousTf {
     /// (`deg num <= deg den`). An all-zero numerator is allowed.
     ///
     /// Errors: empty or non-finite coefficients, all-zero denominator,
-    /// improper model.
+    /// improper model, an order above [`MAX_CONTINUOUS_ORDER`].
     pub fn new(num: &[f64], den: &[f64]) -> Result<Self, ControlError> {
         if num.is_empty() {
             return Err(ControlError::EmptyCoefficients { what: "numerator" });
@@ -77,6 +84,9 @@ impl ContinuousTf {
         };
         if num.len() > den.len() {
             return Err(ControlError::Improper { num_degree: num.len() - 1, den_degree: den.len() - 1 });
+        }
+        if den.len() - 1 > MAX_CONTINUOUS_ORDER {
+            return Err(ControlError::OrderTooHigh { order: den.len() - 1, max: MAX_CONTINUOUS_ORDER });
         }
         Ok(ContinuousTf { num, den })
     }
@@ -198,13 +208,13 @@ pub fn split_dead_time(dead_time: f64, ts: f64) -> Result<(usize, f64), ControlE
         });
     }
     let ratio = dead_time / ts;
-    if ratio > (u32::MAX as f64) {
-        return Err(ControlError::InvalidParameter {
-            name: "dead_time",
-            value: dead_time,
-            reason: "dead time is absurdly many samples",
-        });
-    }
+    // A delay line of that many samples could not be allocated: say so in the plant's terms.
+    let samples = ratio.ceil() as usize; // saturating
+    multicon_sdk::limits::check_values(
+        &format!("a dead time of {dead_time} s at a period of {ts} s ({samples} samples)"),
+        samples,
+    )
+    .map_err(ControlError::TooLarge)?;
     let mut d = ratio.floor();
     let mut frac = dead_time - d * ts;
     if frac >= ts * (1.0 - SNAP) {
@@ -252,6 +262,31 @@ mod tests {
         assert!(split_dead_time(-1.0, 1.0).is_err());
         assert!(split_dead_time(1.0, 0.0).is_err());
         assert!(split_dead_time(f64::INFINITY, 1.0).is_err());
+    }
+
+    #[test]
+    fn a_dead_time_of_more_samples_than_an_instance_may_hold_is_refused() {
+        // 10^9 s at 0.3 s: 3.3e9 samples, 27 GB of delay line.
+        let e = split_dead_time(1e9, 0.3).unwrap_err();
+        assert!(matches!(e, ControlError::TooLarge(_)), "{e}");
+        assert!(
+            e.to_string().starts_with("a dead time of 1000000000 s at a period of 0.3 s (3333333334 samples)"),
+            "{e}"
+        );
+        // 0.3 s at 1 ns: 3e8 samples, 2.4 GB.
+        assert!(matches!(split_dead_time(0.3, 1e-9), Err(ControlError::TooLarge(_))));
+        assert!(matches!(fopdt(1.0, 1.0, 1e9, 0.3), Err(ControlError::TooLarge(_))));
+    }
+
+    #[test]
+    fn models_above_the_highest_order_are_refused_at_once() {
+        // Refused by the constructor, before any of the discretization's O(n^3) work.
+        let e = ContinuousTf::new(&[1.0], &vec![1.0; 1000]).unwrap_err();
+        assert_eq!(e, ControlError::OrderTooHigh { order: 999, max: MAX_CONTINUOUS_ORDER });
+        assert!(e.to_string().contains("den has 1000 coefficients"), "{e}");
+        let highest = vec![1.0; MAX_CONTINUOUS_ORDER + 1];
+        let g = ContinuousTf::new(&[1.0], &highest).unwrap();
+        assert!(g.discretize_zoh(0.0, 0.1).is_ok(), "order {MAX_CONTINUOUS_ORDER} is discretized");
     }
 
     #[test]

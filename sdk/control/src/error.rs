@@ -70,6 +70,21 @@ pub enum ControlError {
         got_num: usize,
         got_den: usize,
     },
+    /// A model would need more memory than an instance may allocate
+    /// (`multicon_sdk::limits::MAX_INSTANCE_BYTES`): the message says what and how much.
+    #[error("{0}")]
+    TooLarge(String),
+    /// A continuous model of higher order than [`MAX_CONTINUOUS_ORDER`](crate::MAX_CONTINUOUS_ORDER).
+    #[error(
+        "a continuous model of order {order} (den has {} coefficients): the exact ZOH supports order {max} at most",
+        order + 1
+    )]
+    OrderTooHigh {
+        /// The model's order (degree of the denominator in s).
+        order: usize,
+        /// The highest order supported.
+        max: usize,
+    },
     /// A numerical routine (eigenvalues, matrix exponential, root bracketing)
     /// did not produce a usable result.
     #[error("numerical failure: {0}")]

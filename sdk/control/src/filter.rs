@@ -93,11 +93,14 @@ impl Filter {
         // Normalisation can overflow (e.g. tiny d0); refuse rather than run NaN.
         check_finite("num / den[0]", &b)?;
         check_finite("den / den[0]", &a)?;
-        let u_len = delay.checked_add(b.len()).ok_or(ControlError::InvalidParameter {
-            name: "delay",
-            value: delay as f64,
-            reason: "delay + num.len() overflows",
-        })?;
+        // The histories, the coefficients and a folded model copy: refuse a delay line the
+        // process could not allocate rather than abort on it.
+        let u_len = delay.saturating_add(b.len());
+        multicon_sdk::limits::check_values(
+            &format!("a delay of {delay} samples (with {} + {} coefficients)", b.len(), a.len()),
+            u_len.saturating_add(a.len()).saturating_mul(2),
+        )
+        .map_err(ControlError::TooLarge)?;
         Ok(Filter { u_hist: vec![0.0; u_len], y_hist: vec![0.0; a.len() - 1], b, a, delay })
     }
 
@@ -221,6 +224,18 @@ impl Filter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_delay_line_larger_than_an_instance_may_allocate_is_refused_not_attempted() {
+        // 10^12 samples would be 8 TB: an abort on the failed allocation before this check.
+        let e = Filter::new(&[0.0, 0.5], &[1.0, -0.5], 1_000_000_000_000).unwrap_err();
+        assert!(matches!(e, ControlError::TooLarge(_)), "{e}");
+        assert!(e.to_string().starts_with("a delay of 1000000000000 samples"), "{e}");
+        assert!(e.to_string().contains("more than an instance may allocate (64 MiB)"), "{e}");
+        assert!(Filter::new(&[1.0], &[1.0], usize::MAX).is_err(), "no overflow");
+        // Within the limit it is an ordinary delay line.
+        assert!(Filter::new(&[1.0], &[1.0], 1_000_000).is_ok());
+    }
 
     #[test]
     fn rejects_bad_coefficients() {

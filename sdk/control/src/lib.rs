@@ -24,7 +24,7 @@ pub mod poly;
 mod response;
 mod tf;
 
-pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
+pub use c2d::{ContinuousTf, MAX_CONTINUOUS_ORDER, fopdt, sopdt, split_dead_time};
 pub use coefficients::{Coefficients, Polynomial};
 pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;

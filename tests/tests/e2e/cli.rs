@@ -257,3 +257,46 @@ fn every_printing_command_ends_quietly_when_its_reader_closes_the_pipe() {
         multicon_tests::assert_ended_by_closed_pipe(&args.join(" "), status, &stderr);
     }
 }
+
+#[test]
+fn a_config_that_is_not_utf8_is_refused_at_its_first_bad_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = b"[system]\nname = \"caf".to_vec();
+    bytes.extend([0xe9, b'"', b'\n']); // Latin-1 'é'
+    std::fs::write(dir.path().join("latin1.toml"), bytes).unwrap();
+    let out = multicon(dir.path(), &["check", "latin1.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        text(&out.stderr).trim_end(),
+        "error: latin1.toml:2:12: byte 0xe9 is not UTF-8 (a config is UTF-8 text)"
+    );
+}
+
+#[test]
+fn a_simulated_run_of_absurdly_many_ticks_is_refused_before_it_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    // The default job's 1600 s at 10 µs: 1.6e8 ticks, which ran for minutes writing a 10 GB CSV.
+    let default = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/default.toml")).unwrap();
+    std::fs::write(dir.path().join("fast.toml"), default.replace("period = \"8s\"", "period = \"10us\"")).unwrap();
+    let line = default.lines().position(|l| l.starts_with("duration =")).unwrap() + 1;
+    let refusal = "a simulated run of 1600 s would be 160000000 ticks (loop 'main' every 10 µs: 160000000); a run has \
+                   at most 100000000: shorten the run or lengthen the period";
+    for command in ["check", "run"] {
+        let out = multicon(dir.path(), &[command, "fast.toml"]);
+        assert_eq!(out.status.code(), Some(2), "{command}");
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains(&format!("fast.toml:{line}:12: run.duration: {refusal}")), "{command}: {stderr}");
+    }
+    assert!(!dir.path().join("multicon-default.csv").exists(), "nothing ran");
+    // A shorter run of the same config is a run; a longer --until is refused in its own words.
+    let out = multicon(dir.path(), &["run", "fast.toml", "--until", "50ms"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("(5000 rows)"), "{}", text(&out.stdout));
+    let out = multicon(dir.path(), &["run", "fast.toml", "--until", "2000s"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("error: a simulated run of 2000 s would be 200000000 ticks"),
+        "{}",
+        text(&out.stderr)
+    );
+}

@@ -404,3 +404,254 @@ fn real_time_scheduling_settings_are_checked() {
     expect_error(&format!("[run]\ncpu_dma_latency_us = -1 #!\n{GOOD}"), "0 to 1000000 µs, got -1");
     expect_error(&format!("[run]\nlock_memory = \"yes\" #!\n{GOOD}"), "invalid type");
 }
+
+// --- Hardening: values that used to abort, hang or fail only at run time (issue 15) ---
+
+/// GOOD with the plant's parameters replaced.
+fn with_plant_params(params: &str) -> String {
+    GOOD.replace("params = { num = [0.0, 0.5], den = [1.0, -0.5] }", params)
+        .replace("name = \"plant\"", "name = \"plant\" #!")
+}
+
+#[test]
+fn a_delay_line_too_large_to_allocate_is_refused_at_the_instance() {
+    // 10^12 samples: an 8 TB allocation that aborted the process.
+    expect_error(
+        &with_plant_params("params = { num = [0.0, 0.5], den = [1.0, -0.5], delay = 1e12 }"),
+        "plugin 'tf' refused instance 'plant': a delay of 1000000000000 samples (with 2 + 2 coefficients) needs 16.0 TB, \
+         more than an instance may allocate (64 MiB)",
+    );
+}
+
+/// The shipped Rohrs config with `from` replaced by `to` (the #! marker in `to`).
+fn rohrs_with(from: &str, to: &str) -> String {
+    let text = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/rohrs.toml")).unwrap();
+    assert!(text.contains(from), "{from} not in configs/rohrs.toml");
+    text.replace(from, to)
+}
+
+#[test]
+fn a_dead_time_of_more_samples_than_an_instance_may_hold_is_refused() {
+    expect_error(
+        &rohrs_with("name = \"plant\"", "name = \"plant\" #!").replace("dead_time = 0.3", "dead_time = 1e9"),
+        "plugin 'ctf' refused instance 'plant': a dead time of 1000000000 s at a period of 0.3 s (3333333334 samples) \
+         needs 26.7 GB",
+    );
+}
+
+#[test]
+fn periods_outside_1_us_to_10_to_the_6_s_are_refused_at_the_period() {
+    // 1 ns on the Rohrs process: a 2.4 GB delay line and 1.2e11 ticks.
+    expect_error(
+        &rohrs_with("period = \"0.3s\"", "period = 1e-9 #!"),
+        "period must be from 1 µs to 1000000 s, got 1e-9 s",
+    );
+    // Below 1 ns it used to tick every 1 ns ("0ns"); 2^64 ns and above wrapped.
+    for (period, shown) in [
+        ("1e-10", "1e-10 s"),
+        ("\"100ns\"", "'100ns'"),
+        ("1e11", "1e11 s"),
+        ("18446744074", "1.8446744074e10 s"),
+        ("\"5000000h\"", "'5000000h'"),
+    ] {
+        expect_error(&GOOD.replace("period = 1", &format!("period = {period} #!")), &format!("got {shown}"));
+    }
+    // The ends of the range are periods.
+    for period in ["\"1us\"", "1000000"] {
+        let dir = tempfile::tempdir().unwrap();
+        build(&GOOD.replace("period = 1", &format!("period = {period}")), dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn a_continuous_model_above_order_20_is_refused_at_once() {
+    // A 1000-coefficient den took 32.5 s to check (three matrix exponentials and the roots of
+    // a 999th-order polynomial); it is refused before any of that work.
+    let den = vec!["1.0"; 1000].join(", ");
+    expect_error(
+        &rohrs_with("name = \"plant\"", "name = \"plant\" #!")
+            .replace("den = [1.0, 31.0, 259.0, 229.0]", &format!("den = [{den}]")),
+        "a continuous model of order 999 (den has 1000 coefficients): the exact ZOH supports order 20 at most",
+    );
+}
+
+/// A C plugin with one input and `N_OUT` outputs of open length, each `port_shape` answering
+/// the parameter `n` (any value, 0xFFFFFFFF included): what a buggy or hostile plugin may ask.
+/// `-DDECLARED_DIM0=...` declares the first output's length in the port table instead.
+const ASKING_C_PLUGIN: &str = r#"
+#include <stdlib.h>
+#include "multicon.h"
+#define N_OUT 5
+#ifndef DECLARED_DIM0
+#define DECLARED_DIM0 0
+#endif
+static const double ONE = 1.0;
+static const McPortDesc PORTS[N_OUT + 2] = {
+    {"u", MC_ROLE_INPUT, 0, {MC_KIND_SCALAR, 1, 1}, 0, "", "", NULL, 0},
+    {"y0", MC_ROLE_OUTPUT, 0, {MC_KIND_VECTOR, DECLARED_DIM0, 1}, 0, "", "", NULL, 0},
+    {"y1", MC_ROLE_OUTPUT, 0, {MC_KIND_VECTOR, 0, 1}, 0, "", "", NULL, 0},
+    {"y2", MC_ROLE_OUTPUT, 0, {MC_KIND_VECTOR, 0, 1}, 0, "", "", NULL, 0},
+    {"y3", MC_ROLE_OUTPUT, 0, {MC_KIND_VECTOR, 0, 1}, 0, "", "", NULL, 0},
+    {"y4", MC_ROLE_OUTPUT, 0, {MC_KIND_VECTOR, 0, 1}, 0, "", "", NULL, 0},
+    {"n", MC_ROLE_PARAMETER, 0, {MC_KIND_SCALAR, 1, 1}, 0, "", "length asked for", &ONE, 1},
+};
+static int32_t create(const McValue *p, size_t n, const McHost *h, void **out, McErrorBuf e) {
+    (void)h; (void)e;
+    uint32_t *len = malloc(sizeof *len);
+    *len = (n == 1 && p[0].len == 1) ? (uint32_t)p[0].data[0] : 1;
+    *out = len;
+    return MC_OK;
+}
+static int32_t shape(void *i, uint32_t port, McShape *s) {
+    (void)port;
+    s->kind = MC_KIND_VECTOR; s->dim0 = *(uint32_t *)i; s->dim1 = 1;
+    return MC_OK;
+}
+static int32_t step(void *i, const McStepContext *c, McErrorBuf e) { (void)i; (void)c; (void)e; return MC_OK; }
+static void destroy(void *i) { free(i); }
+static const McPluginDescriptor D = {
+    .abi_major = MC_ABI_MAJOR, .abi_minor = MC_ABI_MINOR, .size = sizeof(McPluginDescriptor),
+    .port_desc_size = sizeof(McPortDesc), .name = "asking", .version = "0.0.1", .description = "asks for ports",
+    .ports = PORTS, .n_ports = N_OUT + 2, .create = create, .port_shape = shape, .step = step, .destroy = destroy,
+};
+const McPluginDescriptor *multicon_plugin_descriptor(void) { return &D; }
+"#;
+
+#[test]
+fn a_plugin_asking_for_ports_larger_than_the_abi_allows_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    build_c_plugin(ASKING_C_PLUGIN, "asking", dir.path(), &[]);
+    let config = |n: &str| {
+        format!(
+            "[[instance]]\nname = \"greedy\" #!\nplugin = \"asking\"\nparams = {{ n = {n} }}\n\n[[loop]]\nname = \"l\"\nperiod = 1\ntasks = [\"greedy\"]\n"
+        )
+    };
+    // dim0 = 0xFFFFFFFF: the host allocated 32 GiB for it and aborted.
+    expect_error_in(
+        &config("4294967295"),
+        "instance 'greedy' of plugin 'asking' is refused: port 'y0' is a vector[4294967295] of 4294967295 numbers; \
+         a port holds at most 1048576 (MC_MAX_PORT_VALUES)",
+        dir.path(),
+    );
+    // Each port within the bound, all five together (pool variables and step buffers) not.
+    expect_error_in(
+        &config("1048576"),
+        "instance 'greedy' of plugin 'asking' is refused: its ports need 10485762 numbers in all, more than an \
+         instance may hold (8388608: MC_MAX_INSTANCE_BYTES)",
+        dir.path(),
+    );
+    let system = build(&config("1000").replace(" #!", ""), dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(system.pool.get(system.pool.id("greedy.y4").unwrap()).data.len(), 1000);
+}
+
+#[test]
+fn a_plugin_declaring_a_port_larger_than_the_abi_allows_is_refused_when_loaded() {
+    let dir = tempfile::tempdir().unwrap();
+    build_c_plugin(ASKING_C_PLUGIN, "asking", dir.path(), &["-DDECLARED_DIM0=0xFFFFFFFFu"]);
+    let config = "[[instance]]\nname = \"greedy\"\nplugin = \"asking\" #!\n";
+    expect_error_in(
+        config,
+        "malformed plugin descriptor: port 1: port 'y0' is a vector[4294967295] of 4294967295 numbers; a port holds at \
+         most 1048576 (MC_MAX_PORT_VALUES)",
+        dir.path(),
+    );
+}
+
+#[test]
+fn historian_files_that_cannot_be_written_are_refused_at_their_line() {
+    let long = "x".repeat(300);
+    let deep = vec!["d"; 2100].join("/");
+    for (file, needle) in [
+        ("/".to_string(), "'/' is a directory: give the historian a file name"),
+        (String::new(), "the historian's file name is empty"),
+        ("/proc/run.csv".into(), "is in /proc, the kernel's virtual file system"),
+        ("/sys/kernel/run.csv".into(), "is in /sys"),
+        (format!("{long}.csv"), "is 304 bytes, longer than a file or directory name may be (255)"),
+        (format!("{deep}/run.csv"), "longer than a path may be (4095)"),
+        ("FILE/run.csv".into(), "test.toml' is not a directory, so '"),
+        ("out/".into(), "'out/' is a directory"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        // A file where the historian's directory would be.
+        std::fs::write(dir.path().join("test.toml"), "").unwrap();
+        let file = file.replace("FILE", &dir.path().join("test.toml").display().to_string());
+        let config = format!("{GOOD}\n[[historian]]\nfile = \"{file}\" #!\nloop = \"main\"\n");
+        expect_error_in(&config, needle, dir.path());
+    }
+}
+
+#[test]
+fn a_malformed_zenoh_endpoint_is_refused_at_its_line() {
+    expect_error(
+        &format!("{GOOD}\n[zenoh]\nlisten = [\"tcp/-inf.0.1:7448\"] #!\n"),
+        "'tcp/-inf.0.1:7448': '-inf.0.1' is neither an IP address nor a host name",
+    );
+    expect_error(&format!("{GOOD}\n[zenoh]\nconnect = [\"tcp/127.0.0.1:99999\"] #!\n"), "'99999' is not a TCP port");
+}
+
+#[test]
+fn non_finite_values_are_refused_unless_the_port_gives_them_a_meaning() {
+    // sum's limits declare infinity meaningful (no limit); its weights do not.
+    let err = |params: &str| GOOD.replace("plugin = \"sum\"", &format!("plugin = \"sum\"\nparams = {params} #!"));
+    let dir = tempfile::tempdir().unwrap();
+    let system =
+        build(&err("{ lo = -inf, hi = inf }").replace(" #!", ""), dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(system.pool.get(system.pool.id("err.hi").unwrap()).data, [f64::INFINITY]);
+    expect_error(&err("{ ka = nan }"), "parameter 'ka' of 'err': expected a finite number, got NaN");
+    expect_error(&err("{ bias = -inf }"), "parameter 'bias' of 'err': expected a finite number, got -inf");
+    // The plugin judges a flagged port's value itself: NaN is no limit.
+    expect_error(
+        &err("{ hi = nan }").replace(" #!", "").replace("name = \"err\"", "name = \"err\" #!"),
+        "plugin 'sum' refused instance 'err': limits must satisfy lo <= hi, got lo = -inf, hi = NaN",
+    );
+    // A schedule is checked as the config is.
+    expect_error(
+        &with_schedule("at = 2\nset = { \"err.ka\" = inf } #!"),
+        "schedule: err.ka: expected a finite number, got inf",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    build(&with_schedule("at = 2\nset = { \"err.hi\" = inf }"), dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    // A serial input's value before its first read is an input's value too.
+    let serial = "\n[[serial]]\nname = \"dev\"\nport = \"/dev/null\"\n[[serial.input]]\nvar = \"t_in\"\nregister = 0\n\
+                  raw = [0, 4000]\neng = [0.0, 100.0]\ninitial = nan #!\n";
+    let reads_t_in =
+        GOOD.replace("alias = { a = \"sp\", b = \"y\", y = \"u\" }", "alias = { a = \"t_in\", b = \"y\", y = \"u\" }");
+    expect_error(&format!("{reads_t_in}{serial}"), "serial input 't_in': initial must be a finite number, got NaN");
+}
+
+#[test]
+fn an_operator_set_is_held_to_the_same_rule_as_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(GOOD, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let mut engine = multicon::engine::Engine::new(system, None).unwrap();
+    let change = |param: &str, v: f64| multicon::engine::ParamChange {
+        instance: "err".into(),
+        param: param.into(),
+        data: vec![v],
+    };
+    let refused = engine.set_params(&[change("ka", f64::NAN)]).unwrap_err();
+    assert_eq!(refused, "err.ka: NaN is not a finite number");
+    engine.set_params(&[change("hi", f64::INFINITY), change("lo", 0.0)]).unwrap();
+    let hi = engine.pool.id("err.hi").unwrap();
+    assert_eq!(engine.pool.data(hi), [f64::INFINITY]);
+}
+
+#[test]
+fn plugin_files_that_are_no_library_say_the_system_s_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    // The sum plugin's library, which cargo builds next to the multicon binary.
+    let bin = multicon_tests::multicon_bin();
+    let sum = std::fs::read(bin.with_file_name(multicon::ffi::plugin::library_file_name("sum"))).unwrap();
+    let noise: Vec<u8> = (0..3000u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+    for (name, bytes, reason) in [
+        ("empty", Vec::new(), "not a loadable shared library: file too short"),
+        ("noise", noise, "not a loadable shared library: invalid ELF header"),
+        ("text", b"this is not a library\n".repeat(10), "not a loadable shared library: invalid ELF header"),
+        ("cut", sum[..5000].to_vec(), "not a loadable shared library: the file is truncated: 5000 bytes"),
+        ("half", sum[..sum.len() / 2].to_vec(), "the file is truncated"),
+    ] {
+        std::fs::write(dir.path().join(multicon::ffi::plugin::library_file_name(name)), bytes).unwrap();
+        let config = GOOD.replace("plugin = \"sum\"", &format!("plugin = \"{name}\" #!"));
+        expect_error_in(&config, reason, dir.path());
+    }
+}
