@@ -175,7 +175,7 @@ alias = {{ y = "sp" }}
 [[instance]]
 name = "smith"
 plugin = "smith"
-params = {{ num = [0.0820860], den = [1.0, -0.8919921], delay = 1, kf = 0.0 }}
+params = {{ num = [0.0820777], den = [1.0, -0.8920031], delay = 1, kf = 0.0 }}
 alias = {{ u = "valve_applied", y = "y", y_pred = "y_pred", residual = "residual" }}
 
 [[instance]]
