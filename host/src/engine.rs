@@ -209,7 +209,7 @@ impl Engine {
         // After the observers have started their threads, which must not inherit the priority.
         let (scheduled_before, latency_limit) =
             if options.clock == ClockKind::RealTime { self.enter_realtime() } else { (None, None) };
-        while let Some((li, due_ns)) = self.next_due() {
+        while let Some((li, mut due_ns)) = self.next_due() {
             if until_ns.is_some_and(|u| due_ns >= u) {
                 break;
             }
@@ -225,12 +225,21 @@ impl Engine {
                 break;
             }
             if options.clock == ClockKind::RealTime {
-                if !self.wait_for(li, start_ns, due_ns, &options.stop, drivers) {
+                let tick = self.loops[li].next_tick;
+                if !self.wait_for(li, (start_ns, due_ns, until_ns), &options.stop, drivers) {
                     stopped = true;
                     break;
                 }
                 if self.paused {
                     continue;
+                }
+                if self.loops[li].next_tick != tick {
+                    // Missed ticks were skipped: the tick that runs is a later one, which may lie
+                    // past the end of the run (then the loop is done; others may still tick).
+                    due_ns = self.loops[li].next_tick as u128 * self.loops[li].period_ns as u128;
+                    if until_ns.is_some_and(|u| due_ns >= u) {
+                        continue;
+                    }
                 }
             }
             time = due_ns as f64 / 1e9;
@@ -533,8 +542,7 @@ impl Engine {
     fn wait_for(
         &mut self,
         li: usize,
-        start_ns: u64,
-        due_ns: u128,
+        (start_ns, due_ns, until_ns): (u64, u128, Option<u128>),
         stop: &AtomicBool,
         drivers: &mut [&mut dyn Driver],
     ) -> bool {
@@ -566,7 +574,9 @@ impl Engine {
         l.report.lateness.add(lateness);
         l.lateness_ns = lateness;
         if lateness >= l.period_ns {
-            let missed = lateness / l.period_ns;
+            // Deadlines at or after the end of the run are not the run's to miss.
+            let left = until_ns.map_or(u64::MAX, |u| (u.div_ceil(u128::from(l.period_ns)) as u64) - l.next_tick);
+            let missed = (lateness / l.period_ns).min(left);
             tracing::warn!(
                 "loop '{}' started tick {} {:.3} ms late: skipping {missed} missed tick(s)",
                 l.plan.name,

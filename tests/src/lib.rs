@@ -104,6 +104,27 @@ impl Csv {
     }
 }
 
+/// Check a real-time loop's historian as a loaded machine may leave it: one row per tick that
+/// ran, in order on the loop's grid (times `k × period`), and every tick of the grid up to the
+/// last row that has no row skipped (it would have started a period or more late) and counted
+/// in the `overruns` column (`<loop>.overruns`). Returns the ticks' numbers.
+pub fn assert_real_time_ticks(csv: &Csv, period: f64, overruns: &str) -> Vec<u64> {
+    let (t, counted) = (csv.column("t"), csv.column(overruns));
+    let ticks: Vec<u64> = t
+        .iter()
+        .map(|t| {
+            let k = t / period;
+            assert!((k - k.round()).abs() < 1e-6, "t = {t} is off the {period} s grid");
+            k.round() as u64
+        })
+        .collect();
+    assert!(ticks.windows(2).all(|w| w[1] > w[0]), "ticks in order, none twice: {ticks:?}");
+    let skipped = ticks.last().map_or(0, |last| last + 1 - ticks.len() as u64);
+    let last_count = counted.last().copied().unwrap_or(0.0);
+    assert!(last_count >= skipped as f64, "{skipped} ticks without a row but {last_count} overruns: {ticks:?}");
+    ticks
+}
+
 /// The `multicon` binary that `cargo test` built next to the test programs.
 pub fn multicon_bin() -> PathBuf {
     let exe = std::env::current_exe().expect("test exe");

@@ -142,8 +142,7 @@ impl<'a> Setup<'a> {
 }
 
 /// Columns every test reads.
-pub const COLUMNS: &str =
-    r#"["sp", "y", "y_pred", "valve", "valve_applied", "flow", "main.mode", "csth.alarm", "csth.fault"]"#;
+pub const COLUMNS: &str = r#"["sp", "y", "y_pred", "valve", "valve_applied", "flow", "main.mode", "main.overruns", "csth.alarm", "csth.fault"]"#;
 
 /// configs/serial_csth.toml at another speed and port: the PI + Smith loop over the serial
 /// line, with the setpoint steps, limits, unit and time-out of `s`.

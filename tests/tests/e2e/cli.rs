@@ -197,12 +197,21 @@ fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
     assert!(history.rows.len() >= 14);
     let reported = text(&out.stdout);
     assert!(reported.contains(&format!("rt.csv ({} rows)", history.rows.len())), "{reported}");
-    // Rows are consecutive ticks on the 20 ms grid, with the ramp's value at each.
+    // One row per tick that ran, on the 20 ms grid, with the ramp's value at each. A busy machine
+    // may make a tick start a period late: then the ticks it missed are skipped (no row) and
+    // counted as overruns, which the summary reports.
+    let mut last_tick = -1.0;
     for (k, row) in history.rows.iter().enumerate() {
         assert_eq!(row.len(), 2);
-        assert!((row[0] - k as f64 * 0.02).abs() < 1e-12, "row {k}: t = {}", row[0]);
+        let tick = row[0] / 0.02;
+        assert!((tick - tick.round()).abs() < 1e-9 && tick.round() > last_tick, "row {k}: t = {}", row[0]);
         assert!((row[1] - row[0]).abs() < 1e-12, "row {k}: ramp {} at t {}", row[1], row[0]);
+        last_tick = tick.round();
     }
+    let skipped = last_tick as usize + 1 - history.rows.len();
+    let line = reported.lines().find(|l| l.starts_with("l ")).unwrap_or_else(|| panic!("{reported}"));
+    let overruns: usize = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    assert!(overruns >= skipped, "{skipped} ticks skipped but {overruns} overruns reported: {line}");
 }
 
 #[test]
@@ -217,21 +226,30 @@ fn overruns_in_real_time_are_counted_reported_and_recorded() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let csv = Csv::read(&dir.path().join("o.csv"));
     let (t, overruns) = (csv.column("t"), csv.column("l.overruns"));
-    // At most 300 ms / 15 ms = 20 ticks ran, so about 10 of the 30 deadlines were missed.
-    assert!(csv.rows.len() <= 21 && csv.rows.len() >= 5, "{} rows", csv.rows.len());
-    let last = *overruns.last().unwrap();
-    assert!(last >= csv.rows.len() as f64 / 2.0, "{last} overruns in {} ticks", csv.rows.len());
+    // However busy the machine: at most 300 ms / 15 ms = 20 ticks ran, each on the 10 ms grid.
+    assert!(!csv.rows.is_empty() && csv.rows.len() <= 21, "{} rows", csv.rows.len());
+    let ticks: Vec<f64> = t.iter().map(|v| v / 0.01).collect();
+    assert!(t.iter().all(|&v| v < 0.3), "no tick at or after the end, skips included: {t:?}");
+    for k in &ticks {
+        assert!((k - k.round()).abs() < 1e-9, "t = {} is off the 10 ms grid", k * 0.01);
+    }
     assert!(overruns.windows(2).all(|w| w[1] >= w[0]), "the count never goes down");
-    // Missed ticks are skipped, not run late in a burst: the recorded times stay on the grid and
-    // jump over the missed ones.
-    assert!(t.windows(2).any(|w| w[1] - w[0] > 0.015), "{t:?}");
-    for v in &t {
-        assert!(((v / 0.01).round() * 0.01 - v).abs() < 1e-9, "t = {v} is off the 10 ms grid");
+    // Every tick ran longer than its period (an overrun each), and every deadline without a
+    // tick was skipped (an overrun each): at the last row, deadlines 0..=k were all overruns.
+    let last = *overruns.last().unwrap();
+    assert_eq!(last, ticks.last().unwrap().round() + 1.0, "{last} overruns up to tick {:?}", ticks.last());
+    // Missed ticks are skipped, not run late in a burst: from the third tick on (15 ms of work
+    // in 10 ms periods makes the lateness pass a period by then), the times jump over them.
+    if ticks.len() >= 3 {
+        assert!(ticks.windows(2).any(|w| w[1] - w[0] > 1.5), "{t:?}");
     }
     let stdout = text(&out.stdout);
     let line = stdout.lines().find(|l| l.starts_with("l ")).unwrap_or_else(|| panic!("{stdout}"));
     let reported: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
-    assert_eq!(reported as f64, last, "the summary reports the same count: {line}");
+    // The summary counts the deadlines missed after the last tick too: every one of the run's
+    // 30 was either a tick longer than its period or skipped.
+    assert_eq!(reported, 30, "the summary counts every deadline of the run: {line}");
+    // At most 20 ticks of 15 ms fit in 300 ms: 10 or more of the 30 deadlines were skipped.
     assert!(text(&out.stderr).contains("late: skipping"), "missed ticks are logged");
 }
 

@@ -13,6 +13,7 @@ mod cli;
 mod closed_loop;
 mod engine_control;
 mod faults;
+mod fuzz;
 mod model_constants;
 mod rerun;
 mod scenarios;

@@ -362,11 +362,26 @@ fn a_full_queue_drops_samples_and_counts_every_one() {
 #[test]
 fn a_real_time_run_has_a_wall_clock_timeline() {
     let dir = tempfile::tempdir().unwrap();
-    let config = closed_loop(dir.path()).replace("period = \"0.5s\"", "period = \"10ms\"");
-    run_recorded(&config, dir.path(), ClockKind::RealTime, Duration::from_millis(200));
+    // Every tick recorded (real time drops samples when the recorder falls behind, by default).
+    let config = closed_loop(dir.path()).replace("period = \"0.5s\"", "period = \"10ms\"") + "when_full = \"wait\"\n";
+    let report = run_recorded(&config, dir.path(), ClockKind::RealTime, Duration::from_millis(200));
+    let main = &report.loops[0];
     let d = dump(&dir.path().join("run.rrd"));
+    // However many ticks a busy machine let run: one row for each, on the loop's 10 ms grid.
     let plant = rows(&d, "/main/plant/y");
-    assert!(plant.len() >= 15, "{} ticks", plant.len());
+    assert!(main.ticks >= 1);
+    assert_eq!(plant.len() as u64, main.ticks, "one row per tick that ran");
+    let tick: Vec<i64> = plant.iter().map(|r| r["tick"].as_i64().expect("a tick")).collect();
+    for (r, k) in plant.iter().zip(&tick) {
+        assert!((r["time"].as_f64().unwrap() - *k as f64 * 0.01).abs() < 1e-12, "tick {k} at its nominal time");
+    }
+    assert!(tick.windows(2).all(|w| w[1] > w[0]) && *tick.last().unwrap() < 20, "ticks of [0, 200 ms): {tick:?}");
+    // The deadlines that had no tick were missed, and counted: as logged with each tick, and
+    // in the report (which also counts deadlines missed after the last tick).
+    let skipped = (tick.last().unwrap() + 1) as u64 - main.ticks;
+    let logged = column(&d, "/main/timing/overruns", "Scalars:scalars").last().unwrap()[0];
+    assert!(logged >= skipped as f64, "{skipped} ticks skipped, {logged} overruns logged");
+    assert!(main.overruns as f64 >= logged, "{logged} overruns logged, {} reported", main.overruns);
     let wall: Vec<i64> = plant.iter().map(|r| r["wall_time"].as_i64().expect("wall_time on real time")).collect();
     assert!(wall.windows(2).all(|w| w[1] > w[0]), "wall time advances");
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64;
@@ -460,6 +475,26 @@ fn wait_for_port(port: u16) {
     panic!("nothing listens on 127.0.0.1:{port}");
 }
 
+/// Wait (a minute at most) until a `rerun --save` server has saved `rows` rows of `path`, which
+/// a busy machine may take a while to do after the run that sent them has ended.
+fn wait_until_saved(rrd: &Path, path: &str, rows: usize) {
+    for _ in 0..60 {
+        let saved = std::fs::metadata(rrd).is_ok()
+            && std::process::Command::new("python3")
+                .arg(multicon_tests::workspace_root().join("tests/python/rrd.py"))
+                .args(["dump", rrd.to_str().unwrap()])
+                .output()
+                .ok()
+                .filter(|out| out.status.success())
+                .and_then(|out| serde_json::from_slice::<Value>(&out.stdout).ok())
+                .is_some_and(|d| d["entities"][path]["rows"].as_array().is_some_and(|r| r.len() >= rows));
+        if saved {
+            return;
+        }
+        std::thread::sleep(Duration::from_secs(1));
+    }
+}
+
 /// Stop a process with SIGTERM, so a `rerun --save` server finishes its file.
 fn terminate(pid: u32) {
     let status = std::process::Command::new("kill").arg(pid.to_string()).status().unwrap();
@@ -490,9 +525,11 @@ fn connect_streams_to_a_running_viewer() {
         .current_dir(dir.path())
         .output()
         .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The run has sent everything when it ends; the server saves it as fast as the machine lets it.
+    wait_until_saved(&received, "/main/plant/y", 10);
     terminate(server.id());
     let _ = server.wait();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let d = dump(&received);
     assert_eq!(rows(&d, "/main/plant/y").len(), 10);
     assert!(!d["blueprint"].as_object().unwrap().is_empty(), "the blueprint goes to the viewer too");
@@ -532,6 +569,9 @@ fn spawn_starts_the_rerun_on_path_and_streams_to_it() {
     let log_text = || std::fs::read_to_string(&log).unwrap_or_default();
     let pid = std::fs::read_to_string(&pid_file)
         .unwrap_or_else(|_| panic!("the rerun on PATH was not started: {}", log_text()));
+    if status.success() {
+        wait_until_saved(&received, "/main/plant/y", 10);
+    }
     terminate(pid.trim().parse().unwrap());
     assert!(status.success(), "{}", log_text());
     assert_eq!(rows(&dump(&received), "/main/plant/y").len(), 10);

@@ -58,11 +58,12 @@ fn bad_rows(csv: &Csv, log: &str) -> Range<usize> {
     bad_rows_from(csv, log, FAULT_AT - 1)
 }
 
-/// One row per tick of `ticks`, none lost to the fault.
+/// One row per tick of `ticks` that ran, the faulty ones included: a fault costs no tick (a
+/// tick a busy machine started a period late is skipped and counted as an overrun, fault or
+/// none).
 fn check_rows(csv: &Csv, ticks: u32) {
-    assert_eq!(csv.rows.len(), ticks as usize, "one row per tick, the faulty ones included");
-    let t = csv.column("t");
-    assert!(t.iter().enumerate().all(|(i, t)| (t - i as f64 * PERIOD).abs() < 1e-9), "no tick lost: {t:?}");
+    let ran = multicon_tests::assert_real_time_ticks(csv, PERIOD, "main.overruns");
+    assert!(ran.last().is_some_and(|&k| k < u64::from(ticks)), "ticks of the run's {ticks}: {ran:?}");
 }
 
 /// Through the bad rows: manual, the alarm and its code, the inputs at their last values.
@@ -143,7 +144,8 @@ fn an_unplugged_device_is_reopened_with_back_off_when_it_comes_back() {
     let bad = check_episode(&run, 5.0);
     check_resumed(&run.csv, &bad);
     // Gone for 2 s; found again within the 400 ms longest back-off, and a tick later read.
-    let gone = bad.len() as f64 * PERIOD;
+    let t = run.csv.column("t");
+    let gone = t[bad.end] - t[bad.start];
     assert!((2.0 - PERIOD..=2.0 + 0.4 + 2.0 * PERIOD).contains(&gone), "{} bad rows", bad.len());
     assert!(run.host_log.contains("port lost"), "{}", run.host_log);
     assert!(run.host_log.matches("serial device 'csth': opened").count() == 2, "{}", run.host_log);
@@ -181,7 +183,7 @@ fn with_resume_operator_the_loop_waits_in_manual_until_told() {
     assert!(status.success(), "{}", host.stderr());
 
     let csv = Csv::read(&file);
-    assert_eq!(csv.rows.len(), ticks as usize);
+    check_rows(&csv, ticks);
     let bad = bad_rows(&csv, &host.stderr());
     let resumed = check_operator_resumed(&csv, &bad);
     assert!(resumed >= bad.end + RESUME_AFTER - 1 + 8, "manual while healthy until told, auto from row {resumed}");

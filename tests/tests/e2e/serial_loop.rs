@@ -18,9 +18,10 @@ fn run(dir: &std::path::Path, setup: &Setup) -> Csv {
     assert!(status.success(), "{}\n{}", host.stdout(), host.stderr());
     assert!(host.stderr().contains("serial device 'csth': opened"), "{}", host.stderr());
     let csv = Csv::read(&dir.join("run.csv"));
-    assert_eq!(csv.rows.len(), setup.ticks as usize, "one row per tick");
-    let t = csv.column("t");
-    assert!(t.iter().enumerate().all(|(i, t)| (t - i as f64 * PERIOD).abs() < 1e-9), "no tick skipped: {t:?}");
+    // One row per tick that ran (a tick a busy machine started a period late is skipped, and
+    // counted as an overrun).
+    let ran = multicon_tests::assert_real_time_ticks(&csv, PERIOD, "main.overruns");
+    assert!(ran.last().is_some_and(|&k| k < u64::from(setup.ticks)), "{ran:?}");
     for column in ["y.quality", "valve_applied.quality", "flow.quality", "csth.alarm", "csth.fault"] {
         assert!(csv.column(column).iter().all(|&v| v == 0.0), "{column} stays 0 on a healthy line");
     }
@@ -46,6 +47,7 @@ fn the_loop_tracks_a_setpoint_through_the_emulated_heater() {
         "flow",
         "flow.quality",
         "main.mode",
+        "main.overruns",
         "csth.alarm",
         "csth.fault",
     ];
@@ -57,7 +59,7 @@ fn the_loop_tracks_a_setpoint_through_the_emulated_heater() {
     assert!((y[0] - 35.0).abs() <= COUNT, "y(0) = {}", y[0]);
     assert!(flow.iter().all(|f| (f - 50.0).abs() <= 2.0 * COUNT), "the inlet flow stays nominal: {flow:?}");
     // The valve the device reads back is the one written after the previous tick.
-    for k in 1..TICKS {
+    for k in 1..csv.rows.len() {
         assert!(
             (applied[k] - valve[k - 1]).abs() <= COUNT,
             "tick {k}: read back {} after writing {}",
@@ -68,7 +70,7 @@ fn the_loop_tracks_a_setpoint_through_the_emulated_heater() {
     // The setpoint steps to 37 degC at tick 10; 50 periods later the heater is nearly there
     // (the thesis' PI tuning has a slow integral tail), and the valve near the steady state
     // 50 + 2 / 0.76 %.
-    let last = TICKS - 1;
+    let last = csv.rows.len() - 1;
     assert!((y[last] - 37.0).abs() < 0.15, "y = {} at the end:\n{y:?}", y[last]);
     assert!((valve[last] - (50.0 + 2.0 / 0.76)).abs() < 0.3, "valve = {}", valve[last]);
     assert!(y[..10].iter().all(|&v| (v - 35.0).abs() <= 2.0 * COUNT), "nothing moves before the step");

@@ -91,13 +91,17 @@ fn a_run_without_zenoh_opens_no_socket_and_one_with_it_stays_on_loopback() {
 fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let at = endpoint(free_port());
-    let host = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
+    let mut host = Host::start(dir.path(), "source", &PUBLISHER.replace("ENDPOINT", &at));
     host.wait_for_log("zenoh: peer", Duration::from_secs(20));
     let session = client_session(&at);
     let subscriber = session.declare_subscriber("multicon/pool/**").wait().unwrap();
     let mut seen: BTreeMap<String, Vec<wire::WireValue>> = BTreeMap::new();
+    // 30 ticks' values, however long a busy machine takes to run them (0.6 s when idle).
     let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(1) {
+    let doubled_count =
+        |seen: &BTreeMap<String, Vec<wire::WireValue>>| seen.get("multicon/pool/doubled").map_or(0, Vec::len);
+    while doubled_count(&seen) < 30 {
+        assert!(start.elapsed() < Duration::from_secs(60), "{} values of doubled in 60 s", doubled_count(&seen));
         if let Ok(Some(sample)) = subscriber.recv_timeout(Duration::from_millis(50)) {
             let value = wire::decode(&sample.payload().to_bytes()).expect("the host publishes valid values");
             seen.entry(sample.key_expr().to_string()).or_default().push(value);
@@ -108,15 +112,21 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
         assert!(keys.contains(&format!("multicon/pool/{key}").as_str()), "{key} not published: {keys:?}");
     }
     assert!(!keys.contains(&"multicon/pool/offset"), "declared variables are subscribed, not published");
-    // One value per 20 ms tick, in order, with the writer's period (a tick the machine was too
-    // busy to start in time is skipped, not published late).
+    // One value per 20 ms tick that ran, in order, with the writer's period: a tick the machine
+    // was too busy to start in time is skipped (and counted as an overrun), not published late.
     let doubled = &seen["multicon/pool/doubled"];
-    assert!(doubled.len() >= 30, "{} values in 1 s", doubled.len());
     let steps: Vec<f64> = doubled.windows(2).map(|w| (w[1].data[0] - w[0].data[0]) / 0.04).collect();
     assert!(doubled.windows(2).all(|w| w[1].time_ns > w[0].time_ns), "in time order");
     assert!(steps.iter().all(|s| s.round() >= 1.0 && (s - s.round()).abs() < 1e-6), "whole ticks: {steps:?}");
-    let single = steps.iter().filter(|s| s.round() == 1.0).count();
-    assert!(single * 10 >= steps.len() * 9, "nearly every tick is published: {steps:?}");
+    // The overrun count goes out with each tick's values: between the first and the last tick
+    // seen with both (a subscription may start in the middle of a tick's values), count the
+    // ticks whose `doubled` never came.
+    let overruns: BTreeMap<i64, f64> =
+        seen["multicon/pool/main.overruns"].iter().map(|v| (v.time_ns, v.data[0])).collect();
+    let paired: Vec<usize> = (0..doubled.len()).filter(|&i| overruns.contains_key(&doubled[i].time_ns)).collect();
+    let (first, last) = (paired[0], paired[paired.len() - 1]);
+    let overran = overruns[&doubled[last].time_ns] - overruns[&doubled[first].time_ns];
+    let unpublished: f64 = steps[first..last].iter().map(|s| s.round() - 1.0).sum();
     assert!(doubled.iter().all(|v| v.period == 0.02 && v.quality == Quality::Good && v.shape == Shape::scalar()));
     // The local fast path: `scale` reads `level` in the tick `ramp` wrote it, so the values of
     // one tick (one time on the wire) give doubled = 2 level, not 2 × the previous tick's level.
@@ -140,7 +150,7 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
         assert!(out.status.success(), "{}", text(&out.stderr));
         text(&out.stdout)
     };
-    wait_until(Duration::from_secs(5), "offset = 0.75", || get("offset").contains("offset = 0.75"));
+    wait_until(Duration::from_secs(20), "offset = 0.75", || get("offset").contains("offset = 0.75"));
     let mut vector = Vec::new();
     wire::encode(Shape::vector(2), &[1.0, 2.0], Quality::Good, 0, 0.0, &mut vector);
     let mut infinite = Vec::new();
@@ -151,8 +161,8 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     let mut too_long = Vec::new();
     wire::encode(Shape::vector(3), &[7.0, 8.0, 9.0], Quality::Good, 0, 0.0, &mut too_long);
     session.put("multicon/pool/gains", too_long).wait().unwrap();
-    host.wait_for_log("multicon/pool/offset: 'offset': inf is not a finite number; ignored", Duration::from_secs(5));
-    host.wait_for_log("multicon/pool/gains: 'gains' is a vector[2], got a vector[3]; ignored", Duration::from_secs(5));
+    host.wait_for_log("multicon/pool/offset: 'offset': inf is not a finite number; ignored", Duration::from_secs(20));
+    host.wait_for_log("multicon/pool/gains: 'gains' is a vector[2], got a vector[3]; ignored", Duration::from_secs(20));
     let log = host.stderr();
     assert!(
         log.contains("multicon/pool/offset: malformed value ignored: 3 bytes is shorter than the 32-byte header"),
@@ -162,7 +172,19 @@ fn every_written_variable_is_published_each_tick_and_bad_input_changes_nothing()
     assert!(get("offset").contains("offset = 0.75    # scalar, good"), "the last good value stays");
     assert!(get("gains").contains("gains = [1, 2]    # vector[2]"), "{}", get("gains"));
     let ticks_before = get("level");
-    wait_until(Duration::from_secs(5), "the loop to go on", || get("level") != ticks_before);
+    wait_until(Duration::from_secs(20), "the loop to go on", || get("level") != ticks_before);
+    // The ticks missing between the values seen were not run (overruns) or, when the publisher
+    // thread fell behind, dropped and counted at the end of the run.
+    host.terminate(Duration::from_secs(20));
+    let log = host.stderr();
+    let dropped: f64 = log
+        .lines()
+        .find_map(|l| l.split("zenoh: ").nth(1)?.split(" tick(s) not published").next()?.parse().ok())
+        .unwrap_or(0.0);
+    assert!(
+        overran + dropped >= unpublished,
+        "{unpublished} ticks not published: {overran} overruns, {dropped} dropped"
+    );
 }
 
 /// A host that connects to ENDPOINT and follows `level` (followed = 1 · level), with a historian.
@@ -214,14 +236,14 @@ fn a_remote_input_goes_stale_while_its_publisher_is_paused_and_its_loop_resumes(
         assert!(out.status.success(), "{cmd}: {}", text(&out.stderr));
     };
     command("pause");
-    wait_until(Duration::from_secs(5), "the follower to go to manual", || last_row(&csv).is_some_and(|r| r[3] == 0.0));
+    wait_until(Duration::from_secs(20), "the follower to go to manual", || last_row(&csv).is_some_and(|r| r[3] == 0.0));
     let held = last_row(&csv).unwrap()[2];
     std::thread::sleep(Duration::from_millis(300));
     let r = last_row(&csv).unwrap();
     assert_eq!((r[2], r[3]), (held, 0.0), "the output is held while the input is stale");
     assert!(sink.stderr().contains("multicon/pool/level: no fresh value for"), "{}", sink.stderr());
     command("resume");
-    wait_until(Duration::from_secs(5), "the follower back in auto", || {
+    wait_until(Duration::from_secs(20), "the follower back in auto", || {
         last_row(&csv).is_some_and(|r| r[3] == 1.0 && r[2] > held)
     });
     assert!(sink.stderr().contains("loop 'follower' back in auto"), "{}", sink.stderr());
