@@ -5,7 +5,10 @@
 //! unknown plugin, port, parameter or instance; duplicate instance or loop names; a parameter or
 //! initial value of the wrong type or size; two writers of one variable; a reader whose shape
 //! differs from the writer's; a task reading a variable that a later task of the same loop (or
-//! the task itself) writes, without an explicit `delay = 1`; a period that is not positive.
+//! the task itself) writes, without an explicit `delay = 1`; a period outside [`MIN_PERIOD`,
+//! `MAX_PERIOD`]; a non-finite value for a port that does not declare it meaningful
+//! ([`Numbers`]); a value, port or instance larger than the ABI's bounds
+//! (`multicon_sdk::limits`); a historian file that cannot be written.
 
 use crate::config::{Config, HistorianSection, InstanceSection};
 use crate::diag::{Diagnostics, Reporter, Source};
