@@ -244,7 +244,7 @@ fn mutate_bytes(text: &mut Vec<u8>, rng: &mut Rng) -> String {
     if rng.below(2) == 0 {
         let at = rng.below(text.len() + 1);
         const NOT_UTF8: [&[u8]; 5] = [&[0xff], &[0xc3], &[0xe9, b'x'], &[0xed, 0xa0, 0x80], &[0]];
-        let bad: &[u8] = *rng.pick(&NOT_UTF8);
+        let bad = *rng.pick(&NOT_UTF8);
         text.splice(at..at, bad.iter().copied());
         format!("bytes {bad:02x?} at {at}")
     } else {
