@@ -19,7 +19,7 @@
 //! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
 //! - [`autotune`]: starting, watching and confirming the `autotune` ACT's experiments.
 //! - [`scaffold`]: `multicon new plugin`, a new plugin from the templates in `host/templates/`.
-//! - [`cli`]: the `multicon` command.
+//! - [`cli`]: the `multicon` command; [`output`]: what it prints, ending quietly on a closed pipe.
 
 #![deny(unsafe_code)]
 
@@ -40,6 +40,7 @@ pub mod io;
 pub mod locus;
 pub mod net;
 pub mod observe;
+pub mod output;
 pub mod pool;
 mod progress;
 pub mod recorder;

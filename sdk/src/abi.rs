@@ -31,7 +31,8 @@ pub const MC_ABI_MAJOR: u32 = 1;
 ///
 /// - 0: the first.
 /// - 1: `McHost.period`, the sample period at create time.
-pub const MC_ABI_MINOR: u32 = 1;
+/// - 2: the port flag `MC_PORT_NON_FINITE`.
+pub const MC_ABI_MINOR: u32 = 2;
 
 /// Status: success.
 pub const MC_OK: i32 = 0;
@@ -68,6 +69,20 @@ pub const MC_MODE_AUTO: u32 = 1;
 /// Port flag (parameters): may only be given at create time; `set_param` is never called for it.
 /// Other bits of `McPortDesc.flags` are reserved: set them to 0.
 pub const MC_PORT_FIXED: u32 = 1;
+/// Port flag (parameters): NaN and ±infinity are meaningful values of this port (e.g. an
+/// infinite limit: no limit), which a config may give. Without it the host refuses a value that
+/// is not finite where a config, a schedule or an operator gives one. Hosts that predate the
+/// flag ignore it, and plugins that predate it get only finite values. Added in ABI 1.2.
+pub const MC_PORT_NON_FINITE: u32 = 2;
+
+/// The most numbers one value of a port may hold: 2^20 (8 MiB of `f64`). The host refuses a
+/// plugin whose port table, or whose instance's `port_shape` answer, asks for more, and a
+/// config value larger than that.
+pub const MC_MAX_PORT_VALUES: u32 = 1 << 20;
+/// The most memory an instance may size from its parameters and its loop period (delay lines,
+/// histories, tables), in bytes: 64 MiB. A plugin refuses, in `create`, parameters that would
+/// need more; the host refuses an instance whose ports together hold more.
+pub const MC_MAX_INSTANCE_BYTES: u64 = 64 << 20;
 
 /// Log level passed to `McHost.log`.
 pub const MC_LOG_ERROR: u32 = 1;
@@ -317,8 +332,8 @@ pub const MC_DESCRIPTOR_SYMBOL: &str = "multicon_plugin_descriptor";
 /// The smallest descriptor and port-descriptor sizes a plugin of ABI minor `minor` may present.
 pub const fn min_sizes_for_minor(minor: u32) -> Option<(usize, usize)> {
     match minor {
-        // Minor 1 added a field to McHost, which the host sizes, not the plugin.
-        0 | 1 => Some((core::mem::size_of::<McPluginDescriptor>(), core::mem::size_of::<McPortDesc>())),
+        // Minor 1 added a field to McHost, which the host sizes, not the plugin; minor 2 a flag bit.
+        0..=2 => Some((core::mem::size_of::<McPluginDescriptor>(), core::mem::size_of::<McPortDesc>())),
         _ => None,
     }
 }

@@ -80,11 +80,24 @@ pub struct PortSpec {
     /// The SDK refuses a value outside it, with the reason, before [`Act::create`] or
     /// [`Act::set_param`] sees it. Not part of the ABI: a host does not see it.
     pub range: Option<(f64, f64)>,
+    /// NaN and ±infinity are meaningful values (e.g. an infinite limit: none), which a config
+    /// may give; without it the host gives the port finite values only.
+    pub non_finite: bool,
 }
 
 impl PortSpec {
     const fn new(name: &'static str, role: Role, shape: Shape) -> PortSpec {
-        PortSpec { name, role, shape, unit: "", description: "", default: &[], fixed: false, range: None }
+        PortSpec {
+            name,
+            role,
+            shape,
+            unit: "",
+            description: "",
+            default: &[],
+            fixed: false,
+            range: None,
+            non_finite: false,
+        }
     }
     /// An input port: read from its pool variable before every step.
     pub const fn input(name: &'static str, shape: Shape) -> PortSpec {
@@ -142,6 +155,13 @@ impl PortSpec {
                 Err(format!("every element of parameter '{}' must be within [{min}, {max}], got {v}", self.name))
             }
         }
+    }
+
+    /// Let a config give this parameter NaN or ±infinity (`inf` in TOML), which the plugin gives a
+    /// meaning (e.g. no limit) and checks itself; other ports get finite values only.
+    pub const fn non_finite(mut self) -> PortSpec {
+        self.non_finite = true;
+        self
     }
 
     /// Parameter `num` of a rational filter z^-d N(z^-1)/D(z^-1), as the workspace's filters

@@ -132,6 +132,27 @@ pub fn assert_figure_reproduces(name: &str) {
     assert!(failures.is_empty(), "{name}:\n{}", failures.join("\n"));
 }
 
+/// Check a real-time loop's historian as a loaded machine may leave it: one row per tick that
+/// ran, in order on the loop's grid (times `k × period`), and every tick of the grid up to the
+/// last row that has no row skipped (it would have started a period or more late) and counted
+/// in the `overruns` column (`<loop>.overruns`). Returns the ticks' numbers.
+pub fn assert_real_time_ticks(csv: &Csv, period: f64, overruns: &str) -> Vec<u64> {
+    let (t, counted) = (csv.column("t"), csv.column(overruns));
+    let ticks: Vec<u64> = t
+        .iter()
+        .map(|t| {
+            let k = t / period;
+            assert!((k - k.round()).abs() < 1e-6, "t = {t} is off the {period} s grid");
+            k.round() as u64
+        })
+        .collect();
+    assert!(ticks.windows(2).all(|w| w[1] > w[0]), "ticks in order, none twice: {ticks:?}");
+    let skipped = ticks.last().map_or(0, |last| last + 1 - ticks.len() as u64);
+    let last_count = counted.last().copied().unwrap_or(0.0);
+    assert!(last_count >= skipped as f64, "{skipped} ticks without a row but {last_count} overruns: {ticks:?}");
+    ticks
+}
+
 /// The `multicon` binary that `cargo test` built next to the test programs.
 pub fn multicon_bin() -> PathBuf {
     let exe = std::env::current_exe().expect("test exe");
@@ -215,3 +236,35 @@ pub fn rerun_cli(args: &[&str]) -> std::process::Output {
         .output()
         .unwrap_or_else(|e| panic!("cannot run `rerun` ({e}); the Rerun tests need: {RERUN_PYTHON}"))
 }
+
+/// Run `multicon <args>` in `dir` with its standard output a pipe whose reader has already
+/// closed, as in `multicon ls | head` once `head` has its lines: every write to it fails with
+/// `EPIPE`. Returns the exit status and standard error (killed after 60 s).
+pub fn run_into_closed_pipe(dir: &Path, args: &[&str]) -> (std::process::ExitStatus, String) {
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    let child = Command::new(multicon_bin())
+        .args(args)
+        .current_dir(dir)
+        .env_remove("RUST_LOG")
+        .stdin(std::process::Stdio::null())
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run multicon");
+    let out = hosts::wait_output(child, Duration::from_secs(60), &args.join(" "));
+    (out.status, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// Assert that a command whose output pipe closed ended as a Unix tool does: killed by
+/// `SIGPIPE` (status 141 in the shell), without a panic or an error message about the pipe.
+pub fn assert_ended_by_closed_pipe(what: &str, status: std::process::ExitStatus, stderr: &str) {
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(SIGPIPE), "`{what}` into a closed pipe: {status:?}\n{stderr}");
+    for noise in ["panicked", "Broken pipe", "error:"] {
+        assert!(!stderr.contains(noise), "`{what}` into a closed pipe said {noise:?}:\n{stderr}");
+    }
+}
+
+/// `SIGPIPE`'s number (POSIX leaves it open; 13 on Linux and the BSDs).
+const SIGPIPE: i32 = 13;

@@ -142,8 +142,7 @@ impl<'a> Setup<'a> {
 }
 
 /// Columns every test reads.
-pub const COLUMNS: &str =
-    r#"["sp", "y", "y_pred", "valve", "valve_applied", "flow", "main.mode", "csth.alarm", "csth.fault"]"#;
+pub const COLUMNS: &str = r#"["sp", "y", "y_pred", "valve", "valve_applied", "flow", "main.mode", "main.overruns", "csth.alarm", "csth.fault"]"#;
 
 /// configs/serial_csth.toml at another speed and port: the PI + Smith loop over the serial
 /// line, with the setpoint steps, limits, unit and time-out of `s`.
@@ -175,7 +174,7 @@ alias = {{ y = "sp" }}
 [[instance]]
 name = "smith"
 plugin = "smith"
-params = {{ num = [0.0820860], den = [1.0, -0.8919921], delay = 1, kf = 0.0 }}
+params = {{ num = [0.0820777], den = [1.0, -0.8920031], delay = 1, kf = 0.0 }}
 alias = {{ u = "valve_applied", y = "y", y_pred = "y_pred", residual = "residual" }}
 
 [[instance]]

@@ -116,9 +116,11 @@ const PORTS: &[PortSpec] = &[
         .describe("largest |u - u0| an experiment may use (relay_amplitude, step_size)"),
     PortSpec::parameter("u_min", Shape::scalar())
         .default(&[f64::NEG_INFINITY])
+        .non_finite()
         .describe("lowest output an experiment may write"),
     PortSpec::parameter("u_max", Shape::scalar())
         .default(&[f64::INFINITY])
+        .non_finite()
         .describe("highest output an experiment may write"),
     PortSpec::parameter("rule", Shape::scalar())
         .default(&[0.0])

@@ -40,6 +40,7 @@ const PORTS: &[PortSpec] = &[
     PortSpec::parameter("fade_time", Shape::scalar())
         .unit("s")
         .default(&[f64::INFINITY])
+        .non_finite()
         .describe("time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching"),
 ];
 

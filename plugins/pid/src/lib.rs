@@ -85,8 +85,12 @@ const PORTS: &[PortSpec] = &[
         .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
     PortSpec::parameter("u_min", Shape::scalar())
         .default(&[f64::NEG_INFINITY])
-        .describe("low output limit (thesis cntl)"),
-    PortSpec::parameter("u_max", Shape::scalar()).default(&[f64::INFINITY]).describe("high output limit (thesis cnth)"),
+        .non_finite()
+        .describe("low output limit (thesis cntl); -inf: none"),
+    PortSpec::parameter("u_max", Shape::scalar())
+        .default(&[f64::INFINITY])
+        .non_finite()
+        .describe("high output limit (thesis cnth); inf: none"),
     PortSpec::parameter("deriv_tau", Shape::scalar())
         .unit("s")
         .default(&[0.0])

@@ -47,7 +47,7 @@ pub mod riccati;
 mod tf;
 pub mod tuning;
 
-pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
+pub use c2d::{ContinuousTf, MAX_CONTINUOUS_ORDER, fopdt, sopdt, split_dead_time};
 pub use coefficients::{Coefficients, Polynomial};
 pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;

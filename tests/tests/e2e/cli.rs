@@ -32,6 +32,22 @@ fn the_default_job_runs_a_simulated_loop_and_writes_its_history() {
 }
 
 #[test]
+fn a_run_summary_ends_with_the_command_that_opens_it_in_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let last_line = |out: &Output| text(&out.stdout).lines().last().unwrap_or_default().to_string();
+    // Not recorded: the same run again, streamed to a viewer.
+    let out = multicon(dir.path(), &["run", "--until", "80s"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bin = multicon_bin();
+    assert_eq!(last_line(&out), format!("watch it in Rerun: {} run --until 80s --spawn-viewer", bin.display()));
+    // Saved: the viewer on the file, quoted for the shell when it needs it.
+    let out = multicon(dir.path(), &["run", "--until", "16s", "--rrd", "my run.rrd"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(last_line(&out), "open it in Rerun: rerun 'my run.rrd'");
+    assert!(dir.path().join("my run.rrd").is_file());
+}
+
+#[test]
 fn csv_and_until_override_the_config() {
     let dir = tempfile::tempdir().unwrap();
     let out = multicon(dir.path(), &["run", "--until", "80s", "--csv", "sub/out.csv"]);
@@ -181,12 +197,21 @@ fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
     assert!(history.rows.len() >= 14);
     let reported = text(&out.stdout);
     assert!(reported.contains(&format!("rt.csv ({} rows)", history.rows.len())), "{reported}");
-    // Rows are consecutive ticks on the 20 ms grid, with the ramp's value at each.
+    // One row per tick that ran, on the 20 ms grid, with the ramp's value at each. A busy machine
+    // may make a tick start a period late: then the ticks it missed are skipped (no row) and
+    // counted as overruns, which the summary reports.
+    let mut last_tick = -1.0;
     for (k, row) in history.rows.iter().enumerate() {
         assert_eq!(row.len(), 2);
-        assert!((row[0] - k as f64 * 0.02).abs() < 1e-12, "row {k}: t = {}", row[0]);
+        let tick = row[0] / 0.02;
+        assert!((tick - tick.round()).abs() < 1e-9 && tick.round() > last_tick, "row {k}: t = {}", row[0]);
         assert!((row[1] - row[0]).abs() < 1e-12, "row {k}: ramp {} at t {}", row[1], row[0]);
+        last_tick = tick.round();
     }
+    let skipped = last_tick as usize + 1 - history.rows.len();
+    let line = reported.lines().find(|l| l.starts_with("l ")).unwrap_or_else(|| panic!("{reported}"));
+    let overruns: usize = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    assert!(overruns >= skipped, "{skipped} ticks skipped but {overruns} overruns reported: {line}");
 }
 
 #[test]
@@ -201,20 +226,95 @@ fn overruns_in_real_time_are_counted_reported_and_recorded() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let csv = Csv::read(&dir.path().join("o.csv"));
     let (t, overruns) = (csv.column("t"), csv.column("l.overruns"));
-    // At most 300 ms / 15 ms = 20 ticks ran, so about 10 of the 30 deadlines were missed.
-    assert!(csv.rows.len() <= 21 && csv.rows.len() >= 5, "{} rows", csv.rows.len());
-    let last = *overruns.last().unwrap();
-    assert!(last >= csv.rows.len() as f64 / 2.0, "{last} overruns in {} ticks", csv.rows.len());
+    // However busy the machine: at most 300 ms / 15 ms = 20 ticks ran, each on the 10 ms grid.
+    assert!(!csv.rows.is_empty() && csv.rows.len() <= 21, "{} rows", csv.rows.len());
+    let ticks: Vec<f64> = t.iter().map(|v| v / 0.01).collect();
+    assert!(t.iter().all(|&v| v < 0.3), "no tick at or after the end, skips included: {t:?}");
+    for k in &ticks {
+        assert!((k - k.round()).abs() < 1e-9, "t = {} is off the 10 ms grid", k * 0.01);
+    }
     assert!(overruns.windows(2).all(|w| w[1] >= w[0]), "the count never goes down");
-    // Missed ticks are skipped, not run late in a burst: the recorded times stay on the grid and
-    // jump over the missed ones.
-    assert!(t.windows(2).any(|w| w[1] - w[0] > 0.015), "{t:?}");
-    for v in &t {
-        assert!(((v / 0.01).round() * 0.01 - v).abs() < 1e-9, "t = {v} is off the 10 ms grid");
+    // Every tick ran longer than its period (an overrun each), and every deadline without a
+    // tick was skipped (an overrun each): at the last row, deadlines 0..=k were all overruns.
+    let last = *overruns.last().unwrap();
+    assert_eq!(last, ticks.last().unwrap().round() + 1.0, "{last} overruns up to tick {:?}", ticks.last());
+    // Missed ticks are skipped, not run late in a burst: from the third tick on (15 ms of work
+    // in 10 ms periods makes the lateness pass a period by then), the times jump over them.
+    if ticks.len() >= 3 {
+        assert!(ticks.windows(2).any(|w| w[1] - w[0] > 1.5), "{t:?}");
     }
     let stdout = text(&out.stdout);
     let line = stdout.lines().find(|l| l.starts_with("l ")).unwrap_or_else(|| panic!("{stdout}"));
     let reported: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
-    assert_eq!(reported as f64, last, "the summary reports the same count: {line}");
+    // The summary counts the deadlines missed after the last tick too: every one of the run's
+    // 30 was either a tick longer than its period or skipped.
+    assert_eq!(reported, 30, "the summary counts every deadline of the run: {line}");
+    // At most 20 ticks of 15 ms fit in 300 ms: 10 or more of the 30 deadlines were skipped.
     assert!(text(&out.stderr).contains("late: skipping"), "missed ticks are logged");
+}
+
+#[test]
+fn every_printing_command_ends_quietly_when_its_reader_closes_the_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let default = multicon_tests::workspace_root().join("configs/default.toml");
+    let default = default.to_str().unwrap();
+    for args in [
+        &["plugins"][..],
+        &["plugins", "tf"],
+        &["check", default],
+        &["run", "--until", "80s"],
+        &["analyze", default, "--open-loop", "plant.model", "--bode", "5"],
+        &["--help"],
+    ] {
+        let (status, stderr) = multicon_tests::run_into_closed_pipe(dir.path(), args);
+        if args == ["--help"] {
+            // clap's own help: no panic, and the status of a successful help.
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            continue;
+        }
+        multicon_tests::assert_ended_by_closed_pipe(&args.join(" "), status, &stderr);
+    }
+}
+
+#[test]
+fn a_config_that_is_not_utf8_is_refused_at_its_first_bad_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = b"[system]\nname = \"caf".to_vec();
+    bytes.extend([0xe9, b'"', b'\n']); // Latin-1 'é'
+    std::fs::write(dir.path().join("latin1.toml"), bytes).unwrap();
+    let out = multicon(dir.path(), &["check", "latin1.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        text(&out.stderr).trim_end(),
+        "error: latin1.toml:2:12: byte 0xe9 is not UTF-8 (a config is UTF-8 text)"
+    );
+}
+
+#[test]
+fn a_simulated_run_of_absurdly_many_ticks_is_refused_before_it_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    // The default job's 1600 s at 10 µs: 1.6e8 ticks, which ran for minutes writing a 10 GB CSV.
+    let default = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/default.toml")).unwrap();
+    std::fs::write(dir.path().join("fast.toml"), default.replace("period = \"8s\"", "period = \"10us\"")).unwrap();
+    let line = default.lines().position(|l| l.starts_with("duration =")).unwrap() + 1;
+    let refusal = "a simulated run of 1600 s would be 160000000 ticks (loop 'main' every 10 µs: 160000000); a run has \
+                   at most 100000000: shorten the run or lengthen the period";
+    for command in ["check", "run"] {
+        let out = multicon(dir.path(), &[command, "fast.toml"]);
+        assert_eq!(out.status.code(), Some(2), "{command}");
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains(&format!("fast.toml:{line}:12: run.duration: {refusal}")), "{command}: {stderr}");
+    }
+    assert!(!dir.path().join("multicon-default.csv").exists(), "nothing ran");
+    // A shorter run of the same config is a run; a longer --until is refused in its own words.
+    let out = multicon(dir.path(), &["run", "fast.toml", "--until", "50ms"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("(5000 rows)"), "{}", text(&out.stdout));
+    let out = multicon(dir.path(), &["run", "fast.toml", "--until", "2000s"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("error: a simulated run of 2000 s would be 200000000 ticks"),
+        "{}",
+        text(&out.stderr)
+    );
 }

@@ -19,6 +19,8 @@ mod faults;
 mod reproduce;
 mod rac;
 mod mkfp;
+mod fuzz;
+mod model_constants;
 mod rerun;
 mod scaffold;
 mod scenarios;

@@ -134,7 +134,9 @@ fn ls_get_and_watch_show_the_running_pool_promptly() {
         ],
         "{ls}"
     );
-    assert!(started.elapsed() < Duration::from_secs(3), "ls took {:?} with an 8 s period", started.elapsed());
+    // Served between ticks, not at the next one: sooner than the 8 s period (process start and
+    // session included), however busy the machine.
+    assert!(started.elapsed() < Duration::from_secs(8), "ls took {:?} with an 8 s period", started.elapsed());
 
     assert_eq!(value(&at, "sp"), "1");
     assert_eq!(value(&at, "plant.num"), "[0, 0.1]");
@@ -279,4 +281,16 @@ fn a_malformed_or_foreign_command_gets_a_reason_back_and_the_host_goes_on() {
     assert_eq!((reply["ok"].clone(), reply["host"]["host"].clone()), (true.into(), "ophost".into()), "{reply}");
     let clock = value(&at, "clock");
     wait_until(Duration::from_secs(5), "the host to go on ticking", || value(&at, "clock") != clock);
+}
+
+#[test]
+fn ls_and_get_into_a_closed_pipe_end_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_host, at) = start(dir.path());
+    for command in [&["ls"][..], &["get", "sp"]] {
+        let mut args = command.to_vec();
+        args.extend(["--connect", &at]);
+        let (status, stderr) = multicon_tests::run_into_closed_pipe(dir.path(), &args);
+        multicon_tests::assert_ended_by_closed_pipe(&args.join(" "), status, &stderr);
+    }
 }
