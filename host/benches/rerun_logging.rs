@@ -1,20 +1,26 @@
 //! What streaming to Rerun costs a control step: a 1 kHz simulated loop whose 50 scalar
 //! signals (a `signal` source and 49 chained first-order `tf` filters) are logged, timed per
-//! tick (1) without a recorder, (2) with one that drops samples when its queue is full (the
-//! real-time policy: the control path only copies into the queue), and (3) with one that waits
-//! for room (the simulated-time policy: a tick then costs what the recorder thread needs).
-//! Besides the 50 signals, each tick logs the loop's timing (tick, lateness, 50 step times),
-//! mode and overruns; the 49 constant transfer-function models and the parameters once.
+//! tick (1) without a recorder, (2) with an observer that only copies the tick's values into a
+//! preallocated sample, as the recorder does, and hands nothing over (the baseline: the cost of
+//! copying the values), (3) with a recorder that drops samples when its queue is full (the
+//! real-time policy: the control path copies into the queue and hands the buffer over), and
+//! (4) with one that waits for room (the simulated-time policy: a tick then costs what the
+//! recorder thread needs). Besides the 50 signals, each tick logs the loop's timing (tick,
+//! lateness, and on a tick every 100 ms the 50 step times), mode and overruns; the 49 constant
+//! transfer-function models and the parameters once.
 //!
-//! `cargo bench -p multicon --bench rerun_logging`; the ratio (2)/(1) is the overhead on the
-//! control path, (3) says how many ticks per second the recorder thread can log. Drop counts
-//! are printed after (2).
+//! `cargo bench -p multicon --bench rerun_logging`; ((3) - (1)) / 50 is what logging costs the
+//! control path per value, ((2) - (1)) / 50 what copying it costs; (4) says how many ticks per
+//! second the recorder thread can log. Drop counts are printed after (3).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::diag::Source;
 use multicon::engine::Engine;
-use multicon::observe::Observer;
+use multicon::observe::{Observer, RunInfo, TickEvent};
+use multicon::pool::{Pool, VarId};
 use multicon::recorder::RerunRecorder;
+use multicon::recorder::paths::Layout;
+use multicon::recorder::sample::Sample;
 use multicon::recorder::settings::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
 use std::hint::black_box;
@@ -42,6 +48,31 @@ fn engine() -> Engine {
     Engine::new(system, None).unwrap()
 }
 
+/// The recorder's part of a tick on the control thread without the rest: the same copy of the
+/// tick's values into a preallocated sample, the same task timing, nothing handed over.
+struct CopyOnly {
+    copied: Vec<Vec<VarId>>,
+    sample: Sample,
+    timing: std::time::Duration,
+}
+
+impl Observer for CopyOnly {
+    fn on_start(&mut self, info: &RunInfo, pool: &Pool) {
+        let layout = Layout::new(info, pool);
+        let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
+        let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
+        self.sample = Sample::with_capacity(values, tasks);
+        self.copied = layout.loops.into_iter().map(|l| l.copied).collect();
+    }
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
+        self.sample.fill(event, pool, &self.copied[event.loop_index]);
+        black_box(&self.sample);
+    }
+    fn task_timing(&self) -> Option<std::time::Duration> {
+        Some(self.timing)
+    }
+}
+
 /// An engine with a started recorder writing to `dir`.
 fn recorded(dir: &Path, when_full: WhenFull) -> Engine {
     let mut engine = engine();
@@ -62,6 +93,16 @@ fn ticks(c: &mut Criterion) {
 
     let mut plain = engine();
     group.bench_function("no recorder", |b| b.iter(|| black_box(plain.step_next())));
+
+    let mut copying = engine();
+    let mut copy = CopyOnly {
+        copied: Vec::new(),
+        sample: Sample::with_capacity(0, 0),
+        timing: RerunSettings::default().task_timing,
+    };
+    copy.on_start(copying.info(), &copying.pool);
+    copying.add_observer(Box::new(copy));
+    group.bench_function("copy only (the baseline)", |b| b.iter(|| black_box(copying.step_next())));
 
     let mut dropping = recorded(dir.path(), WhenFull::Drop);
     let mut count = 0u64;

@@ -1,8 +1,10 @@
 //! The host's overhead per instance step: the same `tf` code (a second-order filter) stepped
-//! (1) directly through its Rust trait, (2) through the C ABI from the loaded shared library,
-//! and (3) as one of ten instances of a loop run by the engine (pool reads, output copies,
-//! NaN checks, timing). Compare the three side by side: the ratios are what matters on a
-//! shared machine.
+//! (1) directly through its Rust trait (the SDK's harness, which builds the step's context in
+//! place and calls `Act::step`), (2) through the C ABI from the loaded shared library, and (3)
+//! as one of ten instances of a loop run by the engine (pool reads, output copies, NaN checks,
+//! the tick's two clock reads), (4) the same with each task timed, as when an observer asks
+//! for step times (a clock read per task). Compare them side by side: the ratios are what
+//! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
 //! `cargo bench -p multicon --bench step_overhead`
 
@@ -10,6 +12,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::diag::Source;
 use multicon::engine::Engine;
 use multicon::ffi::plugin::{Instance, PluginRegistry, Tick, default_search_path};
+use multicon::observe::{Observer, TickEvent};
+use multicon::pool::Pool;
 use multicon::wiring::{BuildOptions, build};
 use multicon_act_tf::Tf;
 use multicon_sdk::harness::Harness;
@@ -17,6 +21,7 @@ use multicon_sdk::{Mode, Params, Shape};
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 const NUM: [f64; 3] = [0.0, 0.2, 0.1];
 const DEN: [f64; 3] = [1.0, -1.2, 0.35];
@@ -30,7 +35,7 @@ fn direct(c: &mut Criterion) {
     );
     let mut h: Harness<Tf> = Harness::new(&params, 1.0).unwrap();
     h.set_input(0, &[1.0]);
-    c.bench_function("tf step, direct Rust call", |b| {
+    c.bench_function("tf step, direct Rust call (harness)", |b| {
         b.iter(|| {
             h.step().unwrap();
             black_box(h.output(0)[0])
@@ -61,7 +66,19 @@ fn through_abi(c: &mut Criterion) {
     });
 }
 
-fn in_engine(c: &mut Criterion) {
+/// An observer that wants every task timed on every tick, and does nothing else.
+struct TimesTasks;
+
+impl Observer for TimesTasks {
+    fn on_tick(&mut self, event: &TickEvent<'_>, _pool: &Pool) {
+        black_box(event.task_exec_ns);
+    }
+    fn task_timing(&self) -> Option<Duration> {
+        Some(Duration::ZERO)
+    }
+}
+
+fn chain() -> Engine {
     let mut config = String::from("[variables]\nu0 = 1.0\n");
     for i in 0..CHAIN {
         let input = if i == 0 { "u0".to_string() } else { format!("y{}", i - 1) };
@@ -73,9 +90,18 @@ fn in_engine(c: &mut Criterion) {
     let tasks: Vec<String> = (0..CHAIN).map(|i| format!("\"f{i}\"")).collect();
     config += &format!("[[loop]]\nname = \"l\"\nperiod = \"1ms\"\ntasks = [{}]\n", tasks.join(", "));
     let system = build(Source::new("bench.toml", config), Path::new("."), &BuildOptions::default()).unwrap();
-    let mut engine = Engine::new(system, None).unwrap();
+    Engine::new(system, None).unwrap()
+}
+
+fn in_engine(c: &mut Criterion) {
+    let mut engine = chain();
     c.bench_function("loop tick of 10 tf instances, engine (divide by 10)", |b| {
         b.iter(|| black_box(engine.step_next()))
+    });
+    let mut timed = chain();
+    timed.add_observer(Box::new(TimesTasks));
+    c.bench_function("loop tick of 10 tf instances, engine, each task timed (divide by 10)", |b| {
+        b.iter(|| black_box(timed.step_next()))
     });
 }
 

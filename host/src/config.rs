@@ -113,6 +113,10 @@ pub struct InstanceSection {
     /// Port name → variable name, or `{ var = "name", delay = 1 }`.
     #[serde(default)]
     pub alias: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
+    /// Port name → unit, for a generic plugin whose ports name none (a `tf` standing for a
+    /// plant: `units = { u = "%", y = "degC" }`); see `units`.
+    #[serde(default)]
+    pub units: BTreeMap<Spanned<String>, Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -169,6 +173,11 @@ pub struct RerunSection {
     /// When the queue is full: "drop" the tick's sample (counted) or "wait" for room.
     /// Default: wait on simulated time (every tick recorded), drop in real time.
     pub when_full: Option<Spanned<String>>,
+    /// Chunks per segment of the saved recording (`run.rrd`, `run.001.rrd`, ...): each
+    /// segment's footer is held in memory until the segment ends.
+    pub segment_chunks: Option<Spanned<i64>>,
+    /// Time each task's step on ticks at least this far apart in run time (default "100ms").
+    pub task_timing: Option<Spanned<String>>,
 }
 
 /// The data pool over Zenoh (see `net` and docs/zenoh.md). Only a config with this section

@@ -115,6 +115,8 @@ struct LoopRuntime {
     held: Vec<bool>,
     /// Lateness of the last tick's start (real time).
     lateness_ns: u64,
+    /// Run time (ns) from which the next tick times its tasks, when observers want task times.
+    next_task_timing_ns: u128,
     report: LoopReport,
 }
 
@@ -131,6 +133,9 @@ pub struct Engine {
     scheduled: usize,
     schedule_refused: Vec<String>,
     scheduling: Scheduling,
+    /// Whether and how often ticks time each task: the shortest interval observers asked for
+    /// ([`Observer::task_timing`]), in ns of run time.
+    task_timing_ns: Option<u128>,
 }
 
 impl Engine {
@@ -176,11 +181,16 @@ impl Engine {
             scheduled: 0,
             schedule_refused: Vec::new(),
             scheduling,
+            task_timing_ns: None,
         })
     }
 
     /// Add an observer; it sees the run from its start.
     pub fn add_observer(&mut self, observer: Box<dyn Observer>) {
+        if let Some(interval) = observer.task_timing() {
+            let ns = interval.as_nanos();
+            self.task_timing_ns = Some(self.task_timing_ns.map_or(ns, |t| t.min(ns)));
+        }
         self.observers.push(observer);
     }
 
@@ -577,8 +587,16 @@ impl Engine {
 
     /// One tick of loop `li`: snapshot delayed inputs, step every task in order, commit outputs,
     /// then record the loop's historians.
+    ///
+    /// The clock is read at the start and the end of the tick. Only when an observer wants each
+    /// task's time, and at most once per interval it asks for, a tick also reads it after each
+    /// task: a task's time is then the tick's time from the previous task's end to its own (its
+    /// step and the host's copies around it). A clock read is not free (on a virtual machine
+    /// that traps the time-stamp counter, 100-350 ns): a tick of fast, simple steps would
+    /// otherwise spend more time reading the clock than stepping.
     fn run_tick(&mut self, li: usize) {
         let started = clock::now_ns();
+        let task_timing_ns = self.task_timing_ns;
         let LoopRuntime {
             plan,
             period_ns,
@@ -591,6 +609,7 @@ impl Engine {
             task_exec_ns,
             lateness_ns,
             held,
+            next_task_timing_ns,
             report,
         } = &mut self.loops[li];
         let pool = &mut self.pool;
@@ -599,8 +618,19 @@ impl Engine {
         }
         let tick_no = *next_tick;
         let period = plan.period.as_secs_f64();
-        let time = (tick_no as u128 * *period_ns as u128) as f64 / 1e9;
+        let due_ns = tick_no as u128 * *period_ns as u128;
+        let time = due_ns as f64 / 1e9;
+        let time_tasks = task_timing_ns.is_some_and(|interval| {
+            let due = due_ns >= *next_task_timing_ns;
+            if due {
+                *next_task_timing_ns = due_ns + interval;
+            }
+            due
+        });
         task_exec_ns.iter_mut().for_each(|t| *t = 0);
+        // Qualities change only between ticks: when every input is good, no task needs looking at.
+        let any_untrusted = pool.any_holds_readers();
+        let mut task_end = started;
         for k in 0..plan.tasks.len() {
             if faulted[k].is_some() {
                 continue;
@@ -610,8 +640,13 @@ impl Engine {
             // decides when to return to auto.
             // Readers on other hosts are told the held outputs are no better than that input
             // (`Pool::reported_quality`); tasks here still read them as before.
-            let untrusted = sources[k].iter().map(|&src| source_var(snapshots, src)).filter(|&v| pool.holds_readers(v));
-            if let Some(var) = untrusted.max_by_key(|&v| pool.quality(v)) {
+            let untrusted = any_untrusted
+                .then(|| {
+                    let vars = sources[k].iter().map(|&src| source_var(snapshots, src));
+                    vars.filter(|&v| pool.holds_readers(v)).max_by_key(|&v| pool.quality(v))
+                })
+                .flatten();
+            if let Some(var) = untrusted {
                 let quality = pool.quality(var);
                 for &out in &plan.tasks[k].outputs {
                     pool.set_held_by(out, quality);
@@ -641,7 +676,6 @@ impl Engine {
                 }
                 tracing::info!("instance '{}' (loop '{}'): inputs good again", plan.tasks[k].instance.name, plan.name);
             }
-            let task_started = clock::now_ns();
             let task = &mut plan.tasks[k];
             let outs = &mut scratch[k];
             for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
@@ -651,33 +685,28 @@ impl Engine {
             let src = &sources[k];
             let snaps = &*snapshots;
             let view = &*pool;
-            let result = task
-                .instance
-                .step(tick, |i| input_data(view, snaps, src[i]), outs)
-                .and_then(|()| check_finite(task, outs));
-            task_exec_ns[k] = clock::now_ns().saturating_sub(task_started);
-            match result {
-                Ok(()) => {
-                    for (buf, &var) in outs.iter().zip(&task.outputs) {
-                        pool.set(var, buf);
-                    }
-                }
-                Err(message) => {
-                    tracing::error!(
-                        "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
-                         loop '{}' goes to manual with outputs held",
-                        task.instance.name,
-                        plan.name,
-                        plan.name
-                    );
-                    report.faults.push(format!("{}: {message}", task.instance.name));
-                    faulted[k] = Some(message);
-                    if *mode == Mode::Auto {
-                        *mode = Mode::Manual;
-                        pool.set_scalar(plan.mode_var, 0.0);
-                        let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
-                        tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
-                    }
+            let stepped = task.instance.step(tick, |i| input_data(view, snaps, src[i]), outs);
+            let result = stepped.and_then(|()| commit(task, outs, pool));
+            if time_tasks {
+                let now = clock::now_ns();
+                task_exec_ns[k] = now.saturating_sub(task_end);
+                task_end = now;
+            }
+            if let Err(message) = result {
+                tracing::error!(
+                    "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
+                     loop '{}' goes to manual with outputs held",
+                    task.instance.name,
+                    plan.name,
+                    plan.name
+                );
+                report.faults.push(format!("{}: {message}", task.instance.name));
+                faulted[k] = Some(message);
+                if *mode == Mode::Auto {
+                    *mode = Mode::Manual;
+                    pool.set_scalar(plan.mode_var, 0.0);
+                    let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
+                    tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
                 }
             }
         }
@@ -694,8 +723,12 @@ impl Engine {
             h.record(time, pool);
         }
         if !self.observers.is_empty() {
-            let wall_ns =
-                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+            // Another clock read: only real time has a wall-clock timeline.
+            let wall_ns = if self.info.simulated {
+                0
+            } else {
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
+            };
             let event = TickEvent {
                 loop_index: li,
                 time,
@@ -703,7 +736,7 @@ impl Engine {
                 mode: *mode,
                 wall_ns,
                 exec_ns: elapsed,
-                task_exec_ns,
+                task_exec_ns: if time_tasks { task_exec_ns } else { &[] },
                 lateness_ns: *lateness_ns,
                 overruns: report.overruns,
             };
@@ -802,6 +835,7 @@ impl LoopRuntime {
             task_exec_ns: vec![0; plan.tasks.len()],
             held: vec![false; plan.tasks.len()],
             lateness_ns: 0,
+            next_task_timing_ns: 0,
             plan,
             period_ns,
             mode: Mode::Auto,
@@ -873,15 +907,23 @@ fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: So
     }
 }
 
-/// An output that is NaN or infinite is a fault of the task that wrote it.
-fn check_finite(task: &Task, outs: &[Vec<f64>]) -> Result<(), String> {
-    let output_names = task.instance.library.ports.iter().filter(|p| p.role == multicon_sdk::Role::Output);
-    for (buf, port) in outs.iter().zip(output_names) {
-        if let Some(bad) = buf.iter().find(|v| !v.is_finite()) {
-            return Err(format!("output '{}' is {bad}", port.name));
+/// Move a step's outputs into the pool, unless one of them is NaN or infinite: that is a fault
+/// of the task, and its outputs keep their last good values. The check is one pass over the
+/// values, without looking at the ports; only a fault looks up the output's name.
+fn commit(task: &Task, outs: &[Vec<f64>], pool: &mut Pool) -> Result<(), String> {
+    if outs.iter().all(|buf| buf.iter().all(|v| v.is_finite())) {
+        for (buf, &var) in outs.iter().zip(&task.outputs) {
+            pool.set(var, buf);
         }
+        return Ok(());
     }
-    Ok(())
+    let output_names = task.instance.library.ports.iter().filter(|p| p.role == multicon_sdk::Role::Output);
+    let (port, bad) = outs
+        .iter()
+        .zip(output_names)
+        .find_map(|(buf, port)| buf.iter().find(|v| !v.is_finite()).map(|bad| (port, bad)))
+        .expect("a value that is not finite");
+    Err(format!("output '{}' is {bad}", port.name))
 }
 
 /// Call `set_mode` on every task of a loop that is not faulted, with its current values; a task

@@ -6,6 +6,10 @@
 //! a buffer's vectors keep their capacity, so a hand-off never allocates. With no free buffer the
 //! control thread drops what it would have sent and counts it, or, with [`WhenFull::Wait`],
 //! waits for one.
+//!
+//! A worker that waits in `filled.recv()` is woken by every send: a system call on the control
+//! thread (1-2 µs). One that needs no prompt wake-up (the Rerun recorder) polls `try_recv`
+//! and sleeps when the queue is empty, so a send costs a few atomic operations.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -5,7 +5,8 @@
 //! - [`ffi`]: the only unsafe code: plugin libraries ([`ffi::plugin`]) and the OS clock.
 //! - [`config`], [`diag`], [`duration`]: the config as written, with places for errors.
 //! - [`pool`]: named variables of any shape.
-//! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved).
+//! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved);
+//!   [`units`]: the units the wiring implies.
 //! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs, and
 //!   applies the config's [`schedule`].
 //! - [`handoff`]: bounded, allocation-free hand-off from the control thread to a worker thread.
@@ -35,6 +36,7 @@ mod progress;
 pub mod recorder;
 pub mod schedule;
 pub mod stats;
+pub mod units;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

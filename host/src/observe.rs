@@ -45,11 +45,16 @@ pub struct TickEvent<'a> {
     pub time: f64,
     pub tick: u64,
     pub mode: Mode,
-    /// Wall-clock time at the end of the tick, nanoseconds since the Unix epoch.
+    /// Wall-clock time at the end of the tick, nanoseconds since the Unix epoch (real time
+    /// only; 0 on the simulated clock).
     pub wall_ns: u128,
     /// Execution time of the whole tick.
     pub exec_ns: u64,
-    /// Execution time of each task's step, in task order (0 for a faulted task).
+    /// Each task's time, in task order, on the ticks that time their tasks, and empty on the
+    /// others: from the previous task's end to its own (its step and the host's copies around
+    /// it), 0 for a task not stepped (faulted, held). Only observers that ask for them get them,
+    /// as often as they ask ([`Observer::task_timing`]): timing each task costs a clock read per
+    /// task.
     pub task_exec_ns: &'a [u64],
     /// How late the tick started after its deadline (real time; 0 on the simulated clock).
     pub lateness_ns: u64,
@@ -61,4 +66,10 @@ pub trait Observer {
     fn on_start(&mut self, _info: &RunInfo, _pool: &Pool) {}
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool);
     fn on_finish(&mut self, _report: &RunReport) {}
+    /// `Some(interval)` when the observer uses [`TickEvent::task_exec_ns`]: the engine then
+    /// times each task on a loop's ticks at least `interval` of run time apart (every tick when
+    /// its period is that long or longer).
+    fn task_timing(&self) -> Option<Duration> {
+        None
+    }
 }

@@ -82,6 +82,9 @@ pub struct Pool {
     /// Per variable: false for one declared `hold_readers = false`, whose readers run on it
     /// whatever its quality (a plant model or an actuator reading a valve position).
     holds: Vec<bool>,
+    /// How many variables hold their readers now: when none does, a tick need not look at
+    /// each task's inputs.
+    holding: usize,
     by_name: HashMap<String, VarId>,
 }
 
@@ -122,7 +125,22 @@ impl Pool {
     }
 
     pub fn set_quality(&mut self, id: VarId, quality: Quality) {
+        let before = self.holds_readers(id);
         self.quality[id] = quality;
+        self.count_holding(id, before);
+    }
+
+    fn count_holding(&mut self, id: VarId, before: bool) {
+        match (before, self.holds_readers(id)) {
+            (false, true) => self.holding += 1,
+            (true, false) => self.holding -= 1,
+            _ => {}
+        }
+    }
+
+    /// Whether any variable holds its readers now ([`Pool::holds_readers`]).
+    pub fn any_holds_readers(&self) -> bool {
+        self.holding > 0
     }
 
     /// Whether the tasks reading the variable are held now: it is stale or bad, and not declared
@@ -132,7 +150,9 @@ impl Pool {
     }
 
     pub fn set_holds_readers(&mut self, id: VarId, holds: bool) {
+        let before = self.holds_readers(id);
         self.holds[id] = holds;
+        self.count_holding(id, before);
     }
 
     /// The quality told to readers outside the host (published, `get`, `ls`): the variable's
@@ -146,6 +166,11 @@ impl Pool {
     /// Mark an output as held by an input of quality `cause` (Good: its writer runs again).
     pub fn set_held_by(&mut self, id: VarId, cause: Quality) {
         self.held_by[id] = cause;
+    }
+
+    /// Replace a variable's unit (the wiring's, [`crate::units::resolve`]).
+    pub fn set_unit(&mut self, id: VarId, unit: String) {
+        self.vars[id].unit = unit;
     }
 
     pub fn set_scalar(&mut self, id: VarId, value: f64) {

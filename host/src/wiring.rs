@@ -185,7 +185,9 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     for i in &idle {
         tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
     }
+    crate::units::from_config(&config.instances, &loops, &mut pool, &mut r);
     r.finish(())?;
+    crate::units::resolve(&mut pool, &loops);
     Ok(System {
         name,
         source,

@@ -72,6 +72,10 @@ impl PortSpec {
     pub const fn parameter(name: &'static str, shape: Shape) -> PortSpec {
         PortSpec::new(name, Role::Parameter, shape)
     }
+    /// The port's unit (`"degC"`, `"%"`), or, for a plugin that cannot know it, how it relates
+    /// to another port of the instance: `"=y"`, the unit of whatever port `y` is wired to
+    /// (a PID's setpoint is in the units of its measurement); `"Δ=y"`, a difference of such
+    /// values (a residual). The host resolves these through the wiring; empty: none.
     pub const fn unit(mut self, unit: &'static str) -> PortSpec {
         self.unit = unit;
         self

@@ -100,17 +100,22 @@ impl<T: Act> Harness<T> {
         self.act.set_mode(mode, &mut ctx)
     }
 
+    /// The step's context, as the host builds it. The port arrays are refilled in place (their
+    /// capacity stays): a step through the harness allocates nothing, so it costs what the
+    /// ACT's step costs (`cargo bench -p multicon --bench step_overhead`).
     fn context(&mut self) -> McStepContext {
-        self.raw_inputs = self
-            .inputs
-            .iter()
-            .map(|(shape, data)| McValue { shape: shape.to_raw(), data: data.as_ptr(), len: data.len() })
-            .collect();
-        self.raw_outputs = self
-            .outputs
-            .iter_mut()
-            .map(|(shape, data)| McValueMut { shape: shape.to_raw(), data: data.as_mut_ptr(), len: data.len() })
-            .collect();
+        self.raw_inputs.clear();
+        self.raw_inputs.extend(self.inputs.iter().map(|(shape, data)| McValue {
+            shape: shape.to_raw(),
+            data: data.as_ptr(),
+            len: data.len(),
+        }));
+        self.raw_outputs.clear();
+        self.raw_outputs.extend(self.outputs.iter_mut().map(|(shape, data)| McValueMut {
+            shape: shape.to_raw(),
+            data: data.as_mut_ptr(),
+            len: data.len(),
+        }));
         McStepContext {
             size: core::mem::size_of::<McStepContext>() as u32,
             mode: self.mode.to_raw(),

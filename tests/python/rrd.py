@@ -2,6 +2,8 @@
 """Read a Multicon .rrd back with Rerun's own reader (rerun-sdk 0.36.3), for tests/tests/e2e/rerun.rs.
 
   rrd.py dump FILE                  every entity's rows as JSON (recording and blueprint)
+  rrd.py segments FILE...           the segments of one recording: each one's recording id and
+                                    entities, and every entity's rows over all of them
   rrd.py python-control FILE PATH   the transfer function logged at PATH, every time it was
                                     logged, against python-control: worst relative differences
 
@@ -77,6 +79,30 @@ def dump(path):
     json.dump(finite_or_text(result), sys.stdout)
 
 
+def segments(paths):
+    merged = {}
+    each = []
+    for path in paths:
+        reader = rx.RrdReader(path)
+        recordings, blueprints = reader.recordings(), reader.blueprints()
+        found = entities(reader, recordings[0])
+        each.append({
+            "path": path,
+            "recording_ids": [r.recording_id for r in recordings],
+            "blueprints": len(blueprints),
+            "entities": sorted(found),
+            "static": {p: e["static"] for p, e in found.items() if e["static"]},
+            "rows": {p: len(e["rows"]) for p, e in found.items()},
+        })
+        for p, e in found.items():
+            entity = merged.setdefault(p, {"static": {}, "rows": []})
+            entity["static"].update(e["static"])
+            entity["rows"].extend(e["rows"])
+    for entity in merged.values():
+        entity["rows"].sort(key=lambda r: (r.get("time") or 0, r.get("tick") or 0))
+    json.dump(finite_or_text({"segments": each, "entities": merged}), sys.stdout)
+
+
 def python_control(path, entity):
     try:
         import control
@@ -121,6 +147,8 @@ def python_control(path, entity):
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "dump":
         dump(sys.argv[2])
+    elif len(sys.argv) >= 3 and sys.argv[1] == "segments":
+        segments(sys.argv[2:])
     elif len(sys.argv) == 4 and sys.argv[1] == "python-control":
         python_control(sys.argv[2], sys.argv[3])
     else:

@@ -2,13 +2,13 @@
 //!
 //! One tab per loop, then one with the config and the versions:
 //! ```text
-//! | signals (setpoint, output, control action) | |G| dB vs ω      | pole-zero |
+//! | signals, one panel per unit                | |G| dB vs ω      | pole-zero |
 //! | parameters (estimates, gains)              | phase deg vs ω  |   map     |
 //! | timing (µs)                                |   (one tab per transfer     |
 //! | status (mode, overruns, dropped samples)   |    function of the loop)    |
 //! ```
 //!
-//! Rerun 0.36's Rust SDK has a blueprint builder (`rerun::blueprint`), but it cannot set a
+//! Rerun 0.36's Rust SDK has a blueprint builder (`re_sdk::blueprint`), but it cannot set a
 //! view's properties, and a time-series view without them opens on a minute around the time
 //! cursor instead of the whole run. So this module logs the blueprint archetypes itself, as
 //! that builder does (containers, views and their contents, the viewport, the panels, all at
@@ -16,16 +16,17 @@
 //! unbounded range.
 
 use super::paths::{self, LoopLayout, Panel, TfSeries};
-use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
-use rerun::external::re_sdk_types::blueprint::archetypes::{
+use re_sdk::external::re_log_types::{BlueprintActivationCommand, LogMsg};
+use re_sdk::{RecordingStream, RecordingStreamBuilder, RecordingStreamResult};
+use re_sdk_types::blueprint::archetypes::{
     ContainerBlueprint, PanelBlueprint, TimeAxis, TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint,
 };
-use rerun::external::re_sdk_types::blueprint::components::{
+use re_sdk_types::blueprint::components::{
     AutoLayout, AutoViews, ColumnShare, ContainerKind, IncludedContent, PanelState, PlayState, QueryExpression,
     RootContainer, RowShare, TimeRange, TimelineName, ViewClass,
 };
-use rerun::external::uuid::Uuid;
-use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamResult, datatypes};
+use re_sdk_types::datatypes;
+use re_sdk_types::external::uuid::Uuid;
 
 /// Build the blueprint and send it through `rec` (into the .rrd, or to the viewer), active at once.
 pub fn send(rec: &RecordingStream, loops: &[LoopLayout]) -> RecordingStreamResult<()> {
@@ -146,8 +147,14 @@ fn loop_tab(w: &Writer, l: &LoopLayout) -> RecordingStreamResult<Item> {
     let in_panel = |panel: Panel| -> Vec<String> {
         l.series.iter().filter(|s| s.panel == panel).map(|s| s.path.clone()).collect()
     };
-    let mut left = vec![w.series(format!("{}: signals", l.name), in_panel(Panel::Signals))?];
-    let mut shares = vec![3.0];
+    let mut left = Vec::new();
+    let mut shares = Vec::new();
+    for (unit, paths) in signals_by_unit(l) {
+        let name =
+            if unit.is_empty() { format!("{}: signals", l.name) } else { format!("{}: signals [{unit}]", l.name) };
+        left.push(w.series(name, paths)?);
+        shares.push(2.0);
+    }
     let parameters = in_panel(Panel::Parameters);
     if !parameters.is_empty() {
         left.push(w.series(format!("{}: parameters", l.name), parameters)?);
@@ -169,6 +176,23 @@ fn loop_tab(w: &Writer, l: &LoopLayout) -> RecordingStreamResult<Item> {
     }
     let right = w.container(ContainerKind::Tabs, &format!("{}: transfer functions", l.name), &tf_tabs, Shares::None)?;
     w.container(ContainerKind::Horizontal, &l.name, &[left, right], Shares::Columns(vec![1.0, 1.4]))
+}
+
+/// A loop's signals by unit, one group per unit in the order the units first appear: each gets
+/// its own axis, so a temperature near 35 degC is not drawn on the scale of a valve near 50 %,
+/// a residual near 0 or a thermocouple number.
+pub fn signals_by_unit(l: &LoopLayout) -> Vec<(String, Vec<String>)> {
+    let mut groups: Vec<(String, Vec<String>)> = Vec::new();
+    for s in l.series.iter().filter(|s| s.panel == Panel::Signals) {
+        match groups.iter_mut().find(|(unit, _)| *unit == s.meta.unit) {
+            Some((_, paths)) => paths.push(s.path.clone()),
+            None => groups.push((s.meta.unit.clone(), vec![s.path.clone()])),
+        }
+    }
+    if groups.is_empty() {
+        groups.push((String::new(), Vec::new()));
+    }
+    groups
 }
 
 fn tf_tab(w: &Writer, tf: &TfSeries) -> RecordingStreamResult<Item> {

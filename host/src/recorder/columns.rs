@@ -6,8 +6,9 @@
 //! machine the recorder thread then takes a core from the control path. A column carries its own
 //! timelines, so a batch logs exactly what the rows would have.
 
-use rerun::log::TimeColumn;
-use rerun::{EntityPath, RecordingStream, RecordingStreamResult, Scalars};
+use re_sdk::log::TimeColumn;
+use re_sdk::{EntityPath, RecordingStream, RecordingStreamResult};
+use re_sdk_types::archetypes::Scalars;
 
 /// The timelines of one row.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,7 +88,7 @@ mod tests {
 
     #[test]
     fn rows_gather_until_sent_and_the_column_starts_again() {
-        let (rec, storage) = rerun::RecordingStreamBuilder::new("columns-test").memory().unwrap();
+        let (rec, storage) = re_sdk::RecordingStreamBuilder::new("columns-test").memory().unwrap();
         let mut column = ScalarColumn::new("/a/b".into(), 2);
         for tick in 0..3u64 {
             let at = RowTime { time: tick as f64 * 0.5, tick, wall_ns: None };
@@ -103,7 +104,7 @@ mod tests {
             .take()
             .into_iter()
             .filter_map(|msg| match msg {
-                rerun::log::LogMsg::ArrowMsg(_, arrow) => rerun::log::Chunk::from_arrow_msg(&arrow).ok(),
+                re_sdk::log::LogMsg::ArrowMsg(_, arrow) => re_sdk::log::Chunk::from_arrow_msg(&arrow).ok(),
                 _ => None,
             })
             .filter(|c| c.entity_path() == &EntityPath::from("/a/b"))

@@ -3,8 +3,11 @@
 
 use super::paths::{self, Layout, Panel, VarMeta};
 use crate::observe::RunInfo;
-use rerun::external::arrow::array::{ArrayRef, Float64Array, StringArray};
-use rerun::{AnyValues, Color, RecordingStream, RecordingStreamResult, SeriesLines, TextDocument};
+use re_sdk::external::arrow::array::{ArrayRef, Float64Array, StringArray};
+use re_sdk::{RecordingStream, RecordingStreamResult};
+use re_sdk_types::AnyValues;
+use re_sdk_types::archetypes::{SeriesLines, TextDocument};
+use re_sdk_types::components::Color;
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
@@ -12,7 +15,7 @@ pub const MULTICON_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// The Rerun SDK this host was built with.
 pub fn rerun_version() -> String {
-    rerun::build_info().version.to_string()
+    re_sdk::build_info().version.to_string()
 }
 
 /// Plugin name → version, of the run's tasks.
@@ -106,7 +109,7 @@ pub fn log_entities(rec: &RecordingStream, layout: &Layout) -> RecordingStreamRe
             *next += s.names.len();
             let mut lines = SeriesLines::new().with_names(s.names.iter().map(String::as_str)).with_colors(colors);
             if s.flag || s.on_change {
-                lines = lines.with_interpolation_mode(rerun::components::InterpolationMode::StepAfter);
+                lines = lines.with_interpolation_mode(re_sdk_types::components::InterpolationMode::StepAfter);
             }
             rec.log_static(s.path.as_str(), &lines)?;
             rec.log_static(s.path.as_str(), &describe(&s.meta))?;

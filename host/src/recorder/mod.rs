@@ -7,7 +7,8 @@
 //! the queue is full a real-time run drops the sample and counts it (`/run/recorder/dropped`);
 //! a simulated run waits, so its recording has every tick (see [`settings::WhenFull`]).
 //!
-//! Entity paths: [`paths`]. Timelines: [`worker`]. Default layout: [`blueprint`].
+//! Entity paths: [`paths`]. Timelines: [`worker`]. Default layout: [`blueprint`]. The file,
+//! in segments that each end in a footer, so memory stays bounded: [`segments`].
 
 pub mod blueprint;
 pub mod columns;
@@ -16,6 +17,7 @@ pub mod metadata;
 pub mod paths;
 pub mod plot;
 pub mod sample;
+pub mod segments;
 pub mod settings;
 pub mod worker;
 
@@ -24,19 +26,29 @@ use crate::handoff;
 use crate::observe::{Observer, RunInfo, TickEvent};
 use crate::pool::{Pool, VarId};
 use anyhow::Context;
-use rerun::sink::{FileSink, GrpcSink, LogSink};
-use rerun::{RecordingStream, RecordingStreamBuilder};
+use re_sdk::log::ChunkBatcherConfig;
+use re_sdk::sink::{GrpcSink, LogSink};
+use re_sdk::{RecordingStream, RecordingStreamBuilder};
 use sample::Sample;
+use segments::{SegmentedFileSink, Segments};
 use settings::RerunSettings;
 use std::thread::JoinHandle;
 
 pub use settings::WhenFull;
+
+/// Bytes of logged data the Rerun SDK lets wait between the recorder thread and the sinks
+/// before `send_columns` blocks (the SDK's default is 100 MiB). A recorder that gets ahead of
+/// the file writer waits here instead of growing the heap: a few of its batches (a 1024-row
+/// batch of a 1 kHz loop of 50 signals is about 2 MiB).
+pub const MAX_BYTES_IN_FLIGHT: u64 = 16 * 1024 * 1024;
 
 /// The Rerun recorder, an [`Observer`]: [`RerunRecorder::open`] it, add it to the engine.
 pub struct RerunRecorder {
     settings: RerunSettings,
     /// Until the run starts; then the recorder thread owns it.
     stream: Option<RecordingStream>,
+    /// The file's segments, when saving.
+    segments: Option<Segments>,
     running: Option<Running>,
 }
 
@@ -52,13 +64,16 @@ impl RerunRecorder {
     /// a bad path or a missing viewer is an error before anything runs.
     pub fn open(settings: &RerunSettings, system_name: &str) -> anyhow::Result<RerunRecorder> {
         let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
+        let mut segments = None;
         if let Some(path) = &settings.save {
-            let sink = FileSink::new(path).with_context(|| format!("cannot write the recording {}", path.display()))?;
+            let (sink, handle) = SegmentedFileSink::create(path, settings.segment_chunks)
+                .with_context(|| format!("cannot write the recording {}", path.display()))?;
             sinks.push(Box::new(sink));
+            segments = Some(handle);
         }
         if settings.spawn {
             // A viewer of its own (on a free port if 9876 is taken), not whatever listens there.
-            let spawned = rerun::spawn(&rerun::SpawnOptions { new: true, ..Default::default() })
+            let spawned = re_sdk::spawn(&re_sdk::SpawnOptions { new: true, ..Default::default() })
                 .context("cannot start the Rerun viewer (is `rerun` on PATH? pip install rerun-sdk==0.36.3)")?;
             sinks.push(grpc_sink(&format!("rerun+http://127.0.0.1:{}/proxy", spawned.port))?);
         }
@@ -69,11 +84,13 @@ impl RerunRecorder {
             !sinks.is_empty(),
             "no Rerun sink: give a file to save, spawn = true, or a viewer to connect to"
         );
+        let batching = ChunkBatcherConfig { max_bytes_in_flight: MAX_BYTES_IN_FLIGHT, ..ChunkBatcherConfig::DEFAULT };
         let stream = RecordingStreamBuilder::new("multicon")
             .recording_name(system_name)
+            .batcher_config(batching)
             .set_sinks(sinks)
             .context("cannot create the Rerun recording")?;
-        Ok(RerunRecorder { settings: settings.clone(), stream: Some(stream), running: None })
+        Ok(RerunRecorder { settings: settings.clone(), stream: Some(stream), segments, running: None })
     }
 
     /// Samples dropped so far because the queue was full.
@@ -93,7 +110,7 @@ impl RerunRecorder {
 }
 
 fn grpc_sink(url: &str) -> anyhow::Result<Box<dyn LogSink>> {
-    use rerun::external::re_uri::RedapUri;
+    use re_sdk::external::re_uri::RedapUri;
     match url.parse::<RedapUri>() {
         Ok(RedapUri::Proxy(uri)) => Ok(Box::new(GrpcSink::new(uri))),
         Ok(_) => anyhow::bail!("{url} is not a viewer's proxy URL (rerun+http://HOST:PORT/proxy)"),
@@ -107,19 +124,15 @@ impl Observer for RerunRecorder {
             return;
         };
         let layout = paths::Layout::new(info, pool);
-        let result = metadata::log_run(&rec, info)
-            .and_then(|()| metadata::log_entities(&rec, &layout))
-            .and_then(|()| blueprint::send(&rec, &layout.loops));
-        if let Err(e) = result {
-            tracing::error!("rerun: cannot log the run's description: {e}");
-        }
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         let when_full = self.settings.when_full_for(info.simulated);
         let buffers = (0..self.settings.queue.max(1)).map(|_| Sample::with_capacity(values, tasks)).collect();
         let (producer, consumer) = handoff::channel(buffers, when_full);
         let copied = layout.loops.iter().map(|l| l.copied.clone()).collect();
-        let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.simulated);
+        // The run's description (config, entities, blueprint) is logged by the recorder thread
+        // too: building it takes tens of ms in a debug build, which the first tick must not wait.
+        let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.clone(), self.segments.clone());
         let thread = std::thread::Builder::new()
             .name("rerun-recorder".into())
             .spawn(move || worker.run(consumer))
@@ -132,24 +145,17 @@ impl Observer for RerunRecorder {
             return;
         };
         let copied = &running.copied[event.loop_index];
-        running.producer.push(|s| {
-            s.loop_index = event.loop_index;
-            s.time = event.time;
-            s.tick = event.tick;
-            s.wall_ns = event.wall_ns;
-            s.exec_ns = event.exec_ns;
-            s.lateness_ns = event.lateness_ns;
-            s.task_exec_ns.clear();
-            s.task_exec_ns.extend_from_slice(event.task_exec_ns);
-            s.values.clear();
-            for &var in copied {
-                s.values.extend_from_slice(pool.data(var));
-            }
-        });
+        running.producer.push(|s| s.fill(event, pool, copied));
     }
 
     fn on_finish(&mut self, _report: &RunReport) {
         self.stop();
+    }
+
+    /// Each task's step time is logged (`/<loop>/timing/step/<instance>`), on ticks
+    /// `task_timing` apart.
+    fn task_timing(&self) -> Option<std::time::Duration> {
+        Some(self.settings.task_timing)
     }
 }
 

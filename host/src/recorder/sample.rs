@@ -1,5 +1,8 @@
 //! What the control thread hands the recorder thread after each tick of a loop.
 
+use crate::observe::TickEvent;
+use crate::pool::{Pool, VarId};
+
 /// One tick of one loop, as the recorder logs it.
 #[derive(Debug, Clone)]
 pub struct Sample {
@@ -27,6 +30,24 @@ impl Sample {
             lateness_ns: 0,
             task_exec_ns: Vec::with_capacity(tasks),
             values: Vec::with_capacity(values),
+        }
+    }
+
+    /// Copy one tick: its times, its tasks' step times, and the values of `copied` (the loop's
+    /// variables, in the order of its layout). This is all a recorder costs the control thread,
+    /// besides handing the buffer over; it does not allocate (the buffer has the capacity).
+    pub fn fill(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId]) {
+        self.loop_index = event.loop_index;
+        self.time = event.time;
+        self.tick = event.tick;
+        self.wall_ns = event.wall_ns;
+        self.exec_ns = event.exec_ns;
+        self.lateness_ns = event.lateness_ns;
+        self.task_exec_ns.clear();
+        self.task_exec_ns.extend_from_slice(event.task_exec_ns);
+        self.values.clear();
+        for &var in copied {
+            self.values.extend_from_slice(pool.data(var));
         }
     }
 }

@@ -4,10 +4,20 @@
 use crate::config::RerunSection;
 use crate::diag::Reporter;
 use std::path::PathBuf;
+use std::time::Duration;
 
 /// What the recorder does when its queue is full: drop the tick's sample and count it (the
 /// control path never waits), or wait for the recorder thread (every tick is recorded).
 pub use crate::handoff::WhenFull;
+
+/// Chunks per segment by default: about 10 MB of footer index at most; on the default job (17
+/// entities a batch) a segment holds about 250 000 ticks.
+pub const DEFAULT_SEGMENT_CHUNKS: usize = 4096;
+
+/// Tasks are timed on ticks at least this far apart by default: every tick of a loop of 100 ms
+/// or slower, every 100th of a 1 kHz one (a clock read per task, 100-350 ns each on a virtual
+/// machine, would otherwise cost a loop of many small steps more than recording its values).
+pub const DEFAULT_TASK_TIMING: Duration = Duration::from_millis(100);
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct RerunSettings {
@@ -25,6 +35,12 @@ pub struct RerunSettings {
     pub queue: usize,
     /// `None`: wait on simulated time, drop in real time.
     pub when_full: Option<WhenFull>,
+    /// Chunks (one entity's rows of one batch) per segment of the saved file: the footer
+    /// index of the open segment, held in memory, is about 2.5 KB per chunk.
+    pub segment_chunks: usize,
+    /// Each task's step time is measured and logged on ticks at least this far apart in run
+    /// time (every tick of a loop this slow or slower); the whole tick's time on every tick.
+    pub task_timing: Duration,
 }
 
 impl Default for RerunSettings {
@@ -38,6 +54,8 @@ impl Default for RerunSettings {
             bode_decades: 3.0,
             queue: 4096,
             when_full: None,
+            segment_chunks: DEFAULT_SEGMENT_CHUNKS,
+            task_timing: DEFAULT_TASK_TIMING,
         }
     }
 }
@@ -86,6 +104,18 @@ pub fn from_config(section: &RerunSection, r: &mut Reporter) -> RerunSettings {
             n => r.error(queue.span(), format!("rerun.queue must be 1 to 1000000 ticks, got {n}")),
         }
     }
+    if let Some(chunks) = &section.segment_chunks {
+        match *chunks.get_ref() {
+            n @ 1..=1_000_000 => s.segment_chunks = n as usize,
+            n => r.error(chunks.span(), format!("rerun.segment_chunks must be 1 to 1000000 chunks, got {n}")),
+        }
+    }
+    if let Some(every) = &section.task_timing {
+        match crate::duration::parse_duration(every.get_ref()) {
+            Ok(d) => s.task_timing = d,
+            Err(e) => r.error(every.span(), format!("rerun.task_timing: {e}")),
+        }
+    }
     if let Some(policy) = &section.when_full {
         match policy.get_ref().as_str() {
             "drop" => s.when_full = Some(WhenFull::Drop),
@@ -127,12 +157,14 @@ mod tests {
     #[test]
     fn sinks_and_knobs_are_read() {
         let s = settings(
-            "[rerun]\nsave = \"a.rrd\"\nspawn = true\ntf_rate = 2.5\nbode_points = 50\nqueue = 8\nwhen_full = \"drop\"\n",
+            "[rerun]\nsave = \"a.rrd\"\nspawn = true\ntf_rate = 2.5\nbode_points = 50\nqueue = 8\nwhen_full = \"drop\"\n\
+             segment_chunks = 100\ntask_timing = \"1s\"\n",
         )
         .unwrap();
         assert_eq!(s.save, Some(PathBuf::from("a.rrd")));
         assert!(s.spawn && s.is_enabled());
-        assert_eq!((s.tf_rate, s.bode_points, s.queue), (2.5, 50, 8));
+        assert_eq!((s.tf_rate, s.bode_points, s.queue, s.segment_chunks), (2.5, 50, 8, 100));
+        assert_eq!(s.task_timing, Duration::from_secs(1));
         assert_eq!(s.when_full_for(true), WhenFull::Drop);
         assert_eq!(RerunSettings::default().when_full_for(true), WhenFull::Wait);
         assert_eq!(RerunSettings::default().when_full_for(false), WhenFull::Drop);

@@ -9,23 +9,31 @@
 //! watching a live run is at most that far behind. Transfer functions and the drop count are
 //! rare and logged as they come.
 
+use super::blueprint;
 use super::columns::{RowTime, ScalarColumn};
 use super::frequency::{TfAnalysis, analyse};
-use super::metadata::numbers;
+use super::metadata::{self, numbers};
 use super::paths::{self, Layout, LoopLayout, TfSeries};
 use super::plot::{self, Drawing};
 use super::sample::Sample;
+use super::segments::Segments;
 use super::settings::RerunSettings;
 use crate::handoff::Consumer;
-use rerun::components::Radius;
-use rerun::{AnyValues, Color, LineStrips2D, Points2D, RecordingStream, RecordingStreamResult, Scalars};
-use std::sync::mpsc::RecvTimeoutError;
+use crate::observe::RunInfo;
+use re_sdk::{RecordingStream, RecordingStreamResult};
+use re_sdk_types::AnyValues;
+use re_sdk_types::archetypes::{LineStrips2D, Points2D, Scalars};
+use re_sdk_types::components::{Color, Radius};
+use std::sync::mpsc::TryRecvError;
 use std::time::{Duration, Instant};
 
 /// Rows a column gathers before it is sent.
 pub const FLUSH_ROWS: usize = 1024;
 /// Longest a gathered row waits before it is sent.
 pub const FLUSH_AFTER: Duration = Duration::from_millis(100);
+/// How long the thread sleeps when the queue is empty. The queue must hold this long's ticks
+/// of the fastest loop (4096 by default: 1 kHz for 4 s).
+pub const POLL: Duration = Duration::from_millis(2);
 
 /// A transfer function's last logged value and when it was logged.
 #[derive(Default)]
@@ -66,6 +74,8 @@ pub struct Worker {
     sent_at: Instant,
     settings: RerunSettings,
     simulated: bool,
+    /// The run, described in the recording before its first tick.
+    info: RunInfo,
     tf_state: Vec<Vec<TfState>>,
     /// Per loop, per series logged on change: the value last logged.
     held: Vec<Vec<Option<Vec<f64>>>>,
@@ -73,10 +83,18 @@ pub struct Worker {
     last: Vec<Option<(RowTime, Vec<f64>)>>,
     dropped_logged: u64,
     errors: u64,
+    /// The file's segments, finished when the run ends.
+    segments: Option<Segments>,
 }
 
 impl Worker {
-    pub fn new(rec: RecordingStream, layout: Layout, settings: RerunSettings, simulated: bool) -> Worker {
+    pub fn new(
+        rec: RecordingStream,
+        layout: Layout,
+        settings: RerunSettings,
+        info: RunInfo,
+        segments: Option<Segments>,
+    ) -> Worker {
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         let tf_state =
@@ -91,28 +109,43 @@ impl Worker {
             unsent: 0,
             sent_at: Instant::now(),
             settings,
-            simulated,
+            simulated: info.simulated,
+            info,
             tf_state,
             held,
             last,
             dropped_logged: 0,
             errors: 0,
+            segments,
         }
     }
 
     /// Log samples until the control path hangs up, then the final transfer functions and the
     /// drop count, and flush.
+    ///
+    /// The queue is polled, not waited on: a thread blocked in `recv` must be woken by every
+    /// send, a system call on the control thread for each tick (1-2 µs, most of what recording
+    /// used to cost a tick). Polled, a send is a few atomic operations; the samples that came
+    /// during a [`POLL`] are logged together.
     pub fn run(mut self, consumer: Consumer<Sample>) {
+        // The run's description is the preamble every segment of the file begins with: it
+        // reaches the file before anything else is logged.
+        let described = metadata::log_run(&self.rec, &self.info)
+            .and_then(|()| metadata::log_entities(&self.rec, &self.layout))
+            .and_then(|()| blueprint::send(&self.rec, &self.layout.loops));
+        if let Err(e) = described {
+            tracing::error!("rerun: cannot log the run's description: {e}");
+        }
+        if let Err(e) = self.rec.flush_blocking() {
+            tracing::error!("rerun: cannot write the run's description: {e}");
+        }
+        if let Some(segments) = &self.segments {
+            segments.end_preamble();
+        }
         self.set_time(0.0, 0, None);
         self.note(self.rec.log(paths::DROPPED, &Scalars::single(0.0)));
         loop {
-            // With rows waiting, wake up in time to send them even if no sample comes.
-            let next = if self.unsent > 0 {
-                consumer.filled.recv_timeout(FLUSH_AFTER.saturating_sub(self.sent_at.elapsed()))
-            } else {
-                consumer.filled.recv().map_err(|_| RecvTimeoutError::Disconnected)
-            };
-            match next {
+            match consumer.filled.try_recv() {
                 Ok(sample) => {
                     self.log_sample(&sample, consumer.dropped());
                     consumer.recycle(sample);
@@ -120,8 +153,13 @@ impl Worker {
                         self.send_columns();
                     }
                 }
-                Err(RecvTimeoutError::Timeout) => self.send_columns(),
-                Err(RecvTimeoutError::Disconnected) => break,
+                Err(TryRecvError::Empty) => {
+                    if self.unsent > 0 && self.sent_at.elapsed() >= FLUSH_AFTER {
+                        self.send_columns();
+                    }
+                    std::thread::sleep(POLL);
+                }
+                Err(TryRecvError::Disconnected) => break,
             }
         }
         self.finish(consumer.dropped());
@@ -165,6 +203,7 @@ impl Worker {
         }
         columns.exec.push(at, &[s.exec_ns as f64 / 1e3]);
         columns.jitter.push(at, &[s.lateness_ns as f64 / 1e3]);
+        // Empty on the ticks that did not time their tasks (RerunSettings::task_timing).
         for (column, ns) in columns.steps.iter_mut().zip(&s.task_exec_ns) {
             column.push(at, &[*ns as f64 / 1e3]);
         }
@@ -234,6 +273,18 @@ impl Worker {
         }
         if let Err(e) = self.rec.flush_blocking() {
             tracing::error!("rerun: flushing the recording failed: {e}");
+        }
+        match self.segments.as_ref().map(Segments::finish) {
+            Some(Ok(files)) if files.len() > 1 => tracing::info!(
+                "rerun: the recording is {} segments, {} to {}: open them together (rerun {} {})",
+                files.len(),
+                files[0].display(),
+                files[files.len() - 1].display(),
+                files[0].display(),
+                super::segments::later_segments(&files[0]).display()
+            ),
+            Some(Err(e)) => tracing::error!("rerun: finishing the recording failed: {e}"),
+            _ => {}
         }
         if self.errors > 0 {
             tracing::error!("rerun: {} log call(s) failed", self.errors);

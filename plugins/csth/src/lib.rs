@@ -115,6 +115,7 @@ impl Act for Csth {
                 .default(&[50.0])
                 .describe("inlet water flow held over the last period (the disturbance)"),
             PortSpec::input("thermocouple", Shape::scalar())
+                .unit("#")
                 .default(&[1.0])
                 .describe("which thermocouple along the exit pipe is read: 1, 2 or 3"),
             PortSpec::output("temperature", Shape::scalar())

@@ -55,9 +55,11 @@ impl Act for FeedforwardAct {
             PortSpec::input("u_fb", Shape::scalar()).describe("feedback controller output"),
             PortSpec::input("v", Shape::scalar()).describe("measured disturbance"),
             PortSpec::output("u", Shape::scalar())
+                .unit("=u_fb")
                 .describe("u_fb + kff (v - v_nominal) + switching bias; not written in manual"),
             PortSpec::parameter("kff", Shape::scalar()).default(&[0.0]).describe("feedforward gain (u per unit of v)"),
             PortSpec::parameter("v_nominal", Shape::scalar())
+                .unit("=v")
                 .default(&[0.0])
                 .describe("nominal disturbance V̄ (units of v)"),
             PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),

@@ -52,7 +52,7 @@ impl Act for FilterAct {
         description: "Rational filter z^-d N(z^-1)/D(z^-1) applied elementwise to a vector of n signals",
         ports: &[
             PortSpec::input("u", Shape::vector(0)).describe("n signals to filter"),
-            PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
+            PortSpec::output("y", Shape::vector(0)).unit("=u").describe("the n filtered signals, element by element"),
             PortSpec::output("model", Shape::transfer_function(0, 0))
                 .describe("the filter z^-d N/D (delay folded into the numerator)"),
             PortSpec::z_numerator(),

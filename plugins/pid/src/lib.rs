@@ -146,9 +146,10 @@ impl Act for Pid {
         version: env!("CARGO_PKG_VERSION"),
         description: "Velocity-form PID (setpoint on PID/PI/I), limits with anti-windup, bumpless auto/manual",
         ports: &[
-            PortSpec::input("sp", Shape::scalar()).describe("setpoint, in the units of y"),
+            PortSpec::input("sp", Shape::scalar()).unit("=y").describe("setpoint, in the units of y"),
             PortSpec::input("y", Shape::scalar()).describe("measurement (controlled variable)"),
             PortSpec::input("u_track", Shape::scalar())
+                .unit("=u")
                 .default(&[0.0])
                 .describe("with track on: the value applied over the last period, in u's units (external reset)"),
             PortSpec::output("u", Shape::scalar())
@@ -156,6 +157,7 @@ impl Act for Pid {
             PortSpec::output("model", Shape::transfer_function(3, 3))
                 .describe("C(z^-1) from e = sp - y to u, setpoint-on-PID form (the feedback path of every structure)"),
             PortSpec::output("sp_work", Shape::scalar())
+                .unit("=y")
                 .describe("working setpoint: sp, or with sp_track y in manual and the tracked value after it"),
             PortSpec::parameter("kc", Shape::scalar())
                 .default(&[1.0])
@@ -172,9 +174,11 @@ impl Act for Pid {
                 .default(&[0.0])
                 .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
             PortSpec::parameter("u_min", Shape::scalar())
+                .unit("=u")
                 .default(&[f64::NEG_INFINITY])
                 .describe("low output limit (thesis cntl)"),
             PortSpec::parameter("u_max", Shape::scalar())
+                .unit("=u")
                 .default(&[f64::INFINITY])
                 .describe("high output limit (thesis cnth)"),
             PortSpec::parameter("deriv_tau", Shape::scalar())

@@ -30,16 +30,22 @@ impl Act for Signal {
         description: "Setpoint schedule (steps at given times) + ramp + PRBS",
         ports: &[
             PortSpec::output("y", Shape::scalar()).describe("the signal"),
-            PortSpec::parameter("initial", Shape::scalar()).default(&[0.0]).describe("level before the first step"),
+            PortSpec::parameter("initial", Shape::scalar())
+                .unit("=y")
+                .default(&[0.0])
+                .describe("level before the first step"),
             PortSpec::parameter("step_times", Shape::vector(0)).unit("s").describe("times of the steps, increasing"),
-            PortSpec::parameter("step_values", Shape::vector(0)).describe("level from each step time on"),
+            PortSpec::parameter("step_values", Shape::vector(0)).unit("=y").describe("level from each step time on"),
             PortSpec::parameter("ramp_rate", Shape::scalar()).unit("1/s").default(&[0.0]).describe("ramp slope"),
             PortSpec::parameter("ramp_start", Shape::scalar()).unit("s").default(&[0.0]).describe("ramp start time"),
             PortSpec::parameter("ramp_stop", Shape::scalar())
                 .unit("s")
                 .default(&[f64::INFINITY])
                 .describe("ramp stop time (the ramp then holds)"),
-            PortSpec::parameter("prbs_amplitude", Shape::scalar()).default(&[0.0]).describe("PRBS amplitude (0: off)"),
+            PortSpec::parameter("prbs_amplitude", Shape::scalar())
+                .unit("=y")
+                .default(&[0.0])
+                .describe("PRBS amplitude (0: off)"),
             PortSpec::parameter("prbs_order", Shape::scalar())
                 .default(&[7.0])
                 .fixed()

@@ -66,8 +66,10 @@ impl Act for Smith {
                 .describe("process input (controller output) as the plant receives it"),
             PortSpec::input("y", Shape::scalar()).describe("measured process output"),
             PortSpec::output("y_pred", Shape::scalar())
+                .unit("=y")
                 .describe("prediction B/A u + G_f residual: the controller's feedback (y when disabled)"),
             PortSpec::output("residual", Shape::scalar())
+                .unit("Δ=y")
                 .describe("y - B/A z^-d u: measurement minus model with delay"),
             PortSpec::output("gf", Shape::transfer_function(1, 2))
                 .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),

@@ -17,16 +17,16 @@ impl Act for Sum {
         version: env!("CARGO_PKG_VERSION"),
         description: "Weighted sum with limits: y = clamp(ka a + kb b + kc c + bias, lo, hi)",
         ports: &[
-            PortSpec::input("a", Shape::scalar()),
-            PortSpec::input("b", Shape::scalar()),
-            PortSpec::input("c", Shape::scalar()),
+            PortSpec::input("a", Shape::scalar()).unit("=y"),
+            PortSpec::input("b", Shape::scalar()).unit("=y"),
+            PortSpec::input("c", Shape::scalar()).unit("=y"),
             PortSpec::output("y", Shape::scalar()),
             PortSpec::parameter("ka", Shape::scalar()).default(&[1.0]).describe("weight of a"),
             PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
             PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
-            PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
-            PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).describe("lower limit"),
-            PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).describe("upper limit"),
+            PortSpec::parameter("bias", Shape::scalar()).unit("=y").default(&[0.0]).describe("added after the weights"),
+            PortSpec::parameter("lo", Shape::scalar()).unit("=y").default(&[f64::NEG_INFINITY]).describe("lower limit"),
+            PortSpec::parameter("hi", Shape::scalar()).unit("=y").default(&[f64::INFINITY]).describe("upper limit"),
         ],
     };
 

@@ -4,11 +4,12 @@
 //!
 //! Needs `pip install rerun-sdk==0.36.3 control`; without it these tests fail and say so.
 
+use multicon::recorder::segments::segment_path;
 use multicon::wiring::ClockKind;
 use multicon_tests::{Csv, build_c_plugin, multicon_bin, rerun_cli, rrd_tool, run_recorded};
 use serde_json::Value;
-use std::path::Path;
-use std::time::Duration;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 const PERIOD: f64 = 0.5;
 const TICKS: usize = 40;
@@ -100,6 +101,57 @@ fn column(d: &Value, path: &str, component: &str) -> Vec<Vec<f64>> {
 /// The drop count at the end of the run (it only grows).
 fn dropped(d: &Value) -> usize {
     column(d, "/run/recorder/dropped", "Scalars:scalars").iter().map(|v| v[0] as usize).max().expect("a drop count")
+}
+
+/// Every segment of one recording read together (rrd.py segments): per segment what it holds,
+/// and every entity's rows over all of them, as `dump` gives them.
+fn segments(files: &[PathBuf]) -> Value {
+    let mut args = vec!["segments"];
+    args.extend(files.iter().map(|f| f.to_str().unwrap()));
+    serde_json::from_str(&rrd_tool(&args)).expect("rrd.py segments gives JSON")
+}
+
+/// The segment files of the recording begun at `first`, in order.
+fn segment_files(first: &Path) -> Vec<PathBuf> {
+    (0..).map(|i| segment_path(first, i)).take_while(|p| p.exists()).collect()
+}
+
+/// Every segment is one recording; the first `whole` of them begin with its preamble: the
+/// blueprint and the entities' descriptions.
+fn assert_one_recording_with_its_preamble(d: &Value, whole: usize) {
+    let ids: std::collections::BTreeSet<String> = d["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["recording_ids"].as_array().unwrap().iter().map(|id| id.as_str().unwrap().to_string()))
+        .collect();
+    assert_eq!(ids.len(), 1, "one recording id over the segments: {ids:?}");
+    for s in d["segments"].as_array().unwrap().iter().take(whole) {
+        assert_eq!(s["blueprints"], 1, "{}: its own blueprint", s["path"]);
+        assert_eq!(s["static"]["/main/plant/y"]["variable"][0], "y", "{}: the entities' descriptions", s["path"]);
+        assert!(s["static"]["/run/config"]["TextDocument:text"][0].is_string(), "{}: the config", s["path"]);
+    }
+}
+
+/// Every view of a recording's blueprint: name -> (class, origin, contents, whether its time
+/// axis spans the whole run).
+fn views(d: &Value) -> std::collections::BTreeMap<String, (String, String, Value, bool)> {
+    let bp = d["blueprint"].as_object().expect("a blueprint store in the recording");
+    let mut views = std::collections::BTreeMap::new();
+    for (path, e) in bp.iter().filter(|(p, _)| p.starts_with("/view/") && p.matches('/').count() == 2) {
+        let row = &e["rows"][0];
+        let contents = &bp[&format!("{path}/ViewContents")]["rows"][0]["ViewContents:query"];
+        views.insert(
+            row["ViewBlueprint:display_name"][0].as_str().unwrap().to_string(),
+            (
+                row["ViewBlueprint:class_identifier"][0].as_str().unwrap().to_string(),
+                row["ViewBlueprint:space_origin"][0].as_str().unwrap().to_string(),
+                contents.clone(),
+                bp.contains_key(&format!("{path}/TimeAxis")),
+            ),
+        );
+    }
+    views
 }
 
 fn verify(rrd: &Path) {
@@ -379,22 +431,7 @@ fn the_blueprint_lays_out_signals_parameters_bode_and_pole_zero_panels() {
     let dir = tempfile::tempdir().unwrap();
     run_recorded(&closed_loop(dir.path()), dir.path(), ClockKind::Simulated, Duration::from_secs(5));
     let d = dump(&dir.path().join("run.rrd"));
-    let bp = d["blueprint"].as_object().expect("a blueprint store in the recording");
-    // view name -> (class, origin, contents, has a whole-run time axis)
-    let mut views = std::collections::BTreeMap::new();
-    for (path, e) in bp.iter().filter(|(p, _)| p.starts_with("/view/") && p.matches('/').count() == 2) {
-        let row = &e["rows"][0];
-        let contents = &bp[&format!("{path}/ViewContents")]["rows"][0]["ViewContents:query"];
-        views.insert(
-            row["ViewBlueprint:display_name"][0].as_str().unwrap().to_string(),
-            (
-                row["ViewBlueprint:class_identifier"][0].as_str().unwrap().to_string(),
-                row["ViewBlueprint:space_origin"][0].as_str().unwrap().to_string(),
-                contents.clone(),
-                bp.contains_key(&format!("{path}/TimeAxis")),
-            ),
-        );
-    }
+    let views = views(&d);
     let view = |name: &str| views.get(name).unwrap_or_else(|| panic!("no view '{name}' in {:?}", views.keys()));
     let (class, _, contents, whole_run) = view("main: signals");
     assert_eq!(class, "TimeSeries");
@@ -537,6 +574,15 @@ fn spawn_starts_the_rerun_on_path_and_streams_to_it() {
     assert_eq!(rows(&dump(&received), "/main/plant/y").len(), 10);
 }
 
+/// Run the shipped Fig. 2.8 config for `until`, recorded in `dir`; the recording.
+fn record_fig2_8(dir: &Path, until: Duration) -> PathBuf {
+    let shipped = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/fig2_8.toml")).unwrap();
+    let rrd = dir.join("fig2_8.rrd");
+    let config = format!("{shipped}\n[rerun]\nsave = \"{}\"\n", rrd.display());
+    run_recorded(&config, dir, ClockKind::Simulated, until);
+    rrd
+}
+
 /// The shipped Fig. 2.8 run, recorded: the Smith predictor's residual filter G_f reaches the
 /// viewer as a transfer function, once at the start (kf = 0: G_f = 1) and once when the schedule
 /// turns it to kf = 0.95 at 3600 s, with the Bode plot and pole of (1 - kf)/(1 - kf z^-1)
@@ -544,10 +590,7 @@ fn spawn_starts_the_rerun_on_path_and_streams_to_it() {
 #[test]
 fn the_smith_predictors_residual_filter_reaches_the_viewer_when_the_schedule_changes_it() {
     let dir = tempfile::tempdir().unwrap();
-    let shipped = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/fig2_8.toml")).unwrap();
-    let rrd = dir.path().join("fig2_8.rrd");
-    let config = format!("{shipped}\n[rerun]\nsave = \"{}\"\n", rrd.display());
-    run_recorded(&config, dir.path(), ClockKind::Simulated, Duration::from_secs(4000));
+    let rrd = record_fig2_8(dir.path(), Duration::from_secs(4000));
     verify(&rrd);
     let d = dump(&rrd);
 
@@ -569,4 +612,114 @@ fn the_smith_predictors_residual_filter_reaches_the_viewer_when_the_schedule_cha
     for what in ["magnitude", "phase"] {
         assert!(worst[what].as_f64().unwrap() < 1e-9, "{what} differs from python-control by {}", worst[what]);
     }
+}
+
+/// A recording is cut into segments after `segment_chunks` chunks, so the footer index held in
+/// memory stays bounded: each segment ends in its footer (`rerun rrd verify` checks it),
+/// begins with the recording's preamble, and together they hold every tick once, equal to the
+/// historian's.
+#[test]
+fn a_long_recording_is_cut_into_segments_that_each_verify_and_together_hold_every_tick() {
+    const LONG: usize = 3000;
+    let dir = tempfile::tempdir().unwrap();
+    let config = format!("{}segment_chunks = 8\n", closed_loop(dir.path()));
+    run_recorded(&config, dir.path(), ClockKind::Simulated, Duration::from_secs_f64(PERIOD * LONG as f64));
+    let files = segment_files(&dir.path().join("run.rrd"));
+    assert!(files.len() >= 3, "a run of {LONG} ticks in segments of 8 chunks: {files:?}");
+    for file in &files {
+        verify(file);
+    }
+    let d = segments(&files);
+    assert_one_recording_with_its_preamble(&d, files.len());
+    let csv = Csv::read(&dir.path().join("run.csv"));
+    let logged: Vec<f64> = column(&d, "/main/plant/y", "Scalars:scalars").into_iter().map(|v| v[0]).collect();
+    assert_eq!(logged, csv.column("y"), "every tick once, over the segments");
+    assert_eq!(logged.len(), LONG);
+    let ticks: Vec<u64> = rows(&d, "/main/plant/y").iter().map(|r| r["tick"].as_u64().unwrap()).collect();
+    assert_eq!(ticks, (0..LONG as u64).collect::<Vec<_>>());
+}
+
+/// A run killed with SIGKILL cannot write a footer. Its finished segments are whole (they
+/// verify); the last has every message written before the kill but no footer: `rerun rrd
+/// verify` says so, and verifies it with `--check-footers=false`; read together, the segments
+/// give each tick from the first on once, as the historian wrote it.
+///
+/// Not how fast: the run is killed after its third segment has begun, wherever it then is.
+#[test]
+fn a_killed_run_keeps_its_finished_segments_whole_and_its_last_one_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("long.toml");
+    std::fs::write(&config, format!("{}segment_chunks = 8\n", closed_loop(dir.path()))).unwrap();
+    let rrd = dir.path().join("run.rrd");
+    // Simulated time, far longer than this test waits for it.
+    let mut child = std::process::Command::new(multicon_bin())
+        .args(["run", config.to_str().unwrap(), "--sim", "--until", "200000s", "-q"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !segment_path(&rrd, 2).exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
+        assert!(started.elapsed() < Duration::from_secs(600), "no third segment after 10 minutes");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Into the third segment, past its preamble.
+    std::thread::sleep(Duration::from_millis(100));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+
+    let files = segment_files(&rrd);
+    let (last, finished) = files.split_last().unwrap();
+    for file in finished {
+        verify(file);
+    }
+    let out = rerun_cli(&["rrd", "verify", last.to_str().unwrap()]);
+    assert!(!out.status.success(), "the last segment has no footer");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("Missing RRD footer"), "{out:?}");
+    let out = rerun_cli(&["rrd", "verify", "--check-footers=false", last.to_str().unwrap()]);
+    assert!(out.status.success(), "its messages verify: {}", String::from_utf8_lossy(&out.stderr));
+
+    let d = segments(&files);
+    assert_one_recording_with_its_preamble(&d, finished.len());
+    let ticks: Vec<u64> = rows(&d, "/main/plant/y").iter().map(|r| r["tick"].as_u64().unwrap()).collect();
+    assert!(!ticks.is_empty(), "rows written before the kill");
+    assert_eq!(ticks, (0..ticks.len() as u64).collect::<Vec<_>>(), "each tick from the first on, once");
+    let logged: Vec<f64> = column(&d, "/main/plant/y", "Scalars:scalars").into_iter().map(|v| v[0]).collect();
+    let csv = Csv::read(&dir.path().join("run.csv")).column("y");
+    assert!(csv.len() >= logged.len(), "the historian flushes every row; the recorder every 100 ms");
+    assert_eq!(logged, csv[..logged.len()], "as the historian wrote them");
+}
+
+/// Fig. 2.8's loop opens on a panel per unit, the units the wiring implies: the setpoint, the
+/// temperature and the Smith predictor's prediction (degC: the plant's output, and what the
+/// PID and the predictor declare the same unit as it); the thermocouple number; the inlet
+/// flow; the valve, the PID's output and the bias sum (%: what the plant's valve input reads);
+/// the residual (a difference of temperatures).
+#[test]
+fn fig2_8_opens_on_a_panel_per_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dump(&record_fig2_8(dir.path(), Duration::from_secs(80)));
+    let views = views(&d);
+    let signals: Vec<(&str, Vec<&str>)> = views
+        .iter()
+        .filter(|(name, _)| name.starts_with("main: signals"))
+        .map(|(name, (class, _, contents, _))| {
+            assert_eq!(class, "TimeSeries");
+            (name.as_str(), contents.as_array().unwrap().iter().map(|q| q.as_str().unwrap()).collect())
+        })
+        .collect();
+    let want = [
+        ("main: signals [#]", vec!["+ /main/thermocouple/y"]),
+        ("main: signals [%]", vec!["+ /main/plant/valve_applied", "+ /main/pi/u", "+ /main/valve_bias/y"]),
+        ("main: signals [cm3/s]", vec!["+ /main/plant/flow"]),
+        (
+            "main: signals [degC]",
+            vec!["+ /main/setpoint/y", "+ /main/plant/temperature", "+ /main/smith/y_pred", "+ /main/pi/sp_work"],
+        ),
+        ("main: signals [ΔdegC]", vec!["+ /main/smith/residual"]),
+    ];
+    assert_eq!(signals, want);
+    assert_eq!(static_text(&d, "/main/smith/residual", "unit"), "ΔdegC");
+    assert_eq!(static_text(&d, "/main/setpoint/y", "unit"), "degC");
+    assert_eq!(static_text(&d, "/main/valve_bias/y", "unit"), "%");
 }
