@@ -9,9 +9,13 @@
 //! lateness, and on a tick every 100 ms the 50 step times), mode and overruns; the 49 constant
 //! transfer-function models and the parameters once.
 //!
+//! (1) to (3) step a thousand ticks at a time, then pause so the recorder thread keeps up, as
+//! it does at 1 kHz: every tick of (3) is copied and handed over, none dropped (a dropped one
+//! would cost less; a drop count is printed after (3) if there was any).
+//!
 //! `cargo bench -p multicon --bench rerun_logging`; ((3) - (1)) / 50 is what logging costs the
 //! control path per value, ((2) - (1)) / 50 what copying it costs; (4) says how many ticks per
-//! second the recorder thread can log. Drop counts are printed after (3).
+//! second the recorder thread can log.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::diag::Source;
@@ -25,6 +29,7 @@ use multicon::recorder::settings::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
 use std::hint::black_box;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 const SIGNALS: usize = 50;
 
@@ -53,7 +58,7 @@ fn engine() -> Engine {
 struct CopyOnly {
     copied: Vec<Vec<VarId>>,
     sample: Sample,
-    timing: std::time::Duration,
+    timing: Duration,
 }
 
 impl Observer for CopyOnly {
@@ -68,7 +73,7 @@ impl Observer for CopyOnly {
         self.sample.fill(event, pool, &self.copied[event.loop_index]);
         black_box(&self.sample);
     }
-    fn task_timing(&self) -> Option<std::time::Duration> {
+    fn task_timing(&self) -> Option<Duration> {
         Some(self.timing)
     }
 }
@@ -85,14 +90,39 @@ fn recorded(dir: &Path, when_full: WhenFull) -> Engine {
     engine
 }
 
+/// Ticks stepped at a time before a pause.
+const CHUNK: u64 = 1000;
+/// Long enough for the recorder thread to log a chunk's samples (it logs tens of thousands a
+/// second), so the queue never overflows and every tick measured is copied and handed over.
+const PAUSE: Duration = Duration::from_millis(60);
+
+/// Time `iters` ticks of `engine` in chunks of [`CHUNK`], pausing between chunks (not timed),
+/// as a 1 kHz loop leaves the recorder thread time between its ticks.
+fn paced(engine: &mut Engine, iters: u64) -> Duration {
+    let mut timed = Duration::ZERO;
+    let mut left = iters;
+    while left > 0 {
+        let n = left.min(CHUNK);
+        let started = Instant::now();
+        for _ in 0..n {
+            black_box(engine.step_next());
+        }
+        timed += started.elapsed();
+        left -= n;
+        std::thread::sleep(PAUSE);
+    }
+    timed
+}
+
 fn ticks(c: &mut Criterion) {
     // The recorder reports its drop count as a warning when it ends.
     tracing_subscriber::fmt().with_writer(std::io::stderr).without_time().init();
     let dir = tempfile::tempdir().unwrap();
     let mut group = c.benchmark_group("1 kHz loop, 50 logged signals: one tick");
+    group.sample_size(20).measurement_time(Duration::from_secs(3));
 
     let mut plain = engine();
-    group.bench_function("no recorder", |b| b.iter(|| black_box(plain.step_next())));
+    group.bench_function("no recorder", |b| b.iter_custom(|iters| paced(&mut plain, iters)));
 
     let mut copying = engine();
     let mut copy = CopyOnly {
@@ -102,19 +132,13 @@ fn ticks(c: &mut Criterion) {
     };
     copy.on_start(copying.info(), &copying.pool);
     copying.add_observer(Box::new(copy));
-    group.bench_function("copy only (the baseline)", |b| b.iter(|| black_box(copying.step_next())));
+    group.bench_function("copy only (the baseline)", |b| b.iter_custom(|iters| paced(&mut copying, iters)));
 
     let mut dropping = recorded(dir.path(), WhenFull::Drop);
-    let mut count = 0u64;
-    group.bench_function("Rerun, drop when full", |b| {
-        b.iter(|| {
-            count += 1;
-            black_box(dropping.step_next())
-        })
-    });
+    group.bench_function("Rerun, drop when full", |b| b.iter_custom(|iters| paced(&mut dropping, iters)));
     drop(group);
-    drop(dropping); // joins the recorder thread; it warns with the drop count
-    eprintln!("(drop when full: {count} ticks stepped)");
+    drop(dropping); // joins the recorder thread; it warns with the drop count, if any
+    eprintln!("(drop when full: a drop count above, if any; none means every tick timed was handed over)");
 
     let mut group = c.benchmark_group("1 kHz loop, 50 logged signals: one tick");
     group.sample_size(10);

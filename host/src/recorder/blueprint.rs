@@ -149,11 +149,13 @@ fn loop_tab(w: &Writer, l: &LoopLayout) -> RecordingStreamResult<Item> {
     };
     let mut left = Vec::new();
     let mut shares = Vec::new();
-    for (unit, paths) in signals_by_unit(l) {
+    // The first unit to appear (usually the setpoint's, which the measurement shares) gets the
+    // most room: the loop's main figure.
+    for (i, (unit, paths)) in signals_by_unit(l).into_iter().enumerate() {
         let name =
             if unit.is_empty() { format!("{}: signals", l.name) } else { format!("{}: signals [{unit}]", l.name) };
         left.push(w.series(name, paths)?);
-        shares.push(2.0);
+        shares.push(if i == 0 { 3.0 } else { 1.5 });
     }
     let parameters = in_panel(Panel::Parameters);
     if !parameters.is_empty() {

@@ -73,7 +73,6 @@ pub struct Worker {
     unsent: usize,
     sent_at: Instant,
     settings: RerunSettings,
-    simulated: bool,
     /// The run, described in the recording before its first tick.
     info: RunInfo,
     tf_state: Vec<Vec<TfState>>,
@@ -109,7 +108,6 @@ impl Worker {
             unsent: 0,
             sent_at: Instant::now(),
             settings,
-            simulated: info.simulated,
             info,
             tf_state,
             held,
@@ -187,7 +185,7 @@ impl Worker {
     }
 
     fn log_sample(&mut self, s: &Sample, dropped: u64) {
-        let wall_ns = (!self.simulated).then_some(s.wall_ns);
+        let wall_ns = (!self.info.simulated).then_some(s.wall_ns);
         let at = RowTime { time: s.time, tick: s.tick, wall_ns };
         let l = &self.layout.loops[s.loop_index];
         let columns = &mut self.columns[s.loop_index];
