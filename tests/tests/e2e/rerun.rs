@@ -723,3 +723,19 @@ fn fig2_8_opens_on_a_panel_per_unit() {
     assert_eq!(static_text(&d, "/main/setpoint/y", "unit"), "degC");
     assert_eq!(static_text(&d, "/main/valve_bias/y", "unit"), "%");
 }
+
+/// Each task's step time costs a clock read per task, so it is taken on ticks `task_timing`
+/// apart: on a 10 ms loop with 50 ms, every fifth tick; the whole tick's time on every tick.
+#[test]
+fn step_times_are_logged_on_ticks_task_timing_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = format!("{}task_timing = \"50ms\"\n", closed_loop(dir.path()))
+        .replace(&format!("period = \"{PERIOD}s\""), "period = \"10ms\"");
+    run_recorded(&config, dir.path(), ClockKind::Simulated, Duration::from_secs(1));
+    let d = dump(&dir.path().join("run.rrd"));
+    let ticks = |path: &str| -> Vec<u64> { rows(&d, path).iter().map(|r| r["tick"].as_u64().unwrap()).collect() };
+    assert_eq!(ticks("/main/timing/exec"), (0..100).collect::<Vec<_>>());
+    for task in ["sp", "plant", "err", "pi", "est"] {
+        assert_eq!(ticks(&format!("/main/timing/step/{task}")), (0..100).step_by(5).collect::<Vec<_>>(), "{task}");
+    }
+}
