@@ -17,7 +17,8 @@
 //
 // - 0: the first.
 // - 1: `McHost.period`, the sample period at create time.
-#define MC_ABI_MINOR 1
+// - 2: the port flag `MC_PORT_NON_FINITE`.
+#define MC_ABI_MINOR 2
 
 // Status: success.
 #define MC_OK 0
@@ -67,7 +68,7 @@
 // Port flag (parameters): NaN and ±infinity are meaningful values of this port (e.g. an
 // infinite limit: no limit), which a config may give. Without it the host refuses a value that
 // is not finite where a config, a schedule or an operator gives one. Hosts that predate the
-// flag ignore it, and plugins that predate it get only finite values.
+// flag ignore it, and plugins that predate it get only finite values. Added in ABI 1.2.
 #define MC_PORT_NON_FINITE 2
 
 // The most numbers one value of a port may hold: 2^20 (8 MiB of `f64`). The host refuses a
@@ -80,7 +81,7 @@
 // need more; the host refuses an instance whose ports together hold more.
 #define MC_MAX_INSTANCE_BYTES (64 << 20)
 
-// Log level passed to [`McHost::log`].
+// Log level passed to `McHost.log`.
 #define MC_LOG_ERROR 1
 
 // Log level passed to `McHost.log`.

@@ -29,7 +29,7 @@ use multicon_sdk::{
 
 const PORTS: &[PortSpec] = &[
     PortSpec::input("u", Shape::vector(0)).describe("n signals to filter"),
-    PortSpec::output("y", Shape::vector(0)).describe("the n filtered signals, element by element"),
+    PortSpec::output("y", Shape::vector(0)).unit("=u").describe("the n filtered signals, element by element"),
     PortSpec::output("model", Shape::transfer_function(0, 0))
         .describe("the filter z^-d N/D (delay folded into the numerator)"),
     PortSpec::z_numerator(),

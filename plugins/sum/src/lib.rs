@@ -5,16 +5,16 @@
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
 const PORTS: &[PortSpec] = &[
-    PortSpec::input("a", Shape::scalar()),
-    PortSpec::input("b", Shape::scalar()),
-    PortSpec::input("c", Shape::scalar()),
+    PortSpec::input("a", Shape::scalar()).unit("=y"),
+    PortSpec::input("b", Shape::scalar()).unit("=y"),
+    PortSpec::input("c", Shape::scalar()).unit("=y"),
     PortSpec::output("y", Shape::scalar()),
     PortSpec::parameter("ka", Shape::scalar()).default(&[1.0]).describe("weight of a"),
     PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
     PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
-    PortSpec::parameter("bias", Shape::scalar()).default(&[0.0]).describe("added after the weights"),
-    PortSpec::parameter("lo", Shape::scalar()).default(&[f64::NEG_INFINITY]).non_finite().describe("lower limit; -inf: none"),
-    PortSpec::parameter("hi", Shape::scalar()).default(&[f64::INFINITY]).non_finite().describe("upper limit; inf: none"),
+    PortSpec::parameter("bias", Shape::scalar()).unit("=y").default(&[0.0]).describe("added after the weights"),
+    PortSpec::parameter("lo", Shape::scalar()).unit("=y").default(&[f64::NEG_INFINITY]).non_finite().describe("lower limit; -inf: none"),
+    PortSpec::parameter("hi", Shape::scalar()).unit("=y").default(&[f64::INFINITY]).non_finite().describe("upper limit; inf: none"),
 ];
 
 const IN_A: usize = port(PORTS, Role::Input, "a");
