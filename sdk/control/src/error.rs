@@ -70,6 +70,28 @@ pub enum ControlError {
         got_num: usize,
         got_den: usize,
     },
+    /// A multistep controller's output horizon ends before the input has any effect: the step
+    /// response is zero at every point of N1..N2.
+    #[error(
+        "the output horizon N1..N2 = {n1}..{n2} sees no effect of the input (the step response is zero up to N2): N2 must exceed the model's delay"
+    )]
+    NoInputEffect {
+        /// First point of the output horizon.
+        n1: usize,
+        /// Last point of the output horizon.
+        n2: usize,
+    },
+    /// With no move weight, a move of the control horizon changes the predicted outputs in no way
+    /// the earlier moves cannot, so the cost has no unique minimum.
+    #[error(
+        "move {index} of the control horizon (Nu = {nu}) has no effect of its own on the predicted outputs: shorten nu, lengthen n2, or weight the moves (gamma_u > 0)"
+    )]
+    IndistinctMoves {
+        /// The move (1-based) at which the moves' effects become dependent.
+        index: usize,
+        /// The control horizon.
+        nu: usize,
+    },
     /// A numerical routine (eigenvalues, matrix exponential, root bracketing)
     /// did not produce a usable result.
     #[error("numerical failure: {0}")]

@@ -165,6 +165,18 @@ impl Filter {
         Ok(())
     }
 
+    /// Take `other`'s histories without allocating, to run a copy of this filter ahead (a
+    /// projection) from where `other` is. Errors (nothing copied) unless both have the same
+    /// delay and orders.
+    pub fn copy_histories_from(&mut self, other: &Filter) -> Result<(), ControlError> {
+        if self.u_hist.len() != other.u_hist.len() || self.y_hist.len() != other.y_hist.len() {
+            return Err(ControlError::StateLength { expected: self.state_len(), got: other.state_len() });
+        }
+        self.u_hist.copy_from_slice(&other.u_hist);
+        self.y_hist.copy_from_slice(&other.y_hist);
+        Ok(())
+    }
+
     /// Length of [`Filter::state`]: `delay + num.len() + den.len() - 1`.
     pub fn state_len(&self) -> usize {
         self.u_hist.len() + self.y_hist.len()

@@ -9,28 +9,37 @@
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
+//! * [`MultistepLaw`] — the receding-horizon law of MAPC and GPC (eq. 4.4.12), on a [`Horizon`].
+//! * [`CarimaPredictor`] — GPC's free response from the CARIMA model with the T-filter.
+//! * [`SetpointTrajectory`] — the filtered setpoint w = z^-lag R_n/R_d sp and its projection.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 
 #![forbid(unsafe_code)]
 
 mod c2d;
+mod carima;
 mod coefficients;
 mod diophantine;
 mod error;
 mod filter;
 mod margins;
+mod multistep;
 mod noise;
 pub mod poly;
 mod response;
 mod tf;
+mod trajectory;
 
 pub use c2d::{ContinuousTf, fopdt, sopdt, split_dead_time};
+pub use carima::CarimaPredictor;
 pub use coefficients::{Coefficients, Polynomial};
 pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;
 pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
+pub use multistep::{Horizon, MultistepLaw};
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
 pub use response::step_response;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
+pub use trajectory::SetpointTrajectory;
