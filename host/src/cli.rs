@@ -288,6 +288,12 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
             println!("  fault: {f}");
         }
     }
+    if !report.summary.is_empty() {
+        println!("summary:");
+        for entry in &report.summary {
+            println!("  {entry}");
+        }
+    }
     for refused in &report.schedule_refused {
         println!("schedule refused: {refused}");
     }

@@ -28,6 +28,10 @@
 //! loop = "main"
 //! variables = ["sp", "y", "u"]
 //!
+//! [[summary]]                   # printed with the run's report (see `summary`)
+//! label = "setpoint tracking"
+//! difference = ["y", "sp"]
+//!
 //! [rerun]                       # stream to Rerun (all optional; none: nothing is logged)
 //! save = "run.rrd"              # and/or spawn = true, connect = "rerun+http://127.0.0.1:9876/proxy"
 //!
@@ -78,6 +82,9 @@ pub struct Config {
     /// Changes the run makes by itself at given times (`[[schedule]]`, see `schedule`).
     #[serde(default)]
     pub schedule: Vec<ScheduleSection>,
+    /// What the run's report says about its signals (`[[summary]]`, see `summary`).
+    #[serde(default)]
+    pub summary: Vec<SummarySection>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -145,6 +152,20 @@ pub struct ScheduleSection {
     pub set: BTreeMap<Spanned<String>, Spanned<toml::Value>>,
     #[serde(default)]
     pub mode: BTreeMap<Spanned<String>, Spanned<String>>,
+}
+
+/// One `[[summary]]` entry: a difference of two scalars (`difference = [a, b]`, optionally `lag`
+/// ticks apart) or a variable's values (`value = name`), from `from` on, sampled by `loop`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SummarySection {
+    pub label: Spanned<String>,
+    #[serde(rename = "loop")]
+    pub loop_name: Option<Spanned<String>>,
+    pub difference: Option<Spanned<Vec<Spanned<String>>>>,
+    pub lag: Option<Spanned<i64>>,
+    pub value: Option<Spanned<String>>,
+    pub from: Option<Spanned<toml::Value>>,
 }
 
 /// Streaming to Rerun (see `recorder`): any of `save`, `spawn`, `connect`; none logs nothing.

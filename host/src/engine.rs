@@ -77,6 +77,8 @@ pub struct RunReport {
     pub time: f64,
     pub stopped: bool,
     pub historians: Vec<(std::path::PathBuf, u64)>,
+    /// `[[summary]]` entries' statistics, in config order.
+    pub summary: Vec<crate::summary::SummaryReport>,
     /// `[[schedule]]` entries whose parameter set a plugin refused: where, when and why.
     pub schedule_refused: Vec<String>,
     /// The SCHED_FIFO priority the control thread ran at (real time, when `[run] priority`
@@ -122,6 +124,7 @@ pub struct Engine {
     pub pool: Pool,
     loops: Vec<LoopRuntime>,
     historians: Vec<Historian>,
+    summaries: Vec<crate::summary::Summary>,
     observers: Vec<Box<dyn Observer>>,
     info: RunInfo,
     paused: bool,
@@ -137,8 +140,17 @@ impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
-        let System { pool, loops: plans, historians: mut historian_plans, name, source, schedule, scheduling, .. } =
-            system;
+        let System {
+            pool,
+            loops: plans,
+            historians: mut historian_plans,
+            summaries,
+            name,
+            source,
+            schedule,
+            scheduling,
+            ..
+        } = system;
         if let Some(path) = csv_override {
             match historian_plans.first_mut() {
                 Some(h) => h.file = path.to_path_buf(),
@@ -164,10 +176,12 @@ impl Engine {
             simulated: true,
         };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
+        let summaries = summaries.into_iter().map(|plan| crate::summary::Summary::new(plan, &pool)).collect();
         Ok(Engine {
             pool,
             loops,
             historians,
+            summaries,
             observers: Vec::new(),
             info,
             paused: false,
@@ -254,6 +268,7 @@ impl Engine {
             time,
             stopped,
             historians: self.historians.iter().map(|h| (h.path.clone(), h.rows)).collect(),
+            summary: self.summaries.iter().map(|s| s.report()).collect(),
             schedule_refused: self.schedule_refused.clone(),
             fifo_priority,
             cpu_latency_us: latency_limit.as_ref().and(self.scheduling.cpu_dma_latency_us),
@@ -692,6 +707,9 @@ impl Engine {
         }
         for h in self.historians.iter_mut().filter(|h| h.loop_index == li) {
             h.record(time, pool);
+        }
+        for s in self.summaries.iter_mut().filter(|s| s.plan.loop_index == li) {
+            s.record(time, pool);
         }
         if !self.observers.is_empty() {
             let wall_ns =

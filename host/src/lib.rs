@@ -35,6 +35,7 @@ mod progress;
 pub mod recorder;
 pub mod schedule;
 pub mod stats;
+pub mod summary;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -7,7 +7,7 @@
 //! differs from the writer's; a task reading a variable that a later task of the same loop (or
 //! the task itself) writes, without an explicit `delay = 1`; a period that is not positive.
 
-use crate::config::{Config, HistorianSection, InstanceSection};
+use crate::config::{Config, HistorianSection, InstanceSection, SummarySection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::duration;
 use crate::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, PortMeta};
@@ -71,6 +71,8 @@ pub struct System {
     pub pool: Pool,
     pub loops: Vec<LoopPlan>,
     pub historians: Vec<HistorianPlan>,
+    /// `[[summary]]` entries.
+    pub summaries: Vec<crate::summary::SummaryPlan>,
     pub clock: Option<ClockKind>,
     pub duration: Option<Duration>,
     /// What to stream to Rerun (`[rerun]`); nothing unless it names a sink.
@@ -170,6 +172,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
 
     let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
     let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
+    let summaries = plan_summaries(&config.summary, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
     let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
     let idle_names: HashSet<&str> = idle.iter().map(|i| i.name.as_str()).collect();
@@ -192,6 +195,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         pool,
         loops,
         historians,
+        summaries,
         clock,
         duration: run_duration,
         rerun,
@@ -973,6 +977,91 @@ fn plan_historians(
         }
     }
     plans
+}
+
+fn plan_summaries(
+    sections: &[SummarySection],
+    loops: &[LoopPlan],
+    pool: &Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Vec<crate::summary::SummaryPlan> {
+    use crate::summary::{Quantity, SummaryPlan};
+    let mut plans = Vec::new();
+    for s in sections {
+        let loop_index = match &s.loop_name {
+            Some(name) => loops.iter().position(|l| &l.name == name.get_ref()).or_else(|| {
+                let names: Vec<&str> = loops.iter().map(|l| l.name.as_str()).collect();
+                r.error(name.span(), format!("unknown loop '{}' (loops: {})", name.get_ref(), names.join(", ")));
+                None
+            }),
+            None if loops.is_empty() => {
+                r.error(s.label.span(), "summary: the config has no loop to sample it");
+                None
+            }
+            None => Some(0),
+        };
+        let variable = |name: &Spanned<String>, scalar: bool, r: &mut Reporter| {
+            summary_variable(name, scalar, pool, maybe_written, r)
+        };
+        let quantity = match (&s.difference, &s.value) {
+            (Some(pair), None) => match pair.get_ref().as_slice() {
+                [a, b] => {
+                    let (a, b) = (variable(a, true, r), variable(b, true, r));
+                    let lag = s.lag.as_ref().map_or(Some(0), |lag| match usize::try_from(*lag.get_ref()) {
+                        Ok(n) if n <= 10_000 => Some(n),
+                        _ => {
+                            r.error(lag.span(), format!("summary: lag is 0 to 10000 ticks, got {}", lag.get_ref()));
+                            None
+                        }
+                    });
+                    a.zip(b).zip(lag).map(|((a, b), lag)| Quantity::Difference { a, b, lag })
+                }
+                _ => {
+                    r.error(pair.span(), "summary: difference names two variables, [a, b] for a - b");
+                    None
+                }
+            },
+            (None, Some(name)) => {
+                if let Some(lag) = &s.lag {
+                    r.error(lag.span(), "summary: lag applies to a difference only");
+                }
+                variable(name, false, r).map(|var| Quantity::Value { var })
+            }
+            _ => {
+                r.error(s.label.span(), "summary: give either difference = [a, b] or value = \"name\"");
+                None
+            }
+        };
+        let from = s.from.as_ref().map_or(Some(0.0), |f| duration_value(f, "summary.from", r).map(|d| d.as_secs_f64()));
+        if let (Some(loop_index), Some(quantity), Some(from)) = (loop_index, quantity, from) {
+            plans.push(SummaryPlan { label: s.label.get_ref().clone(), loop_index, from, quantity });
+        }
+    }
+    plans
+}
+
+/// A summary's variable by name, or an error at its place (a difference takes scalars only).
+fn summary_variable(
+    name: &Spanned<String>,
+    scalar: bool,
+    pool: &Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Option<VarId> {
+    match pool.id(name.get_ref()) {
+        Some(id) if scalar && pool.get(id).data.len() != 1 => {
+            let shape = pool.get(id).shape;
+            r.error(name.span(), format!("summary: a difference is of scalars; '{}' is a {shape}", name.get_ref()));
+            None
+        }
+        Some(id) => Some(id),
+        None if maybe_written.contains(name.get_ref()) => None,
+        None => {
+            r.error(name.span(), format!("summary: unknown variable '{}'", name.get_ref()));
+            None
+        }
+    }
 }
 
 /// A TOML value's type with its article, for messages: "an array", "a string".

@@ -18,6 +18,7 @@ mod scenarios;
 mod serial_config;
 mod serial_faults;
 mod serial_loop;
+mod summary;
 mod validation;
 mod zenoh_operator;
 mod zenoh_pool;
