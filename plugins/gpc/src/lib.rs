@@ -16,8 +16,9 @@
 //! recomputed for every j each sample without allocating ([`multicon_control::CarimaPredictor`]).
 //! The law is the one `mapc` runs ([`multicon_multistep`]): ΔU(t) = k·(w − y°) with k the first
 //! row of (GᵀΓ_y G + Γ_u)⁻¹GᵀΓ_y, G from the model's step response, then the rate and output
-//! limits. U(t−1) is the input `u`, the value applied over the last period, so a limit anywhere
-//! downstream cannot wind the controller up.
+//! limits. U(t−1) is the input `u_applied`, the value applied over the last period (the adaptive
+//! ACTs' `u`, docs/adaptive.md: here the output takes that name), so a limit anywhere downstream
+//! cannot wind the controller up.
 //!
 //! With T equal to the innovations polynomial C′ of a steady-state Kalman filter predictor on the
 //! same model (the denominator of `kfp`'s `gf`), GPC and MAPC compute the same control: section
@@ -35,8 +36,8 @@ use multicon_multistep::{Multistep, OUTPUTS, PARAMETERS, Sample, check_fault, fa
 use multicon_sdk::{Act, Log, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
 const INPUTS: [PortSpec; 6] = [
-    PortSpec::input("u", Shape::scalar())
-        .describe("U(t-1): the input applied over the last period (e.g. the plant's valve_applied)"),
+    PortSpec::input("u_applied", Shape::scalar())
+        .describe("U(t-1): the input applied over the last period (the plant's valve_applied, or u through delay = 1)"),
     PortSpec::input("y", Shape::scalar()).describe("measurement y(t)"),
     PortSpec::input("sp", Shape::scalar()).describe("setpoint, in the units of y"),
     PortSpec::input("a", Shape::vector(0)).describe("model A = 1 + a1 z^-1 + ...: [a1..a_na], from rls or [variables]"),
@@ -68,7 +69,7 @@ const OWN_PARAMETERS: [PortSpec; 4] = [
 const PORTS: [PortSpec; INPUTS.len() + OUTPUTS.len() + OWN_OUTPUTS.len() + OWN_PARAMETERS.len() + PARAMETERS.len()] =
     port_table(INPUTS, OWN_OUTPUTS, OWN_PARAMETERS);
 
-const IN_U: usize = port(&PORTS, Role::Input, "u");
+const IN_U: usize = port(&PORTS, Role::Input, "u_applied");
 const IN_Y: usize = port(&PORTS, Role::Input, "y");
 const IN_SP: usize = port(&PORTS, Role::Input, "sp");
 const IN_A: usize = port(&PORTS, Role::Input, "a");

@@ -98,7 +98,8 @@ pub const PARAMETERS: [PortSpec; 13] = [
 ];
 
 /// An ACT's port table: its `inputs`, the shared [`OUTPUTS`], its own `outputs` and `parameters`,
-/// then the shared [`PARAMETERS`]. `N` must be the total (the build fails otherwise).
+/// then the shared [`PARAMETERS`]. `N` must be the total, and the names distinct (the build
+/// fails otherwise).
 pub const fn port_table<const I: usize, const O: usize, const P: usize, const N: usize>(
     inputs: [PortSpec; I],
     outputs: [PortSpec; O],
@@ -132,7 +133,32 @@ pub const fn port_table<const I: usize, const O: usize, const P: usize, const N:
         table[n] = PARAMETERS[i];
         (n, i) = (n + 1, i + 1);
     }
+    // The host refuses two ports of one name (config aliases name ports): refuse it here first.
+    i = 0;
+    while i < N {
+        let mut j = 0;
+        while j < i {
+            assert!(!same_name(table[i].name, table[j].name), "two ports of one name");
+            j += 1;
+        }
+        i += 1;
+    }
     table
+}
+
+const fn same_name(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
 }
 
 /// The input port `fault` both ACTs have: the upstream estimator's or predictor's flag.

@@ -13,6 +13,7 @@ mod cli;
 mod closed_loop;
 mod engine_control;
 mod faults;
+mod multistep_scenarios;
 mod rerun;
 mod scenarios;
 mod serial_config;

@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 
 /// Run configs/`name`.toml, after `edit` on its text, for its own duration; its historian is
 /// written to a temporary file and read back.
-fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
+pub(crate) fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
     let path = workspace_root().join("configs").join(format!("{name}.toml"));
     let text = edit(std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())));
     let dir = tempfile::tempdir().expect("temp dir");
@@ -29,26 +29,26 @@ fn run_shipped(name: &str, edit: impl Fn(String) -> String) -> Csv {
     Csv::read(&csv)
 }
 
-fn as_is(text: String) -> String {
+pub(crate) fn as_is(text: String) -> String {
     text
 }
 
 /// `measured - setpoint`, sample by sample.
-fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
+pub(crate) fn error(csv: &Csv, measured: &str, setpoint: &str) -> Vec<f64> {
     csv.column(measured).iter().zip(csv.column(setpoint)).map(|(y, sp)| y - sp).collect()
 }
 
-fn rms(x: &[f64]) -> f64 {
+pub(crate) fn rms(x: &[f64]) -> f64 {
     (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
 }
 
-fn iae(x: &[f64]) -> f64 {
+pub(crate) fn iae(x: &[f64]) -> f64 {
     x.iter().map(|v| v.abs()).sum()
 }
 
 /// The extreme of each half-cycle of `e`: runs of one sign whose extreme reaches `min` in
 /// magnitude, neighbouring runs of the same sign merged (noise splits a run near zero).
-fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
+pub(crate) fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
     fn close(run_extreme: f64, min: f64, extremes: &mut Vec<f64>) {
         if run_extreme.abs() < min {
             return;
@@ -80,12 +80,12 @@ fn half_cycle_extremes(e: &[f64], min: f64) -> Vec<f64> {
 /// Step response of a loop: the error right after a setpoint step (the step itself is the first
 /// extreme). Decay ratio: the second overshoot over the first (one period apart), 0 if the
 /// response does not swing back a second time.
-struct StepResponse {
-    overshoot: f64,
-    decay_ratio: f64,
+pub(crate) struct StepResponse {
+    pub(crate) overshoot: f64,
+    pub(crate) decay_ratio: f64,
 }
 
-fn step_response(e_after_step: &[f64], step: f64, min: f64) -> StepResponse {
+pub(crate) fn step_response(e_after_step: &[f64], step: f64, min: f64) -> StepResponse {
     let x = half_cycle_extremes(e_after_step, min);
     // x[0] is the step (e = -step), x[1] the first overshoot, x[3] the second.
     let overshoot = x.get(1).map_or(0.0, |v| v / step);
