@@ -406,6 +406,44 @@ mod tests {
     }
 
     #[test]
+    fn at_the_delay_plus_one_the_prediction_is_a_smith_predictor_with_residual_filter_f_over_t() {
+        // Eq. 4.2.31 (with its index corrected): ŷ(t+d+1|t) = B/A U(t) + F/T (y(t) − z^-(d+1) B/A U(t)),
+        // F from T = E AΔ + z^-(d+1) F, evaluated here with plain filters on the same data. The
+        // free response holds U(t) = U(t−1): B/A U(t) is the delay-free model run one sample past
+        // U(t−1) with the input held.
+        let (a, b, d) = ([-0.901], [0.045], 5);
+        let t = [1.0, -1.8, 0.81]; // (1 − 0.9 z^-1)², the T of Figs. 4.9–4.10
+        let k = d + 1;
+        let h = Horizon::new(k, k, 1).unwrap();
+        let mut p = CarimaPredictor::new(1, 1, d, &t, h).unwrap();
+        p.set_model(&a, &b).unwrap();
+        let f = crate::diophantine(&t, &poly::delta(&[1.0, a[0]]), k).unwrap().f;
+        let (den, num) = ([1.0, a[0]], b);
+        let mut model = Filter::new(&num, &den, 0).unwrap(); // B/A, fed U(t − 1) at t
+        let mut ahead = model.clone();
+        let mut model_delayed = Filter::new(&num, &den, d).unwrap(); // z^-d B/A on U(t − 1)
+        let mut residual_filter = Filter::new(&f, &t, 0).unwrap();
+        let (y0, u0) = (2.0, 1.0);
+        let gain = b[0] / (1.0 + a[0]);
+        model.reset(u0, gain * u0);
+        model_delayed.reset(u0, gain * u0);
+        let r0 = y0 - gain * u0;
+        residual_filter.reset(r0, r0 * poly::at_one(&f) / poly::at_one(&t));
+        let mut out = [0.0];
+        for n in 0..80 {
+            let u = u0 + if n > 10 { ((n / 7) % 3) as f64 - 1.0 } else { 0.0 };
+            // Any measurement will do: the identity is between two ways of computing from it.
+            let y = y0 + 0.3 * (n as f64 * 0.41).sin() + 0.02 * n as f64;
+            p.observe(u, y);
+            assert!(p.free_response(&mut out));
+            model.step(u);
+            ahead.copy_histories_from(&model).unwrap();
+            let smith = ahead.step(u) + residual_filter.step(y - model_delayed.step(u));
+            assert!((out[0] - smith).abs() < 1e-9, "n = {n}: {} vs {smith}", out[0]);
+        }
+    }
+
+    #[test]
     fn bad_models_and_filters_are_refused() {
         let h = Horizon::new(1, 5, 1).unwrap();
         assert!(CarimaPredictor::new(1, 1, 0, &[1.0, -1.2], h).unwrap_err().to_string().contains("stable"));
