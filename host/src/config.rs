@@ -155,7 +155,8 @@ pub struct ScheduleSection {
 }
 
 /// One `[[summary]]` entry: a difference of two scalars (`difference = [a, b]`, optionally `lag`
-/// ticks apart) or a variable's values (`value = name`), from `from` on, sampled by `loop`.
+/// ticks apart), a scalar itself (`signal = name`) or a variable's values (`value = name`), from
+/// `from` on, sampled by `loop`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SummarySection {
@@ -163,6 +164,7 @@ pub struct SummarySection {
     #[serde(rename = "loop")]
     pub loop_name: Option<Spanned<String>>,
     pub difference: Option<Spanned<Vec<Spanned<String>>>>,
+    pub signal: Option<Spanned<String>>,
     pub lag: Option<Spanned<i64>>,
     pub value: Option<Spanned<String>>,
     pub from: Option<Spanned<toml::Value>>,

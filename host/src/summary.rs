@@ -14,6 +14,10 @@
 //! lag = 2                        # a(t) − b(t − 2 ticks): a prediction made 2 samples earlier
 //!
 //! [[summary]]
+//! label = "innovation"
+//! signal = "kfp.innovation"      # a scalar itself: the same statistics as a difference
+//!
+//! [[summary]]
 //! label = "estimated A"
 //! value = "rls.a"                # first value, value at `from`, last value, and how far it
 //!                                # still moved after `from` (a transfer function: its DC gain)
@@ -38,8 +42,8 @@ pub struct SummaryPlan {
 /// What an entry follows.
 #[derive(Debug, Clone)]
 pub enum Quantity {
-    /// a(t) − b(t − lag), scalars.
-    Difference { a: VarId, b: VarId, lag: usize },
+    /// a(t) − b(t − lag), scalars; a alone without b.
+    Difference { a: VarId, b: Option<VarId>, lag: usize },
     /// A variable's values (a transfer function's DC gain).
     Value { var: VarId },
 }
@@ -114,10 +118,11 @@ fn values_of(pool: &Pool, var: VarId, out: &mut [f64]) {
 impl Summary {
     pub fn new(plan: SummaryPlan, pool: &Pool) -> Summary {
         let (what, width, lag) = match plan.quantity {
-            Quantity::Difference { a, b, lag } => {
+            Quantity::Difference { a, b: Some(b), lag } => {
                 let shift = if lag > 0 { format!("(t-{lag})") } else { String::new() };
                 (format!("{} - {}{shift}", pool.get(a).name, pool.get(b).name), 0, lag)
             }
+            Quantity::Difference { a, b: None, .. } => (pool.get(a).name.clone(), 0, 0),
             Quantity::Value { var } => {
                 let v = pool.get(var);
                 let width = if v.shape.kind == Kind::TransferFunction { 1 } else { v.data.len() };
@@ -157,7 +162,7 @@ impl Summary {
             Quantity::Difference { a, b, lag } => {
                 let n = self.past_b.len();
                 self.head = (self.head + 1) % n;
-                self.past_b[self.head] = pool.data(b)[0];
+                self.past_b[self.head] = b.map_or(0.0, |b| pool.data(b)[0]);
                 self.seen += 1;
                 if self.seen <= lag {
                     return;

@@ -1004,32 +1004,38 @@ fn plan_summaries(
         let variable = |name: &Spanned<String>, scalar: bool, r: &mut Reporter| {
             summary_variable(name, scalar, pool, maybe_written, r)
         };
-        let quantity = match (&s.difference, &s.value) {
-            (Some(pair), None) => match pair.get_ref().as_slice() {
+        let lag = match &s.lag {
+            Some(lag) if s.difference.is_none() => {
+                r.error(lag.span(), "summary: lag applies to a difference only");
+                None
+            }
+            Some(lag) => match usize::try_from(*lag.get_ref()) {
+                Ok(n) if n <= 10_000 => Some(n),
+                _ => {
+                    r.error(lag.span(), format!("summary: lag is 0 to 10000 ticks, got {}", lag.get_ref()));
+                    None
+                }
+            },
+            None => Some(0),
+        };
+        let quantity = match (&s.difference, &s.signal, &s.value) {
+            (Some(pair), None, None) => match pair.get_ref().as_slice() {
                 [a, b] => {
                     let (a, b) = (variable(a, true, r), variable(b, true, r));
-                    let lag = s.lag.as_ref().map_or(Some(0), |lag| match usize::try_from(*lag.get_ref()) {
-                        Ok(n) if n <= 10_000 => Some(n),
-                        _ => {
-                            r.error(lag.span(), format!("summary: lag is 0 to 10000 ticks, got {}", lag.get_ref()));
-                            None
-                        }
-                    });
-                    a.zip(b).zip(lag).map(|((a, b), lag)| Quantity::Difference { a, b, lag })
+                    a.zip(b).zip(lag).map(|((a, b), lag)| Quantity::Difference { a, b: Some(b), lag })
                 }
                 _ => {
                     r.error(pair.span(), "summary: difference names two variables, [a, b] for a - b");
                     None
                 }
             },
-            (None, Some(name)) => {
-                if let Some(lag) = &s.lag {
-                    r.error(lag.span(), "summary: lag applies to a difference only");
-                }
-                variable(name, false, r).map(|var| Quantity::Value { var })
-            }
+            (None, Some(name), None) => variable(name, true, r).map(|a| Quantity::Difference { a, b: None, lag: 0 }),
+            (None, None, Some(name)) => variable(name, false, r).map(|var| Quantity::Value { var }),
             _ => {
-                r.error(s.label.span(), "summary: give either difference = [a, b] or value = \"name\"");
+                r.error(
+                    s.label.span(),
+                    "summary: give one of difference = [a, b], signal = \"name\" or value = \"name\"",
+                );
                 None
             }
         };
@@ -1052,7 +1058,10 @@ fn summary_variable(
     match pool.id(name.get_ref()) {
         Some(id) if scalar && pool.get(id).data.len() != 1 => {
             let shape = pool.get(id).shape;
-            r.error(name.span(), format!("summary: a difference is of scalars; '{}' is a {shape}", name.get_ref()));
+            r.error(
+                name.span(),
+                format!("summary: a difference or signal is of scalars; '{}' is a {shape}", name.get_ref()),
+            );
             None
         }
         Some(id) => Some(id),

@@ -61,6 +61,11 @@ from = "400s"
 [[summary]]
 label = "plant gain"
 value = "plant.model"
+
+[[summary]]
+label = "output itself"
+signal = "u"
+from = "400s"
 "#;
     let dir = tempfile::tempdir().unwrap();
     let config = format!("{LOOP}{summaries}").replace("run.csv", &dir.path().join("run.csv").display().to_string());
@@ -68,7 +73,7 @@ value = "plant.model"
     let csv = Csv::read(&dir.path().join("run.csv"));
     let (t, y, sp, u) = (csv.column("t"), csv.column("y"), csv.column("sp"), csv.column("u"));
     let n = t.len();
-    assert_eq!(report.summary.len(), 4);
+    assert_eq!(report.summary.len(), 5);
 
     // a − b from t = 104 s (tick 13) on.
     let e: Vec<f64> = (13..n).map(|k| y[k] - sp[k]).collect();
@@ -103,6 +108,12 @@ value = "plant.model"
     let Stats::Value { last, .. } = &report.summary[3].stats else { panic!() };
     assert!((last[0] - 0.0820860 / (1.0 - 0.8919921)).abs() < 1e-12, "{last:?}");
     assert!(report.summary[3].what.contains("DC gain"));
+
+    // A signal: a difference with nothing subtracted.
+    let Stats::Difference { samples, rms, last, .. } = report.summary[4].stats else { panic!() };
+    let tail = &u[50..];
+    assert_eq!((samples as usize, last), (tail.len(), u[n - 1]));
+    assert!((rms - (tail.iter().map(|x| x * x).sum::<f64>() / tail.len() as f64).sqrt()).abs() < 1e-12);
 }
 
 /// Build `LOOP` plus `summary` and expect one error containing `needle` on the `#!` line.
@@ -121,9 +132,11 @@ fn refused(summary: &str, needle: &str) {
 #[test]
 fn mistakes_in_a_summary_are_refused_at_their_place() {
     refused("[[summary]]\nlabel = \"x\"\nvalue = \"nope\" #!\n", "unknown variable 'nope'");
-    refused("[[summary]]\nlabel = \"x\" #!\n", "either difference = [a, b] or value");
+    refused("[[summary]]\nlabel = \"x\" #!\n", "one of difference = [a, b], signal");
+    refused("[[summary]]\nlabel = \"x\" #!\nvalue = \"y\"\nsignal = \"y\"\n", "one of difference");
+    refused("[[summary]]\nlabel = \"x\"\nsignal = \"plant.model\" #!\n", "of scalars");
     refused("[[summary]]\nlabel = \"x\"\ndifference = [\"y\"] #!\n", "two variables");
-    refused("[[summary]]\nlabel = \"x\"\ndifference = [\"y\", \"plant.model\"] #!\n", "a difference is of scalars");
+    refused("[[summary]]\nlabel = \"x\"\ndifference = [\"y\", \"plant.model\"] #!\n", "is of scalars");
     refused("[[summary]]\nlabel = \"x\"\ndifference = [\"y\", \"sp\"]\nlag = -1 #!\n", "lag is 0 to 10000");
     refused("[[summary]]\nlabel = \"x\"\nvalue = \"y\"\nlag = 2 #!\n", "lag applies to a difference only");
     refused("[[summary]]\nlabel = \"x\"\nvalue = \"y\"\nloop = \"other\" #!\n", "unknown loop 'other'");
