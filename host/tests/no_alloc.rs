@@ -101,3 +101,9 @@ fn the_csth_smith_pi_loop_ticks_without_allocating() {
     // log line when it applies.
     allocations_per_counted_ticks("fig2_8.toml", false);
 }
+
+#[test]
+fn the_gpc_loop_on_the_csth_ticks_without_allocating() {
+    // Every tick GPC redoes both Diophantine identities for the whole horizon and the gain row.
+    allocations_per_counted_ticks("gpc_csth.toml", false);
+}
