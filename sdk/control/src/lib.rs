@@ -13,6 +13,7 @@
 //! * [`CarimaPredictor`] — GPC's free response from the CARIMA model with the T-filter.
 //! * [`SetpointTrajectory`] — the filtered setpoint w = z^-lag R_n/R_d sp and its projection.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
+//! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
 
 #![forbid(unsafe_code)]
 
@@ -25,6 +26,7 @@ mod filter;
 mod margins;
 mod multistep;
 mod noise;
+pub mod performance;
 pub mod poly;
 mod response;
 mod tf;

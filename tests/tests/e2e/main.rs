@@ -14,6 +14,7 @@ mod closed_loop;
 mod engine_control;
 mod faults;
 mod multistep_scenarios;
+mod reproduce;
 mod rerun;
 mod scenarios;
 mod serial_config;
