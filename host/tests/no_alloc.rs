@@ -107,3 +107,10 @@ fn the_gpc_loop_on_the_csth_ticks_without_allocating() {
     // Every tick GPC redoes both Diophantine identities for the whole horizon and the gain row.
     allocations_per_counted_ticks("gpc_csth.toml", false);
 }
+
+#[test]
+fn the_identification_loop_with_two_estimators_ticks_without_allocating() {
+    // Two csth plants and two rls estimators (one with a measured disturbance): the estimator's
+    // step, with its Bierman update and outlier guard, allocates nothing.
+    allocations_per_counted_ticks("identify_csth.toml", false);
+}

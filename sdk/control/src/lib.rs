@@ -12,6 +12,8 @@
 //! * [`MultistepLaw`] — the receding-horizon law of MAPC and GPC (eq. 4.4.12), on a [`Horizon`].
 //! * [`CarimaPredictor`] — GPC's free response from the CARIMA model with the T-filter.
 //! * [`SetpointTrajectory`] — the filtered setpoint w = z^-lag R_n/R_d sp and its projection.
+//! * [`estimation`] — recursive least squares (UDU or plain) with forgetting policies, trace
+//!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 //! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
 
@@ -22,6 +24,7 @@ mod carima;
 mod coefficients;
 mod diophantine;
 mod error;
+pub mod estimation;
 mod filter;
 mod margins;
 mod multistep;
