@@ -4,6 +4,9 @@
 //!   allocation-free and deterministic step; [`Coefficients`] as a user gave them.
 //! * [`poly`] — polynomial helpers (ascending / descending conventions).
 //! * [`diophantine`] — `C = E D + z^-k F`, the identity behind every k-step predictor.
+//! * [`augmented`] — RAC's augmented process Z = P Y + Q U(t−k), its controller orders and the
+//!   locus of its zeros as Q = λΔ grows (thesis sections 3.4, 3.5).
+//! * [`ProjectionEstimator`] — the normalised projection estimator with dead-zone (section 3.3).
 //! * [`DiscreteTf`] — `z^-d N(z^-1)/D(z^-1)`: frequency response, poles, zeros.
 //! * [`ContinuousTf`], [`fopdt`], [`sopdt`] — exact ZOH discretization with
 //!   fractional dead time (modified z-transform).
@@ -19,6 +22,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod augmented;
 mod c2d;
 mod carima;
 mod coefficients;
@@ -31,6 +35,7 @@ mod multistep;
 mod noise;
 pub mod performance;
 pub mod poly;
+mod projection;
 mod response;
 mod tf;
 mod trajectory;
@@ -45,6 +50,7 @@ pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stabili
 pub use multistep::{Horizon, MultistepLaw};
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
+pub use projection::{DeadZone, Guard, ProjectionEstimator, Update, dead_zone_for_fractional_error};
 pub use response::step_response;
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
 pub use trajectory::SetpointTrajectory;

@@ -16,6 +16,7 @@ mod estimation;
 mod faults;
 mod multistep_scenarios;
 mod reproduce;
+mod rac;
 mod rerun;
 mod scenarios;
 mod serial_config;
