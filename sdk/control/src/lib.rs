@@ -19,6 +19,8 @@
 //!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
 //! * [`MeasurementNoise`] — seeded, reproducible white noise for simulated plants.
 //! * [`performance`] — figures of merit of a recorded loop (IAE, overshoot, decay ratio, ...).
+//! * [`riccati`] — the discrete algebraic Riccati equation (doubling algorithm, checked answer).
+//! * [`mkfp`] — the Modified Kalman Filter Predictor: model, filter, innovations model, G_f.
 
 #![forbid(unsafe_code)]
 
@@ -30,13 +32,16 @@ mod diophantine;
 mod error;
 pub mod estimation;
 mod filter;
+mod linalg;
 mod margins;
 mod multistep;
+pub mod mkfp;
 mod noise;
 pub mod performance;
 pub mod poly;
 mod projection;
 mod response;
+pub mod riccati;
 mod tf;
 mod trajectory;
 
@@ -52,5 +57,6 @@ pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
 pub use projection::{DeadZone, Guard, ProjectionEstimator, Update, dead_zone_for_fractional_error};
 pub use response::step_response;
+pub use riccati::{Dare, solve_dare};
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
 pub use trajectory::SetpointTrajectory;

@@ -17,6 +17,7 @@ mod faults;
 mod multistep_scenarios;
 mod reproduce;
 mod rac;
+mod mkfp;
 mod rerun;
 mod scenarios;
 mod serial_config;
