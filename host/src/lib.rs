@@ -41,8 +41,8 @@ pub mod recorder;
 pub mod reproduce;
 pub mod schedule;
 pub mod stats;
-pub mod summary;
 pub mod study;
+pub mod summary;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -19,7 +19,8 @@
 //! used; it is solved when adaptation goes off and when R1, R2 or ξ change, not in the step
 //! (the first sample solves it when the run starts with adaptation off).
 //!
-//! The filter starts at rest at the first sample's u and y (x0 takes the offset). The `fault`
+//! The filter starts at rest at the first sample's u, v and y, and runs on the deviations from
+//! them (x is zero at rest; see docs/mkfp.md, "Start"). The `fault`
 //! flag is the estimator's `fault` input, or this task's own latched fault: a non-finite u, y, v
 //! (the step is skipped), a non-finite model (the last good one is kept), a state or covariance
 //! the filter refuses (the step is not kept). Bad inputs never reach the state. The operator's
@@ -46,7 +47,9 @@ const PORTS: &[PortSpec] = &[
         .describe("the disturbance's polynomial [c1..c_nc] (one ignored number when nc = 0)"),
     PortSpec::input("estimator_fault", Shape::flag())
         .describe("the estimator's fault (rls.fault): keep the last good model"),
-    PortSpec::output("x", Shape::vector(0)).describe("state estimate X(t|t), N = n + delay + 1 numbers, x0 first"),
+    PortSpec::output("x", Shape::vector(0)).describe(
+        "state estimate X(t|t) in deviations from the first sample's u, v, y; N = n + delay + 1 numbers, x0 first",
+    ),
     PortSpec::output("gain", Shape::vector(0)).describe("Kalman gain L (N numbers)"),
     PortSpec::output("y_free", Shape::vector(0))
         .describe("free response Y(t+j|t), j = n1..n2, future U held at U(t-1) and v held"),

@@ -153,6 +153,10 @@ pub struct Predictor {
     pred: Vec<f64>,
     scratch: Vec<f64>,
     started: bool,
+    /// The operating point (u, v, y) the filter started at rest at: the filter runs on the
+    /// deviations from it, so that a change of the model moves the predictions by the change
+    /// times the input's deviation from this point rather than times its absolute value.
+    origin: [f64; 3],
     fault: Option<Fault>,
 }
 
@@ -179,6 +183,7 @@ impl Predictor {
             settings,
             gf_dirty: true,
             started: false,
+            origin: [0.0; 3],
             fault: None,
         };
         predictor.check_horizon(settings.gf_horizon)?;
@@ -227,8 +232,10 @@ impl Predictor {
             return Ok(());
         }
         if !self.started {
-            // Start at rest at the first sample's u, v and y, P = p0 I (Σξ ≠ 0 was checked).
-            self.filter.start_at_rest(inputs.u, v, inputs.y);
+            // Start at rest at the first sample's u, v and y, P = p0 I (Σξ ≠ 0 was checked): in
+            // deviations from them, the rest state is zero.
+            self.origin = [inputs.u, v, inputs.y];
+            self.filter.start_at_rest(0.0, 0.0, 0.0);
             self.filter.reset_covariance(self.settings.p0);
             if !self.settings.adaptive {
                 self.solve_steady().map_err(|e| format!("the steady-state filter: {e}"))?;
@@ -236,15 +243,14 @@ impl Predictor {
             self.started = true;
         }
         let s = self.settings;
-        let result = if s.adaptive {
-            self.filter.step(inputs.u, v, inputs.y, s.r1, s.r2)
-        } else {
-            self.filter.step_steady(inputs.u, v, inputs.y)
-        };
+        let [u0, v0, y0] = self.origin;
+        let (u, v, y) = (inputs.u - u0, v - v0, inputs.y - y0);
+        let result = if s.adaptive { self.filter.step(u, v, y, s.r1, s.r2) } else { self.filter.step_steady(u, v, y) };
         if let Err(fault) = result {
             self.latch(Fault::Filter(fault));
         }
-        self.filter.predict_held(inputs.u, v, &mut self.scratch, &mut self.pred);
+        self.filter.predict_held(u, v, &mut self.scratch, &mut self.pred);
+        self.pred.iter_mut().for_each(|p| *p += y0);
         if s.adaptive || self.gf_dirty {
             let j = self.gf_horizon();
             // The horizon is within the division's range (checked), the orders fixed.
@@ -346,11 +352,20 @@ impl Predictor {
     }
 
     /// The state to save: started, fault code, the model's a, b, c, ξ (n each), X̂ (N), P (N²),
-    /// the gain (N).
+    /// the gain (N), the operating point (u, v, y).
     pub fn save(&self) -> Vec<f64> {
         let m = self.filter.model();
         let mut out = vec![f64::from(u8::from(self.started)), self.fault.map_or(0.0, Fault::code)];
-        for part in [m.a(), m.b(), m.c(), m.xi(), self.filter.state(), self.filter.covariance(), self.filter.gain()] {
+        for part in [
+            m.a(),
+            m.b(),
+            m.c(),
+            m.xi(),
+            self.filter.state(),
+            self.filter.covariance(),
+            self.filter.gain(),
+            &self.origin,
+        ] {
             out.extend_from_slice(part);
         }
         out
@@ -358,7 +373,7 @@ impl Predictor {
 
     pub fn load(&mut self, state: &[f64]) -> Result<(), String> {
         let (n, big_n) = (self.orders.n(), self.orders.states());
-        let want = 2 + 4 * n + 2 * big_n + big_n * big_n;
+        let want = 2 + 4 * n + 2 * big_n + big_n * big_n + 3;
         if state.len() != want {
             return Err(format!("a kfp state of this instance's orders holds {want} numbers, got {}", state.len()));
         }
@@ -377,12 +392,14 @@ impl Predictor {
         };
         let (a, b, c, xi) = (take(n), take(n), take(n), take(n));
         let (x, p, gain) = (take(big_n), take(big_n * big_n), take(big_n));
+        let origin = take(3);
         let model = self.filter.model_mut();
         model.set_a(a);
         model.set_b(b);
         model.set_c(c, 0);
         model.set_xi(xi);
         self.filter.restore(x, p, gain);
+        self.origin.copy_from_slice(origin);
         self.started = state[0] != 0.0;
         self.fault = fault;
         self.gf_dirty = true;

@@ -229,6 +229,32 @@ fn bad_inputs_latch_the_fault_and_never_reach_the_state() {
 }
 
 #[test]
+fn a_new_model_at_the_operating_point_leaves_the_prediction_there() {
+    // At rest at 50 % and 35 degC, an estimator changes the model's gain from 0.76 to 0.5. The
+    // filter runs on deviations from where it started, so the free response stays at 35; on the
+    // absolute values it would jump by the gain's change times 50 %, 13 degC, and a filter with
+    // a small gain (a large R2/R1) would take hundreds of samples to come back.
+    let a1 = (-8.0f64 / 70.0).exp();
+    let (model, changed) = ([0.76 * (1.0 - a1)], [0.5 * (1.0 - a1)]);
+    let mut h = kfp(&[("delay", &[1.0]), ("r1", &[0.01]), ("r2", &[300.0])]).unwrap();
+    for _ in 0..20 {
+        step(&mut h, &Io { u: 50.0, y: 35.0, a: &[-a1], b: &model });
+    }
+    step(&mut h, &Io { u: 50.0, y: 35.0, a: &[-a1], b: &changed });
+    for y in h.output(OUT_Y_FREE) {
+        assert!((y - 35.0).abs() < 1e-9, "{:?}", h.output(OUT_Y_FREE));
+    }
+    // A move of the input from there is predicted by the new model alone: 35 + 2 s_j.
+    step(&mut h, &Io { u: 52.0, y: 35.0, a: &[-a1], b: &changed });
+    let mut s = [0.0; 11];
+    multicon_control::step_response(&[-a1], &changed, 1, &mut s);
+    for (j, y) in h.output(OUT_Y_FREE).iter().enumerate() {
+        // The held input 52 was applied over the last period: y(t+j) is 2 s_{j+1} above 35.
+        assert!((y - (35.0 + 2.0 * s[j + 1])).abs() < 1e-9, "j = {}: {y} vs {}", j + 1, 35.0 + 2.0 * s[j + 1]);
+    }
+}
+
+#[test]
 fn a_saved_state_resumes_the_same_run() {
     let (a, b) = ([-0.8, 0.1], [0.4, 0.2]);
     let params = [("na", &[2.0][..]), ("nb", &[2.0]), ("delay", &[2.0])];
