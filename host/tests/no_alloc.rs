@@ -73,6 +73,7 @@ fn allocations_per_counted_ticks_of(config_file: &str, zenoh: bool, edit: impl F
 
 #[test]
 fn the_default_job_ticks_without_allocating() {
+    // The adaptive rls -> kfp -> mapc loop on the heater, with its [[summary]] entries.
     allocations_per_counted_ticks("default.toml", false);
 }
 
@@ -83,15 +84,15 @@ fn a_tick_that_publishes_over_zenoh_does_not_allocate_either() {
 
 #[test]
 fn a_tick_that_holds_a_task_and_publishes_its_outputs_stale_does_not_allocate() {
-    // `sp` comes from another host and never arrives: every tick holds `error` (and so `pi`
-    // runs on the held `e`), and the link publishes `e` as stale.
+    // `sp` comes from another host and never arrives: every tick holds `mapc` (the heater runs
+    // on the held valve), and the link publishes `valve` as stale.
     let remote_setpoint = |text: String| {
         text.replace(r#"alias = { y = "sp" }"#, r#"alias = { y = "sp_local" }"#)
             + "\n[variables]\nsp = { value = 1.0, remote = true }\n"
     };
     let engine = allocations_per_counted_ticks_of("default.toml", true, remote_setpoint);
-    let e = engine.pool.id("e").unwrap();
-    assert_eq!(engine.pool.reported_quality(e), multicon::pool::Quality::Stale, "e is held, published stale");
+    let valve = engine.pool.id("valve").unwrap();
+    assert_eq!(engine.pool.reported_quality(valve), multicon::pool::Quality::Stale, "valve is held, published stale");
     assert_eq!(engine.loop_mode(0), multicon_sdk::Mode::Manual);
 }
 

@@ -15,20 +15,41 @@ fn text(bytes: &[u8]) -> String {
 }
 
 #[test]
-fn the_default_job_runs_a_simulated_loop_and_writes_its_history() {
+fn the_default_job_runs_the_adaptive_mapc_loop_and_says_how_it_went() {
     let dir = tempfile::tempdir().unwrap();
     let out = multicon(dir.path(), &["run"]);
     assert!(out.status.success(), "{}\n{}", text(&out.stdout), text(&out.stderr));
     let stdout = text(&out.stdout);
-    assert!(stdout.contains("run 'default': ran to t = 1592 s"), "{stdout}");
+    assert!(stdout.contains("run 'default': ran to t = 2392 s"), "{stdout}");
+    assert!(text(&out.stderr).contains("(5 instance(s)"), "rls, kfp and mapc with the plant and the setpoint");
     let csv = Csv::read(&dir.path().join("multicon-default.csv"));
-    assert_eq!(csv.header, ["t", "sp", "y", "e", "u"]);
-    assert_eq!(csv.rows.len(), 200);
-    // The PI loop tracks its setpoint (1 degC after t = 800 s) with no offset.
-    let (y, u) = (csv.column("y"), csv.column("u"));
-    assert!((y[199] - 1.0).abs() < 1e-3, "y = {}", y[199]);
-    // At steady state u = setpoint / plant gain = 1 / 0.76.
-    assert!((u[199] - 1.0 / 0.76).abs() < 1e-3, "u = {}", u[199]);
+    assert_eq!(csv.rows.len(), 300);
+    let (sp, y, valve) = (csv.column("sp"), csv.column("y"), csv.column("valve"));
+    // Every setpoint step is tracked without offset. Over the last 10 samples before the next
+    // change, the mean error of the steps after the estimator has learnt (from the second on) is
+    // within the noise's reach: the mean of 10 samples of 0.02 degC noise has a standard
+    // deviation of 0.006, and 0.03 is 5 of them. The first step, taken with the config's rough
+    // model, is within 5 % of its 2 degC (measured -0.043: the predictor's integrating
+    // disturbance is still taking up the model's error at R2/R1 = 3000).
+    let mean_error = |end: usize| (end - 10..end).map(|k| y[k] - sp[k]).sum::<f64>() / 10.0;
+    assert!(mean_error(120).abs() < 0.1, "the first step: {}", mean_error(120));
+    for end in [210, 300] {
+        assert!(mean_error(end).abs() < 0.03, "before sample {end}: mean error {}", mean_error(end));
+    }
+    assert!(sp.iter().any(|&s| s == 37.0) && sp[299] == 36.0, "the schedule: 35, 37, 35, 36 degC");
+    // At steady state the valve is the operating point plus (sp - 35) / 0.76 %.
+    assert!((valve[299] - (50.0 + 1.0 / 0.76)).abs() < 0.2, "valve = {}", valve[299]);
+    // The summary: tracking, the predictor's error, and the estimate against the heater's.
+    let summary = &stdout[stdout.find("summary:").expect("a summary")..];
+    for label in ["setpoint tracking", "prediction error", "estimated gain", "the heater's gain"] {
+        assert!(summary.contains(label), "{summary}");
+    }
+    let estimated = summary.lines().find(|l| l.contains("estimated gain")).unwrap();
+    let last: f64 = estimated.split("-> ").last().unwrap().split(' ').next().unwrap().parse().unwrap();
+    // From the config's 1.0 degC/% to the heater's 0.76 (the estimate of an adaptive loop
+    // excited only by setpoint steps: within 2 %).
+    assert!(estimated.contains("rls.model (DC gain): 1.0000 ->"), "{estimated}");
+    assert!((last - 0.76).abs() < 0.015, "{estimated}");
 }
 
 #[test]
