@@ -471,6 +471,12 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
             say!("  fault: {f}");
         }
     }
+    if !report.summary.is_empty() {
+        println!("summary:");
+        for entry in &report.summary {
+            println!("  {entry}");
+        }
+    }
     for refused in &report.schedule_refused {
         say!("schedule refused: {refused}");
     }

@@ -51,6 +51,7 @@ pub mod schedule;
 pub mod stats;
 pub mod study;
 pub mod units;
+pub mod summary;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

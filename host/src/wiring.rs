@@ -10,7 +10,7 @@
 //! ([`Numbers`]); a value, port or instance larger than the ABI's bounds
 //! (`multicon_sdk::limits`); a historian file that cannot be written.
 
-use crate::config::{Config, HistorianSection, InstanceSection};
+use crate::config::{Config, HistorianSection, InstanceSection, SummarySection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::duration;
 use crate::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, PortMeta};
@@ -75,6 +75,8 @@ pub struct System {
     pub pool: Pool,
     pub loops: Vec<LoopPlan>,
     pub historians: Vec<HistorianPlan>,
+    /// `[[summary]]` entries.
+    pub summaries: Vec<crate::summary::SummaryPlan>,
     pub clock: Option<ClockKind>,
     pub duration: Option<Duration>,
     /// Where `run.duration` is written, for errors about the run's length.
@@ -187,6 +189,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
 
     let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
     let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
+    let summaries = plan_summaries(&config.summary, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
     let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
     let idle_names: HashSet<&str> = idle.iter().map(|i| i.name.as_str()).collect();
@@ -211,6 +214,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         pool,
         loops,
         historians,
+        summaries,
         clock,
         duration: run_duration,
         duration_span: config.run.duration.as_ref().map(|d| d.span()),
@@ -1085,6 +1089,100 @@ fn plan_historians(
         }
     }
     plans
+}
+
+fn plan_summaries(
+    sections: &[SummarySection],
+    loops: &[LoopPlan],
+    pool: &Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Vec<crate::summary::SummaryPlan> {
+    use crate::summary::{Quantity, SummaryPlan};
+    let mut plans = Vec::new();
+    for s in sections {
+        let loop_index = match &s.loop_name {
+            Some(name) => loops.iter().position(|l| &l.name == name.get_ref()).or_else(|| {
+                let names: Vec<&str> = loops.iter().map(|l| l.name.as_str()).collect();
+                r.error(name.span(), format!("unknown loop '{}' (loops: {})", name.get_ref(), names.join(", ")));
+                None
+            }),
+            None if loops.is_empty() => {
+                r.error(s.label.span(), "summary: the config has no loop to sample it");
+                None
+            }
+            None => Some(0),
+        };
+        let variable = |name: &Spanned<String>, scalar: bool, r: &mut Reporter| {
+            summary_variable(name, scalar, pool, maybe_written, r)
+        };
+        let lag = match &s.lag {
+            Some(lag) if s.difference.is_none() => {
+                r.error(lag.span(), "summary: lag applies to a difference only");
+                None
+            }
+            Some(lag) => match usize::try_from(*lag.get_ref()) {
+                Ok(n) if n <= 10_000 => Some(n),
+                _ => {
+                    r.error(lag.span(), format!("summary: lag is 0 to 10000 ticks, got {}", lag.get_ref()));
+                    None
+                }
+            },
+            None => Some(0),
+        };
+        let quantity = match (&s.difference, &s.signal, &s.value) {
+            (Some(pair), None, None) => match pair.get_ref().as_slice() {
+                [a, b] => {
+                    let (a, b) = (variable(a, true, r), variable(b, true, r));
+                    a.zip(b).zip(lag).map(|((a, b), lag)| Quantity::Difference { a, b: Some(b), lag })
+                }
+                _ => {
+                    r.error(pair.span(), "summary: difference names two variables, [a, b] for a - b");
+                    None
+                }
+            },
+            (None, Some(name), None) => variable(name, true, r).map(|a| Quantity::Difference { a, b: None, lag: 0 }),
+            (None, None, Some(name)) => variable(name, false, r).map(|var| Quantity::Value { var }),
+            _ => {
+                r.error(
+                    s.label.span(),
+                    "summary: give one of difference = [a, b], signal = \"name\" or value = \"name\"",
+                );
+                None
+            }
+        };
+        let from = s.from.as_ref().map_or(Some(0.0), |f| duration_value(f, "summary.from", r).map(|d| d.as_secs_f64()));
+        if let (Some(loop_index), Some(quantity), Some(from)) = (loop_index, quantity, from) {
+            plans.push(SummaryPlan { label: s.label.get_ref().clone(), loop_index, from, quantity });
+        }
+    }
+    plans
+}
+
+/// A summary's variable by name, or an error at its place (a difference takes scalars only).
+fn summary_variable(
+    name: &Spanned<String>,
+    scalar: bool,
+    pool: &Pool,
+    maybe_written: &HashSet<String>,
+    r: &mut Reporter,
+) -> Option<VarId> {
+    match pool.id(name.get_ref()) {
+        Some(id) if scalar && pool.get(id).data.len() != 1 => {
+            let shape = pool.get(id).shape;
+            r.error(
+                name.span(),
+                format!("summary: a difference or signal is of scalars; '{}' is a {shape}", name.get_ref()),
+            );
+            None
+        }
+        Some(id) => Some(id),
+        None if maybe_written.contains(name.get_ref()) => None,
+        None => {
+            r.error(name.span(), format!("summary: unknown variable '{}'", name.get_ref()));
+            None
+        }
+    }
 }
 
 /// A TOML value's type with its article, for messages: "an array", "a string".

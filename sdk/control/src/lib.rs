@@ -12,6 +12,9 @@
 //!   fractional dead time (modified z-transform).
 //! * [`stability_margins`] — gain, phase and delay margins of a discrete loop.
 //! * [`step_response`] — the step-response coefficients of the adaptive ACTs' model (MAPC, GPC).
+//! * [`MultistepLaw`] — the receding-horizon law of MAPC and GPC (eq. 4.4.12), on a [`Horizon`].
+//! * [`CarimaPredictor`] — GPC's free response from the CARIMA model with the T-filter.
+//! * [`SetpointTrajectory`] — the filtered setpoint w = z^-lag R_n/R_d sp and its projection.
 //! * [`estimation`] — recursive least squares (UDU or plain) with forgetting policies, trace
 //!   bound, normalisation, dead-zone, outlier guard and faults; the CARIMA estimator of `rls`.
 //! * [`identify`] — a limit cycle's fundamental, a FOPDT fitted to a step response.
@@ -29,6 +32,7 @@
 
 pub mod augmented;
 mod c2d;
+mod carima;
 mod coefficients;
 mod diophantine;
 mod error;
@@ -38,6 +42,7 @@ mod linalg;
 pub mod identify;
 mod margins;
 pub mod mkfp;
+mod multistep;
 mod noise;
 pub mod performance;
 pub mod poly;
@@ -46,16 +51,20 @@ mod response;
 pub mod riccati;
 mod tf;
 pub mod tuning;
+mod trajectory;
 
 pub use c2d::{ContinuousTf, MAX_CONTINUOUS_ORDER, fopdt, sopdt, split_dead_time};
+pub use carima::CarimaPredictor;
 pub use coefficients::{Coefficients, Polynomial};
 pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;
 pub use filter::Filter;
 pub use margins::{GainCrossover, MarginOptions, Margins, PhaseCrossover, stability_margins, stability_margins_with};
+pub use multistep::{Horizon, MultistepLaw};
 pub use nalgebra::Complex;
 pub use noise::MeasurementNoise;
 pub use projection::{DeadZone, Guard, ProjectionEstimator, Update, dead_zone_for_fractional_error};
 pub use response::step_response;
 pub use riccati::{Dare, solve_dare};
 pub use tf::{DiscreteTf, FreqPoint, log_frequency_grid};
+pub use trajectory::SetpointTrajectory;
