@@ -135,15 +135,7 @@ struct Delays(Vec<usize>);
 
 /// `1..12` (inclusive) or `1,6,12`.
 fn parse_delays(s: &str) -> Result<Delays, String> {
-    let number = |t: &str| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number of samples"));
-    if let Some((from, to)) = s.split_once("..") {
-        let (from, to) = (number(from)?, number(to.trim_start_matches('='))?);
-        if from > to {
-            return Err(format!("the range {from}..{to} is empty"));
-        }
-        return Ok(Delays((from..=to).collect()));
-    }
-    s.split(',').map(number).collect::<Result<_, _>>().map(Delays)
+    crate::study::prediction::parse_delays(s).map(Delays)
 }
 
 #[derive(Args, Debug)]
@@ -204,12 +196,9 @@ struct LocusArgs {
     /// Also print every grid point: λ, the largest |zero|, the zeros.
     #[arg(long)]
     table: bool,
-    /// Draw the locus into this PNG file.
+    /// Draw the locus into this PNG file (the text in DejaVu Sans, or the font MULTICON_FONT names).
     #[arg(long, value_name = "FILE")]
     png: Option<PathBuf>,
-    /// TrueType font for the PNG's text.
-    #[arg(long, value_name = "TTF", default_value = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")]
-    font: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -488,7 +477,7 @@ fn locus(args: LocusArgs) -> ExitCode {
     };
     print!("{}", report.text(args.table));
     if let Some(png) = &args.png {
-        if let Err(e) = report.draw_png(png, &args.font) {
+        if let Err(e) = report.draw_png(png) {
             return fail(1, &e);
         }
         println!("locus drawn: {}", png.display());

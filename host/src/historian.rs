@@ -130,6 +130,18 @@ impl Table {
         Ok(Table { header, rows })
     }
 
+    /// The table in the historian's format, which [`Table::parse`] reads back exactly (numbers
+    /// in Rust's shortest round-trip form).
+    pub fn to_csv(&self) -> String {
+        let mut out = self.header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
+        out.push('\n');
+        for row in &self.rows {
+            out += &row.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
+            out.push('\n');
+        }
+        out
+    }
+
     /// The values of column `name`, one per row.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let i = self.header.iter().position(|h| h == name)?;

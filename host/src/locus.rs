@@ -1,7 +1,9 @@
 //! `multicon locus`: the zeros of RAC's augmented process as Q = λΔ/Qd grows (thesis section 3.4,
 //! Figs. 3.3 and 3.10), the smallest λ beyond which they are all stable, and a drawing of the
-//! locus. The mathematics is `multicon_control::augmented::ZeroLocus`; this module reports it.
+//! locus. The mathematics is `multicon_control::augmented::ZeroLocus`; this module reports it,
+//! and draws it with [`crate::chart`].
 
+use crate::chart::{Axis, Chart, Mark, Panel, Series, Style};
 use multicon_control::Complex;
 use multicon_control::augmented::{Crossing, LocusPoint, ZeroLocus};
 use std::path::Path;
@@ -125,103 +127,106 @@ impl LocusReport {
         out
     }
 
-    /// Draw the locus in the z-plane (each zero coloured by λ, the unit circle, the zeros at the
-    /// threshold) beside the largest modulus against λ, as a PNG. `font` is a TrueType file
-    /// (DejaVu Sans by default).
-    pub fn draw_png(&self, path: &Path, font: &Path) -> Result<(), String> {
-        register_font(font)?;
-        draw(self, path).map_err(|e| format!("{}: {e}", path.display()))
+    /// The locus as a chart: the zeros in the z-plane (coloured by bands of λ, the unit circle,
+    /// the zeros at the threshold on top) beside the largest modulus against λ, the threshold
+    /// marked. What `multicon locus --png` draws and `multicon reproduce` shows.
+    pub fn chart(&self, title: &str) -> Chart {
+        let grid = &self.spec.lambda;
+        let (l0, l1) = (grid[0], grid[grid.len() - 1]);
+        let finite = self.points.iter().flat_map(|p| p.zeros.iter().flatten()).map(|z| z.norm());
+        let r = finite.fold(1.2f64, f64::max).min(CLIP) * 1.05;
+        let inside = |z: &&Complex<f64>| z.norm() <= r;
+        let mut zeros: Vec<Series> = bands(l0, l1)
+            .into_iter()
+            .map(|(lo, hi, last)| Series {
+                label: format!("λ {}–{}", short(lo), short(hi)),
+                points: self
+                    .points
+                    .iter()
+                    .filter(|p| p.lambda >= lo && (p.lambda < hi || last))
+                    .flat_map(|p| p.zeros.iter().flatten().filter(inside).map(|z| (z.re, z.im)))
+                    .collect(),
+                style: Style::Markers,
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect();
+        if let Some(t) = self.threshold
+            && let Ok(p) = self.locus.at(t)
+        {
+            zeros.push(Series {
+                label: format!("zeros at the threshold λ = {}", short(t)),
+                points: p.zeros.iter().flatten().filter(inside).map(|z| (z.re, z.im)).collect(),
+                style: Style::Crosses,
+            });
+        }
+        let square = |label: &str| Axis { range: Some((-r, r)), ..Axis::new(label, "") };
+        let mut plane = Panel::new(square("Re z"), square("Im z"), zeros);
+        plane.unit_circle = true;
+        let largest: Vec<(f64, f64)> = self.points.iter().map(|p| (p.lambda, p.max_modulus.min(CLIP))).collect();
+        let top = largest.iter().map(|p| p.1).fold(1.2f64, f64::max) * 1.05;
+        let mut modulus = Panel::new(
+            Axis::new("λ", ""),
+            Axis { range: Some((0.0, top)), ..Axis::new(format!("largest |zero| (at most {CLIP})"), "") },
+            vec![
+                Series { label: "largest |zero|".into(), points: largest, style: Style::Line },
+                Series { label: "|z| = 1".into(), points: vec![(l0, 1.0), (l1, 1.0)], style: Style::Line },
+            ],
+        );
+        if let Some(t) = self.threshold {
+            modulus.marks.push(Mark { x: t, label: format!("threshold λ = {}", short(t)) });
+        }
+        Chart { title: title.into(), width: 1200, panel_height: 564, columns: 2, panels: vec![plane, modulus] }
     }
-}
 
-/// The one font the drawing uses, registered once for the process (plotters keeps it for good).
-fn register_font(font: &Path) -> Result<(), String> {
-    use plotters::style::{FontStyle, register_font};
-    let bytes = std::fs::read(font).map_err(|e| {
-        format!(
-            "{}: cannot read the font for the PNG ({e}); give another TrueType file with --font \
-             (Debian: apt-get install fonts-dejavu-core)",
-            font.display()
-        )
-    })?;
-    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-    register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{}: not a usable font", font.display()))
+    /// Draw [`LocusReport::chart`] into a PNG file (the font: [`crate::chart::font`]).
+    pub fn draw_png(&self, path: &Path) -> Result<(), String> {
+        let (g0, g1) = (self.spec.lambda[0], self.spec.lambda[self.spec.lambda.len() - 1]);
+        let title = format!("zeros of B′(λ) = Pn Qd B z^(−e) + λ Pd Δ A, λ from {g0} to {g1}");
+        let rendered = crate::chart::render(&self.chart(&title))?;
+        std::fs::write(path, rendered.png).map_err(|e| format!("{}: {e}", path.display()))
+    }
 }
 
 /// Where the locus's largest modulus is clipped in the drawing (far zeros would flatten the rest).
 const CLIP: f64 = 3.0;
 
-fn draw(report: &LocusReport, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
-    let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (left, right) = root.split_horizontally(600);
-    let grid = &report.spec.lambda;
-    let (l0, l1) = (grid[0], grid[grid.len() - 1]);
-    let colour = |l: f64| HSLColor(0.7 * (1.0 - (l - l0) / (l1 - l0).max(f64::MIN_POSITIVE)), 0.9, 0.45);
+/// Up to five bands of λ of round width covering `l0..=l1`: (from, to, whether the last).
+fn bands(l0: f64, l1: f64) -> Vec<(f64, f64, bool)> {
+    let raw = (l1 - l0) / 5.0;
+    if !(raw > 0.0) {
+        return vec![(l0, l1, true)];
+    }
+    let magnitude = 10f64.powf(raw.log10().floor());
+    let width = [1.0, 2.0, 2.5, 5.0, 10.0].iter().map(|m| m * magnitude).find(|w| *w >= raw).unwrap_or(raw);
+    let mut out = Vec::new();
+    let mut lo = l0;
+    while lo < l1 {
+        let hi = ((lo / width).floor() + 1.0) * width;
+        out.push((lo, hi.min(l1), hi >= l1));
+        lo = hi;
+    }
+    out
+}
 
-    let finite = report.points.iter().flat_map(|p| p.zeros.iter().flatten()).map(|z| z.norm());
-    let r = finite.fold(1.2f64, f64::max).min(CLIP) * 1.05;
-    let mut plane = ChartBuilder::on(&left)
-        .caption(format!("zeros of B'(λ), λ = {l0} (blue) to {l1} (red)"), ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(32)
-        .y_label_area_size(44)
-        .build_cartesian_2d(-r..r, -r..r)?;
-    plane.configure_mesh().x_desc("Re z").y_desc("Im z").draw()?;
-    let circle = (0..=360).map(|i| {
-        let w = (i as f64).to_radians();
-        (w.cos(), w.sin())
-    });
-    plane.draw_series(LineSeries::new(circle, BLACK.stroke_width(1)))?;
-    for p in &report.points {
-        let c = colour(p.lambda);
-        let zs = p.zeros.iter().flatten().filter(|z| z.norm() <= r);
-        plane.draw_series(zs.map(|z| Circle::new((z.re, z.im), 2, c.filled())))?;
-    }
-    if let Some(t) = report.threshold
-        && let Ok(p) = report.locus.at(t)
-    {
-        let zs = p.zeros.iter().flatten().filter(|z| z.norm() <= r);
-        plane
-            .draw_series(zs.map(|z| Cross::new((z.re, z.im), 6, BLACK.stroke_width(2))))?
-            .label(format!("zeros at the threshold λ = {t:.4}"))
-            .legend(|(x, y)| Cross::new((x, y), 5, BLACK.stroke_width(2)));
-        plane
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-    }
-
-    let top = report.points.iter().map(|p| p.max_modulus.min(CLIP)).fold(1.2f64, f64::max) * 1.05;
-    let mut modulus = ChartBuilder::on(&right)
-        .caption("largest |zero| against λ", ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(32)
-        .y_label_area_size(44)
-        .build_cartesian_2d(l0..l1, 0.0..top)?;
-    modulus.configure_mesh().x_desc("λ").y_desc("max |z| (clipped at 3)").draw()?;
-    modulus.draw_series(LineSeries::new([(l0, 1.0), (l1, 1.0)], BLACK.stroke_width(1)))?;
-    modulus.draw_series(LineSeries::new(
-        report.points.iter().map(|p| (p.lambda, p.max_modulus.min(CLIP))),
-        BLUE.stroke_width(2),
-    ))?;
-    if let Some(t) = report.threshold {
-        modulus
-            .draw_series(LineSeries::new([(t, 0.0), (t, top)], RED.stroke_width(1)))?
-            .label(format!("threshold λ = {t:.6}"))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-        modulus.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
-    }
-    root.present()?;
-    Ok(())
+/// A number as short as it reads: 4.386, 0.1765, 12.12 (four significant digits).
+fn short(v: f64) -> String {
+    let digits = (3 - v.abs().max(1e-12).log10().floor() as i32).clamp(0, 6) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bands_of_lambda_are_round_and_cover_the_grid() {
+        assert_eq!(bands(1.0, 6.0), [(1.0, 2.0, false), (2.0, 3.0, false), (3.0, 4.0, false), (4.0, 5.0, false), (5.0, 6.0, true)]);
+        assert_eq!(bands(0.0, 6.0), [(0.0, 2.0, false), (2.0, 4.0, false), (4.0, 6.0, true)]);
+        assert_eq!(bands(0.01, 20.0).first(), Some(&(0.01, 5.0, false)));
+        assert_eq!(bands(2.0, 2.0), [(2.0, 2.0, true)]);
+        assert_eq!((short(4.385795), short(0.1764706), short(12.11887), short(5.0)), ("4.386".into(), "0.1765".into(), "12.12".into(), "5".into()));
+    }
 
     #[test]
     fn grids_parse_and_bad_ones_say_why() {

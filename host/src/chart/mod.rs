@@ -1,7 +1,8 @@
 //! Line charts of (x, y) series as PNG images: recorded signals against time, or any figure
 //! against any other (a prediction-error variance against the model delay, an IAE against the
-//! thermocouple). A [`Chart`] is panels stacked vertically, each with its axes (label and unit),
-//! its series and vertical marks (a schedule's changes); [`render`] draws it with plotters and
+//! thermocouple, the zeros of a polynomial in the z-plane). A [`Chart`] is panels in a grid
+//! (stacked vertically by default), each with its axes (label and unit), its series and vertical
+//! marks (a schedule's changes); [`render`] draws it with plotters and
 //! says where each panel's data landed in pixels ([`Frame`]), so a test can check that a drawn
 //! series is the data it was given.
 //!
@@ -13,17 +14,26 @@ mod render;
 
 pub use render::render;
 
-/// One image: a title over panels stacked vertically.
+/// One image: a title over panels in a grid, `columns` side by side (1: stacked vertically).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chart {
     /// Drawn centred above the panels.
     pub title: String,
-    /// Width of the image, in pixels.
+    /// Width of the image, in pixels (shared evenly by the columns).
     pub width: u32,
-    /// Height of each panel, in pixels (the title adds its own).
+    /// Height of each row of panels, in pixels (the title adds its own).
     pub panel_height: u32,
-    /// Top to bottom.
+    /// Panels side by side; they fill the grid row by row.
+    pub columns: u32,
+    /// Row by row, left to right.
     pub panels: Vec<Panel>,
+}
+
+impl Chart {
+    /// A chart of panels stacked vertically.
+    pub fn stacked(title: impl Into<String>, width: u32, panel_height: u32, panels: Vec<Panel>) -> Chart {
+        Chart { title: title.into(), width, panel_height, columns: 1, panels }
+    }
 }
 
 /// One pair of axes and what is drawn on them.
@@ -35,6 +45,15 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// Vertical lines across the panel at these x, labelled.
     pub marks: Vec<Mark>,
+    /// Draw the unit circle (a z-plane: poles and zeros against stability).
+    pub unit_circle: bool,
+}
+
+impl Panel {
+    /// A panel of these axes and series, without marks or a unit circle.
+    pub fn new(x: Axis, y: Axis, series: Vec<Series>) -> Panel {
+        Panel { x, y, series, marks: Vec::new(), unit_circle: false }
+    }
 }
 
 /// An axis: what it shows and in which unit (empty: none), drawn as "label (unit)". The range
@@ -81,6 +100,10 @@ pub enum Style {
     Line,
     /// A line through the points and a marker at each (a few computed figures).
     LineAndMarkers,
+    /// A marker at each point, no line (roots in the z-plane).
+    Markers,
+    /// A cross at each point, larger than a marker, no line (a few points to pick out).
+    Crosses,
 }
 
 /// A vertical line at `x` with a label (e.g. "TC #2" where the thermocouple switches).

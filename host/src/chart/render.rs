@@ -10,15 +10,21 @@ const TITLE_HEIGHT: u32 = 36;
 const LEGEND_HEIGHT: i32 = 24;
 /// Series are drawn 2 px wide: solid pixels (plotters anti-aliases only 1 px lines).
 const STROKE: u32 = 2;
+/// Radius of a marker, and half the size of a cross, in pixels.
+const MARKER: u32 = 4;
+const CROSS: u32 = 7;
+/// Width of the y axis's labels and description, in pixels.
+const Y_LABEL_AREA: i32 = 76;
 
 /// Draw `chart` and encode it as PNG. Fails without a font (see [`font::ensure`]), with a chart
-/// that has no panel or a panel with nothing finite to draw.
+/// that has no panel or no column, or a panel with nothing finite to draw.
 pub fn render(chart: &Chart) -> Result<Rendered, String> {
     font::ensure()?;
-    if chart.panels.is_empty() {
-        return Err(format!("chart '{}' has no panel", chart.title));
+    if chart.panels.is_empty() || chart.columns == 0 {
+        return Err(format!("chart '{}' has no panel or no column", chart.title));
     }
-    let (width, height) = (chart.width, TITLE_HEIGHT + chart.panel_height * chart.panels.len() as u32);
+    let rows = chart.panels.len().div_ceil(chart.columns as usize);
+    let (width, height) = (chart.width, TITLE_HEIGHT + chart.panel_height * rows as u32);
     let mut rgb = vec![255u8; width as usize * height as usize * 3];
     let mut frames = Vec::new();
     {
@@ -26,7 +32,7 @@ pub fn render(chart: &Chart) -> Result<Rendered, String> {
         let (title, rest) = root.split_vertically(TITLE_HEIGHT);
         let style = TextStyle::from((font::FAMILY, 22).into_font()).pos(Pos::new(HPos::Center, VPos::Center));
         title.draw_text(&chart.title, &style, (width as i32 / 2, TITLE_HEIGHT as i32 / 2)).map_err(drawing)?;
-        for (panel, area) in chart.panels.iter().zip(rest.split_evenly((chart.panels.len(), 1))) {
+        for (panel, area) in chart.panels.iter().zip(rest.split_evenly((rows, chart.columns as usize))) {
             frames.push(draw_panel(panel, &area).map_err(|e| format!("chart '{}': {e}", chart.title))?);
         }
         root.present().map_err(drawing)?;
@@ -60,9 +66,51 @@ fn ranges(panel: &Panel) -> Result<(Range, Range), String> {
         }
     };
     // Markers need room at the ends; a recorded signal fills the width.
-    let markers = panel.series.iter().any(|s| s.style == Style::LineAndMarkers);
+    let markers = panel.series.iter().any(|s| s.style != Style::Line);
     let x_room = if markers { 0.05 } else { 0.0 };
     Ok((panel.x.range.unwrap_or_else(|| widen(x, x_room)), panel.y.range.unwrap_or_else(|| widen(y, 0.05))))
+}
+
+/// The polyline through `points` cut to the rectangle of the ranges: the pieces that lie inside
+/// (each segment clipped by Liang–Barsky; a piece ends where the line leaves).
+fn clip(points: &[(f64, f64)], (x0, x1): Range, (y0, y1): Range) -> Vec<Vec<(f64, f64)>> {
+    let segment = |(ax, ay): (f64, f64), (bx, by): (f64, f64)| -> Option<((f64, f64), (f64, f64))> {
+        let (dx, dy) = (bx - ax, by - ay);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [(-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else if p < 0.0 {
+                t0 = t0.max(q / p);
+            } else {
+                t1 = t1.min(q / p);
+            }
+        }
+        (t0 <= t1).then(|| ((ax + t0 * dx, ay + t0 * dy), (ax + t1 * dx, ay + t1 * dy)))
+    };
+    let inside = |(x, y): (f64, f64)| (x0..=x1).contains(&x) && (y0..=y1).contains(&y);
+    let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
+    if let [only] = points
+        && inside(*only)
+    {
+        pieces.push(vec![*only]);
+    }
+    let mut open = false;
+    for w in points.windows(2) {
+        match segment(w[0], w[1]) {
+            Some((a, b)) => {
+                if !open || a != w[0] {
+                    pieces.push(vec![a]);
+                }
+                pieces.last_mut().expect("a piece").push(b);
+                open = b == w[1];
+            }
+            None => open = false,
+        }
+    }
+    pieces
 }
 
 /// A tick's number as short as it goes: 100, 36.5, 0.05 (six significant decimals at most).
@@ -75,12 +123,15 @@ fn tick_label(v: f64) -> String {
 fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<Frame, String> {
     let (x_range, y_range) = ranges(panel)?;
     let label_font = (font::FAMILY, 16).into_font();
+    // The legend's rows sit above the plot; its entries wrap at the area's width.
+    let legend = legend_layout(panel, area)?;
+    let legend_rows = legend.iter().map(|e| e.row + 1).max().unwrap_or(1);
     let mut chart = ChartBuilder::on(area)
         .margin(8)
-        .margin_top(LEGEND_HEIGHT + 4)
+        .margin_top(LEGEND_HEIGHT * legend_rows as i32 + 4)
         .margin_right(24)
         .x_label_area_size(44)
-        .y_label_area_size(76)
+        .y_label_area_size(Y_LABEL_AREA)
         .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
         .map_err(drawing)?;
     let tick = |v: &f64| tick_label(*v);
@@ -101,6 +152,13 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Re
         .draw()
         .map_err(drawing)?;
     let grey = RGBColor(120, 120, 120);
+    if panel.unit_circle {
+        let circle = (0..=360).map(|i| {
+            let w = (i as f64).to_radians();
+            (w.cos(), w.sin())
+        });
+        chart.draw_series(LineSeries::new(circle, grey.stroke_width(1))).map_err(drawing)?;
+    }
     for mark in &panel.marks {
         chart
             .draw_series(DashedLineSeries::new([(mark.x, y_range.0), (mark.x, y_range.1)], 6, 4, grey.into()))
@@ -116,31 +174,83 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Re
         colors.push([r, g, b]);
         // A non-finite point ends one line and the next finite one starts another.
         for run in series.points.split(|(x, y)| !(x.is_finite() && y.is_finite())).filter(|r| !r.is_empty()) {
-            chart.draw_series(LineSeries::new(run.iter().copied(), color.stroke_width(STROKE))).map_err(drawing)?;
-            if series.style == Style::LineAndMarkers {
-                chart.draw_series(run.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(drawing)?;
+            if matches!(series.style, Style::Line | Style::LineAndMarkers) {
+                // Clipped to the ranges: plotters would pin what lies outside to the edges.
+                for piece in clip(run, x_range, y_range) {
+                    chart.draw_series(LineSeries::new(piece, color.stroke_width(STROKE))).map_err(drawing)?;
+                }
+            }
+            if series.style != Style::Line {
+                // Points outside the ranges given are not drawn (plotters would draw them over the axes).
+                let inside = |&&(x, y): &&(f64, f64)| {
+                    (x_range.0..=x_range.1).contains(&x) && (y_range.0..=y_range.1).contains(&y)
+                };
+                if series.style == Style::Crosses {
+                    let crosses = run.iter().filter(inside).map(|&p| Cross::new(p, CROSS, color.stroke_width(STROKE)));
+                    chart.draw_series(crosses).map_err(drawing)?;
+                } else {
+                    let markers = run.iter().filter(inside).map(|&p| Circle::new(p, MARKER, color.filled()));
+                    chart.draw_series(markers).map_err(drawing)?;
+                }
             }
         }
     }
-    draw_legend(panel, area, chart.plotting_area().get_pixel_range().0.start)?;
+    draw_legend(panel, area, &legend, chart.plotting_area().get_pixel_range().0.start)?;
     // The image's pixels (the coordinate spec maps into the whole backend, not the area).
     let (x0, y0) = chart.backend_coord(&(x_range.0, y_range.0));
     let (x1, y1) = chart.backend_coord(&(x_range.1, y_range.1));
     Ok(Frame { x_range, x_pixels: (x0, x1), y_range, y_pixels: (y0, y1), colors })
 }
 
-/// A row above the plot: a short line in each series' colour and its label.
-fn draw_legend(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>, left: i32) -> Result<(), String> {
+/// Where a series' legend entry goes: its row above the plot and its offset from the plot's left.
+struct LegendEntry {
+    row: usize,
+    x: i32,
+}
+
+fn legend_font() -> TextStyle<'static> {
+    TextStyle::from((font::FAMILY, 14).into_font()).pos(Pos::new(HPos::Left, VPos::Center))
+}
+
+/// The legend's entries in rows: a short line (or a marker) and the label, wrapped at the width.
+fn legend_layout(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<Vec<LegendEntry>, String> {
+    // The plot starts about a y-label area in; leave the same room on the right.
+    let room = area.dim_in_pixel().0 as i32 - 2 * Y_LABEL_AREA;
+    let (mut row, mut x) = (0, 0);
+    let mut entries = Vec::new();
+    for series in &panel.series {
+        let (w, _) = area.estimate_text_size(&series.label, &legend_font()).map_err(drawing)?;
+        let width = 30 + w as i32;
+        if x > 0 && x + width > room {
+            (row, x) = (row + 1, 0);
+        }
+        entries.push(LegendEntry { row, x });
+        x += width + 24;
+    }
+    Ok(entries)
+}
+
+/// The rows above the plot: each series' line (or marker) in its colour and its label.
+fn draw_legend(
+    panel: &Panel,
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    entries: &[LegendEntry],
+    left: i32,
+) -> Result<(), String> {
     // The area's own pixels: `left` is the image's column where the plot starts.
-    let font = TextStyle::from((font::FAMILY, 14).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
-    let (mut x, y) = (left - area.get_base_pixel().0, 4 + LEGEND_HEIGHT / 2);
-    for (k, series) in panel.series.iter().enumerate() {
+    let left = left - area.get_base_pixel().0;
+    for (k, (series, entry)) in panel.series.iter().zip(entries).enumerate() {
         let [r, g, b] = PALETTE[k % PALETTE.len()];
         let color = RGBColor(r, g, b);
-        area.draw(&PathElement::new([(x, y), (x + 24, y)], color.stroke_width(STROKE))).map_err(drawing)?;
-        area.draw(&Text::new(series.label.clone(), (x + 30, y), font.clone())).map_err(drawing)?;
-        let (w, _) = area.estimate_text_size(&series.label, &font).map_err(drawing)?;
-        x += 30 + w as i32 + 24;
+        let (x, y) = (left + entry.x, 4 + LEGEND_HEIGHT / 2 + LEGEND_HEIGHT * entry.row as i32);
+        if series.style == Style::Markers {
+            area.draw(&Circle::new((x + 12, y), MARKER, color.filled())).map_err(drawing)?;
+        } else if series.style == Style::Crosses {
+            area.draw(&Cross::new((x + 12, y), CROSS, color.stroke_width(STROKE))).map_err(drawing)?;
+        } else {
+            area.draw(&PathElement::new([(x, y), (x + 24, y)], color.stroke_width(STROKE))).map_err(drawing)?;
+        }
+        area.draw(&Text::new(series.label.clone(), (x + 30, y), legend_font())).map_err(drawing)?;
     }
     Ok(())
 }
@@ -161,6 +271,36 @@ fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, String> {
 mod tests {
     use super::*;
     use crate::chart::{Axis, Mark, Series};
+
+    #[test]
+    fn panels_side_by_side_with_markers_and_the_unit_circle() {
+        // A z-plane beside a line: two columns of one row; the markers where the frame says.
+        let zeros: Vec<(f64, f64)> = (0..12).map(|k| (0.8 * (k as f64 * 0.5).cos(), 0.8 * (k as f64 * 0.5).sin())).collect();
+        let mut plane = Panel::new(
+            Axis { range: Some((-1.2, 1.2)), ..Axis::new("Re z", "") },
+            Axis { range: Some((-1.2, 1.2)), ..Axis::new("Im z", "") },
+            vec![Series { label: "zeros".into(), points: zeros.clone(), style: Style::Markers }],
+        );
+        plane.unit_circle = true;
+        let line = Panel::new(
+            Axis::new("λ", ""),
+            Axis::new("largest |z|", ""),
+            vec![Series { label: "max".into(), points: vec![(0.0, 2.0), (1.0, 0.5)], style: Style::Line }],
+        );
+        let chart = Chart { title: "grid".into(), width: 1000, panel_height: 500, columns: 2, panels: vec![plane, line] };
+        let drawn = render(&chart).unwrap();
+        assert_eq!((drawn.width, drawn.height), (1000, TITLE_HEIGHT + 500));
+        let (w, _, rgb) = decode(&drawn.png);
+        let (left, right) = (&drawn.frames[0], &drawn.frames[1]);
+        assert!(left.x_pixels.1 < right.x_pixels.0, "side by side: {left:?} {right:?}");
+        assert_eq!(left.y_pixels, right.y_pixels, "one row");
+        assert_eq!(left.x_range, (-1.2, 1.2), "the range given");
+        assert_eq!(found(&rgb, w, left, &zeros, PALETTE[0]), 1.0);
+        // The unit circle is grey, at radius 1: its pixel at (1, 0) is not white.
+        let (px, py) = left.pixel(1.0, 0.0);
+        let i = 3 * (py.round() as usize * w as usize + px.round() as usize);
+        assert_ne!(rgb[i..i + 3], [255, 255, 255]);
+    }
 
     fn decode(png_bytes: &[u8]) -> (u32, u32, Vec<u8>) {
         let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
@@ -193,12 +333,14 @@ mod tests {
             title: "test".into(),
             width: 800,
             panel_height: 300,
+            columns: 1,
             panels: vec![
                 Panel {
                     x: Axis::new("time", "samples"),
                     y: Axis::new("temperature", "degC"),
                     series: vec![Series { label: "y".into(), points: sine.clone(), style: Style::Line }],
                     marks: vec![Mark { x: 100.0, label: "switch".into() }],
+                    unit_circle: false,
                 },
                 Panel {
                     x: Axis::new("thermocouple", ""),
@@ -209,6 +351,7 @@ mod tests {
                         style: Style::LineAndMarkers,
                     }],
                     marks: vec![],
+                    unit_circle: false,
                 },
             ],
         };
@@ -230,6 +373,20 @@ mod tests {
     }
 
     #[test]
+    fn lines_are_cut_at_the_ranges() {
+        // Inside, out above and back: two pieces, each ending on the edge y = 1.
+        let line = [(0.0, 0.0), (1.0, 0.5), (2.0, 2.0), (3.0, 0.5)];
+        let pieces = clip(&line, (0.0, 3.0), (0.0, 1.0));
+        assert_eq!(pieces.len(), 2, "{pieces:?}");
+        assert_eq!(pieces[0][..2], [(0.0, 0.0), (1.0, 0.5)]);
+        assert!((pieces[0][2].0 - 4.0 / 3.0).abs() < 1e-12 && pieces[0][2].1 == 1.0);
+        assert!((pieces[1][0].0 - 8.0 / 3.0).abs() < 1e-12 && pieces[1][1] == (3.0, 0.5));
+        // All inside: the line itself; all outside: nothing.
+        assert_eq!(clip(&line, (0.0, 3.0), (0.0, 2.0)), [line.to_vec()]);
+        assert!(clip(&[(0.0, 5.0), (1.0, 6.0)], (0.0, 1.0), (0.0, 1.0)).is_empty());
+    }
+
+    #[test]
     fn tick_labels_are_short() {
         assert_eq!(tick_label(100.0), "100");
         assert_eq!(tick_label(36.5), "36.5");
@@ -239,17 +396,8 @@ mod tests {
 
     #[test]
     fn a_panel_with_nothing_finite_is_refused() {
-        let chart = Chart {
-            title: "empty".into(),
-            width: 400,
-            panel_height: 200,
-            panels: vec![Panel {
-                x: Axis::new("t", "s"),
-                y: Axis::new("y", ""),
-                series: vec![Series { label: "y".into(), points: vec![(0.0, f64::NAN)], style: Style::Line }],
-                marks: vec![],
-            }],
-        };
+        let series = vec![Series { label: "y".into(), points: vec![(0.0, f64::NAN)], style: Style::Line }];
+        let chart = Chart::stacked("empty", 400, 200, vec![Panel::new(Axis::new("t", "s"), Axis::new("y", ""), series)]);
         assert!(render(&chart).unwrap_err().contains("no finite point"));
     }
 }

@@ -1,9 +1,11 @@
 //! The figures the report knows: one TOML file per entry in `configs/claims/` (its name is the
 //! entry's, e.g. `fig2_8`), read alike by `multicon reproduce` and the scenario tests. The format
 //! is described in `configs/claims/README.md`. Loading checks everything that does not need the
-//! run itself: measures and their parameters, relations, references between rows, runs named by
-//! rows and plots, the plot descriptions.
+//! run itself: measures and their parameters, relations, references between rows, the runs and
+//! computations named by rows and plots, the computations' kinds and parameters, the plot
+//! descriptions.
 
+use super::compute::Compute;
 use super::measures::{Measure, Params};
 use super::relation::Expectation;
 use super::signal::Signal;
@@ -31,6 +33,8 @@ pub struct Entry {
     pub file: PathBuf,
     pub figure: FigureSection,
     pub runs: Vec<RunSection>,
+    /// `[[compute]]`s: computed figures (a root locus, a study).
+    pub computes: Vec<Compute>,
     pub setup: Vec<Row>,
     pub claims: Vec<Row>,
     pub plots: Vec<Plot>,
@@ -40,7 +44,10 @@ pub struct Entry {
 #[serde(deny_unknown_fields)]
 struct EntryFile {
     figure: FigureSection,
+    #[serde(default)]
     run: Vec<RunSection>,
+    #[serde(default)]
+    compute: Vec<ComputeSection>,
     #[serde(default)]
     setup: Vec<RowSection>,
     #[serde(default)]
@@ -87,6 +94,17 @@ pub struct RunSection {
     pub faults_expected: bool,
 }
 
+/// `[[compute]]`: its name, kind and what it is; the rest are the kind's parameters.
+#[derive(Debug, Clone, Deserialize)]
+struct ComputeSection {
+    name: String,
+    kind: String,
+    #[serde(default)]
+    what: String,
+    #[serde(flatten)]
+    params: toml::Table,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RowSection {
@@ -97,9 +115,16 @@ struct RowSection {
     says: Option<String>,
     #[serde(default)]
     run: Option<String>,
-    signal: String,
-    window: [usize; 2],
-    measure: String,
+    #[serde(default)]
+    table: Option<String>,
+    #[serde(default)]
+    value: Option<String>,
+    #[serde(default)]
+    signal: Option<String>,
+    #[serde(default)]
+    window: Option<[f64; 2]>,
+    #[serde(default)]
+    measure: Option<String>,
     #[serde(default)]
     step: Option<f64>,
     #[serde(default)]
@@ -109,6 +134,10 @@ struct RowSection {
     #[serde(default)]
     chunk: Option<usize>,
     #[serde(default)]
+    tail: Option<usize>,
+    #[serde(default)]
+    limits: Option<[f64; 2]>,
+    #[serde(default)]
     expect: Option<String>,
     #[serde(default)]
     why: Option<String>,
@@ -116,8 +145,9 @@ struct RowSection {
     differs: Option<String>,
 }
 
-/// A row of a claims table, checked: a measure of a signal over a window of a run, and what it
-/// is expected to be. Setup rows check that the run is the one the windows were chosen for.
+/// A row of a claims table, checked: a measure of a signal over a window of a run (or of a
+/// computation's table), or a computation's value, and what it is expected to be. Setup rows
+/// check that the run is the one the windows were chosen for.
 #[derive(Debug, Clone)]
 pub struct Row {
     /// How other rows and plots refer to it (none: it is not referred to).
@@ -126,11 +156,9 @@ pub struct Row {
     pub label: String,
     /// The thesis's words the row tests, quoted.
     pub says: Option<String>,
+    /// The `[[run]]` or `[[compute]]` it reads.
     pub run: String,
-    pub signal: Signal,
-    /// Samples `window.0..window.1` of the run's historian.
-    pub window: (usize, usize),
-    pub measure: Measure,
+    pub quantity: Quantity,
     pub expect: Option<Expectation>,
     /// Why the expectation sits where it does.
     pub why: Option<String>,
@@ -161,6 +189,11 @@ enum PlotSection {
         y_label: String,
         series: Vec<PointsSection>,
     },
+    Computed {
+        file: String,
+        title: String,
+        compute: String,
+    },
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -174,6 +207,8 @@ struct MarkSection {
 #[serde(deny_unknown_fields)]
 struct PanelSection {
     label: String,
+    #[serde(default)]
+    y_range: Option<[f64; 2]>,
     series: Vec<SeriesSection>,
 }
 
@@ -206,20 +241,34 @@ pub enum Plot {
     },
     /// Rows' measured values against an x the table gives (e.g. the thermocouple).
     Measures { file: String, title: String, x_label: String, x_unit: String, y_label: String, series: Vec<PointSeries> },
+    /// A computation's own chart (a root locus, a study's curves).
+    Computed { file: String, title: String, compute: String },
 }
 
 impl Plot {
     /// The PNG's file name.
     pub fn file(&self) -> &str {
         match self {
-            Plot::Time { file, .. } | Plot::Measures { file, .. } => file,
+            Plot::Time { file, .. } | Plot::Measures { file, .. } | Plot::Computed { file, .. } => file,
         }
     }
+}
+
+/// What a row measures.
+#[derive(Debug, Clone)]
+pub enum Quantity {
+    /// A measure of a signal over a window: of a run's historian (samples `window.0..window.1`),
+    /// or of a computation's table (`table`, or its first; the rows whose key lies in the window).
+    Measured { table: Option<String>, signal: Signal, window: (f64, f64), measure: Measure },
+    /// A computation's value.
+    Value(String),
 }
 
 #[derive(Debug, Clone)]
 pub struct TimePanel {
     pub label: String,
+    /// The y axis's range, when not the data's (a zoom: what lies outside is not drawn).
+    pub y_range: Option<(f64, f64)>,
     /// (signal, legend label).
     pub series: Vec<(Signal, String)>,
 }
@@ -283,34 +332,53 @@ impl Entry {
     }
 
     fn check(name: String, file: PathBuf, parsed: EntryFile) -> Result<Entry, String> {
-        let EntryFile { figure, run: runs, setup, claim, plot } = parsed;
+        let EntryFile { figure, run: runs, compute, setup, claim, plot } = parsed;
         if figure.numbers.is_empty() || figure.numbers.len() != figure.captions.len() {
             return Err("[figure]: give one caption per figure number".into());
         }
-        if runs.is_empty() {
-            return Err("no [[run]]: an entry runs at least one config".into());
+        if runs.is_empty() && compute.is_empty() {
+            return Err("no [[run]] or [[compute]]: an entry runs a config or computes something".into());
         }
-        let mut run_names = HashSet::new();
-        for r in &runs {
-            if !run_names.insert(r.name.as_str()) {
-                return Err(format!("[[run]] '{}' is given twice", r.name));
+        let computes = compute
+            .into_iter()
+            .map(|c| {
+                let what = format!("[[compute]] '{}'", c.name);
+                Compute::parse(c.name, c.what, &c.kind, c.params).map_err(|e| format!("{what}: {e}"))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut sources = HashSet::new();
+        for n in runs.iter().map(|r| &r.name).chain(computes.iter().map(|c| &c.name)) {
+            if !sources.insert(n.as_str()) {
+                return Err(format!("'{n}' names two [[run]]s or [[compute]]s"));
             }
         }
+        // Rows and plots that name nothing read the one [[run]] (or, without runs, the one [[compute]]).
+        let only = match (runs.as_slice(), computes.as_slice()) {
+            ([one], _) => Some(one.name.clone()),
+            ([], [one]) => Some(one.name.clone()),
+            _ => None,
+        };
         let run_of = |given: &Option<String>, what: &str| -> Result<String, String> {
-            match given {
-                Some(r) if run_names.contains(r.as_str()) => Ok(r.clone()),
-                Some(r) => Err(format!("{what}: no [[run]] named '{r}'")),
-                None if runs.len() == 1 => Ok(runs[0].name.clone()),
-                None => Err(format!("{what}: say which run (`run = ...`): the entry has {}", runs.len())),
+            match (given, &only) {
+                (Some(r), _) if sources.contains(r.as_str()) => Ok(r.clone()),
+                (Some(r), _) => Err(format!("{what}: no [[run]] or [[compute]] named '{r}'")),
+                (None, Some(one)) => Ok(one.clone()),
+                (None, None) => Err(format!(
+                    "{what}: say which run (`run = ...`): the entry has {} runs and {} computations",
+                    runs.len(),
+                    computes.len()
+                )),
             }
         };
+        let compute_of = |run: &str| computes.iter().find(|c| c.name == run);
         let rows = |sections: Vec<RowSection>, kind: &str| -> Result<Vec<Row>, String> {
             sections
                 .into_iter()
                 .enumerate()
                 .map(|(i, s)| {
                     let what = format!("[[{kind}]] {} ('{}')", i + 1, s.label);
-                    Row::check(s, run_of, &what).map_err(|e| format!("{what}: {e}"))
+                    let run = run_of(&s.run, &what)?;
+                    Row::check(s, run.clone(), compute_of(&run)).map_err(|e| format!("{what}: {e}"))
                 })
                 .collect()
         };
@@ -329,9 +397,7 @@ impl Entry {
             .map(|(i, r)| ("setup", i, r))
             .chain(claims.iter().enumerate().map(|(i, r)| ("claim", i, r)));
         for (kind, i, row) in kinds {
-            if let Some(r) = row.expect.as_ref().and_then(Expectation::reference)
-                && !names.contains(r)
-            {
+            if let Some(r) = row.expect.iter().flat_map(Expectation::references).find(|r| !names.contains(r)) {
                 return Err(format!(
                     "[[{kind}]] {} ('{}'): expect refers to '{r}', which no row is named",
                     i + 1,
@@ -343,7 +409,7 @@ impl Entry {
         let plots = plot
             .into_iter()
             .map(|p| {
-                let plot = check_plot(p, &run_of, &names)?;
+                let plot = check_plot(p, &run_of, &names, &compute_of)?;
                 if !plot.file().ends_with(".png") || plot.file().contains('/') || !files.insert(plot.file().to_string())
                 {
                     return Err(format!("[[plot]] file '{}': a file name ending in .png, once per entry", plot.file()));
@@ -351,7 +417,12 @@ impl Entry {
                 Ok(plot)
             })
             .collect::<Result<Vec<_>, String>>()?;
-        Ok(Entry { name, file, figure, runs, setup, claims, plots })
+        Ok(Entry { name, file, figure, runs, computes, setup, claims, plots })
+    }
+
+    /// The computation `name`, if it is one.
+    pub fn compute(&self, name: &str) -> Option<&Compute> {
+        self.computes.iter().find(|c| c.name == name)
     }
 
     /// "Fig. 2.8" or "Figs 3.4, 3.5".
@@ -364,26 +435,70 @@ impl Entry {
 }
 
 impl Row {
-    fn check(
-        s: RowSection,
-        run_of: impl Fn(&Option<String>, &str) -> Result<String, String>,
-        what: &str,
-    ) -> Result<Row, String> {
-        let (from, to) = (s.window[0], s.window[1]);
-        if from >= to {
-            return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
-        }
+    fn check(s: RowSection, run: String, compute: Option<&Compute>) -> Result<Row, String> {
         if let Some(n) = &s.name
             && (n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
         {
             return Err(format!("name '{n}': letters, digits and _ only"));
         }
-        let params = Params { step: s.step, noise: s.noise, band: s.band, chunk: s.chunk };
+        let quantity = match (s.value, compute) {
+            (Some(value), Some(c)) => {
+                let given = [
+                    ("table", s.table.is_some()),
+                    ("signal", s.signal.is_some()),
+                    ("window", s.window.is_some()),
+                    ("measure", s.measure.is_some()),
+                    ("step", s.step.is_some()),
+                    ("noise", s.noise.is_some()),
+                    ("band", s.band.is_some()),
+                    ("chunk", s.chunk.is_some()),
+                    ("tail", s.tail.is_some()),
+                    ("limits", s.limits.is_some()),
+                ];
+                if let Some((field, _)) = given.iter().find(|(_, given)| *given) {
+                    return Err(format!("a row with `value` takes no `{field}`: it is the computed number"));
+                }
+                if !c.values().contains(&value.as_str()) {
+                    return Err(format!(
+                        "'{}' ({}) has no value '{value}' (values: {})",
+                        c.name,
+                        c.kind_name(),
+                        c.values().join(", ")
+                    ));
+                }
+                Quantity::Value(value)
+            }
+            (Some(_), None) => return Err(format!("`value` names a computation's number: '{run}' is a [[run]]")),
+            (None, _) => {
+                let (Some(signal), Some([from, to]), Some(measure)) = (s.signal, s.window, s.measure) else {
+                    return Err("give `signal`, `window` and `measure` (or a computation's `value`)".into());
+                };
+                if !(from < to) {
+                    return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
+                }
+                match (compute, &s.table) {
+                    (None, Some(_)) => return Err(format!("`table` names a computation's table: '{run}' is a [[run]]")),
+                    (None, None) if from.fract() != 0.0 || to.fract() != 0.0 || from < 0.0 => {
+                        return Err(format!("window [{from}, {to}]: a run's windows are samples, whole numbers"));
+                    }
+                    (Some(c), Some(t)) if !c.tables().contains(&t.as_str()) => {
+                        return Err(format!("'{}' has no table '{t}' (tables: {})", c.name, c.tables().join(", ")));
+                    }
+                    _ => {}
+                }
+                let params =
+                    Params { step: s.step, noise: s.noise, band: s.band, chunk: s.chunk, tail: s.tail, limits: s.limits };
+                Quantity::Measured {
+                    table: s.table,
+                    signal: Signal::parse(&signal)?,
+                    window: (from, to),
+                    measure: Measure::new(&measure, params)?,
+                }
+            }
+        };
         Ok(Row {
-            run: run_of(&s.run, what)?,
-            signal: Signal::parse(&s.signal)?,
-            window: (from, to),
-            measure: Measure::new(&s.measure, params)?,
+            run,
+            quantity,
             expect: s.expect.as_deref().map(Expectation::parse).transpose()?,
             name: s.name,
             label: s.label,
@@ -394,12 +509,19 @@ impl Row {
     }
 }
 
-fn check_plot(
+fn check_plot<'c>(
     p: PlotSection,
     run_of: &impl Fn(&Option<String>, &str) -> Result<String, String>,
     names: &HashSet<&str>,
+    compute_of: &impl Fn(&str) -> Option<&'c Compute>,
 ) -> Result<Plot, String> {
     match p {
+        PlotSection::Computed { file, title, compute } => {
+            if compute_of(&compute).is_none() {
+                return Err(format!("[[plot]] '{file}': no [[compute]] named '{compute}'"));
+            }
+            Ok(Plot::Computed { file, title, compute })
+        }
         PlotSection::Time { file, title, run, window, marks, panel } => {
             let what = format!("[[plot]] '{file}'");
             if panel.is_empty() || panel.iter().any(|p| p.series.is_empty()) {
@@ -422,11 +544,20 @@ fn check_plot(
                             Ok((Signal::parse(&signal).map_err(|e| format!("{what}: {e}"))?, label))
                         })
                         .collect::<Result<Vec<_>, String>>()?;
-                    Ok(TimePanel { label: p.label, series })
+                    if let Some([lo, hi]) = p.y_range
+                        && !(lo < hi)
+                    {
+                        return Err(format!("{what}: panel '{}': y_range [{lo}, {hi}] is empty", p.label));
+                    }
+                    Ok(TimePanel { label: p.label, y_range: p.y_range.map(|[a, b]| (a, b)), series })
                 })
                 .collect::<Result<Vec<_>, String>>()?;
+            let run = run_of(&run, &what)?;
+            if compute_of(&run).is_some() {
+                return Err(format!("{what}: '{run}' is a [[compute]]: draw it with kind = \"computed\""));
+            }
             Ok(Plot::Time {
-                run: run_of(&run, &what)?,
+                run,
                 window: window.map(|[a, b]| (a, b)),
                 marks: marks.into_iter().map(|m| (m.at, m.label)).collect(),
                 panels,
@@ -465,14 +596,16 @@ mod tests {
         let c = shipped();
         let names: Vec<&str> = c.entries.iter().map(|e| e.name.as_str()).collect();
         let pos = |n: &str| names.iter().position(|&x| x == n).unwrap();
-        assert!(pos("fig2_1") < pos("fig2_8") && pos("fig2_8") < pos("fig3_4"));
-        assert!(pos("fig3_9") < pos("fig3_22") && pos("fig3_22") < pos("fig4_3") && pos("fig4_3") < pos("fig4_13"));
+        assert!(pos("fig2_1") < pos("fig2_8") && pos("fig2_8") < pos("fig3_3") && pos("fig3_3") < pos("fig3_4"));
+        assert!(pos("fig3_9") < pos("fig3_13") && pos("fig3_13") < pos("fig3_16") && pos("fig3_16") < pos("fig3_21"));
+        assert!(pos("fig3_21") < pos("fig4_3") && pos("fig4_3") < pos("fig4_13"));
         for name in ["fig2_8", "2.8", "fig2.8", "Fig. 2.8", "fig. 2.8"] {
             assert_eq!(c.find(name).map(|e| e.name.as_str()), Some("fig2_8"), "{name}");
         }
-        assert_eq!(c.find("3.13").map(|e| e.name.as_str()), Some("fig3_9"));
+        assert_eq!(c.find("3.10").map(|e| e.name.as_str()), Some("fig3_9"));
+        assert_eq!(c.find("3.22").map(|e| e.name.as_str()), Some("fig3_21"));
         assert!(c.find("2.9").is_none() && c.find("fig9_9").is_none());
-        assert!(c.known().starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_4 (Fig. 3.4, 3.5)"));
+        assert!(c.known().starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_3 (Fig. 3.3), fig3_4 (Fig. 3.4, 3.5, 3.7)"));
     }
 
     fn check(text: &str) -> Result<Entry, String> {
@@ -489,8 +622,8 @@ mod tests {
         let two = format!("{one}[[run]]\nname = \"b\"\nconfig = \"b.toml\"\n");
         assert!(check(&format!("{two}{row}")).unwrap_err().contains("say which run (`run = ...`): the entry has 2"));
         let elsewhere = format!("{one}{row}run = \"c\"\n");
-        assert!(check(&elsewhere).unwrap_err().contains("no [[run]] named 'c'"));
-        assert!(check(HEAD).unwrap_err().contains("missing field `run`"));
+        assert!(check(&elsewhere).unwrap_err().contains("no [[run]] or [[compute]] named 'c'"));
+        assert!(check(HEAD).unwrap_err().contains("no [[run]] or [[compute]]"));
         let captions = one.replace("captions = [\"c\"]", "captions = []");
         assert!(check(&captions).unwrap_err().contains("one caption per figure number"));
         let twice = format!("{one}{row}name = \"x\"\n{row}name = \"x\"\n");
@@ -501,5 +634,42 @@ mod tests {
         assert!(check(&plot).unwrap_err().contains("names row 'nope', which no row is named"));
         let typo = format!("{one}{row}windw = [0, 1]\n");
         assert!(check(&typo).unwrap_err().contains("unknown field `windw`"));
+        let fraction = row.replace("window = [0, 10]", "window = [0, 10.5]");
+        assert!(check(&format!("{one}{fraction}")).unwrap_err().contains("a run's windows are samples, whole numbers"));
+    }
+
+    const LOCUS: &str = "[[compute]]\nname = \"l\"\nkind = \"locus\"\nnum = [0.9, 1.5]\nden = [1.0, -0.7]\ndelay = 2\nlambda = \"0:6:0.01\"\n";
+
+    #[test]
+    fn computations_are_checked_with_their_kinds_values_and_tables() {
+        let value = "[[claim]]\nlabel = \"v\"\nvalue = \"threshold\"\nexpect = \"< 1\"\n";
+        let entry = check(&format!("{HEAD}{LOCUS}{value}")).unwrap();
+        assert_eq!(entry.claims[0].run, "l", "the only computation, without runs");
+        assert!(matches!(&entry.claims[0].quantity, Quantity::Value(v) if v == "threshold"));
+        let typo = value.replace("threshold", "treshold");
+        let e = check(&format!("{HEAD}{LOCUS}{typo}")).unwrap_err();
+        assert!(e.contains("'l' (locus) has no value 'treshold' (values: threshold, crossings, zeros)"), "{e}");
+        let both = value.replace("expect", "measure = \"rms\"\nexpect");
+        assert!(check(&format!("{HEAD}{LOCUS}{both}")).unwrap_err().contains("a row with `value` takes no `measure`"));
+        // A table row: a key window of any numbers, a table the kind has.
+        let table = "[[claim]]\nlabel = \"t\"\nsignal = \"largest\"\nwindow = [2, 2.005]\nmeasure = \"constant\"\n";
+        assert!(check(&format!("{HEAD}{LOCUS}{table}")).is_ok());
+        let other = table.replace("signal", "table = \"zeros\"\nsignal");
+        assert!(check(&format!("{HEAD}{LOCUS}{other}")).unwrap_err().contains("has no table 'zeros' (tables: lambda)"));
+        // The kind's parameters are checked when the table loads.
+        let bad = LOCUS.replace("lambda = \"0:6:0.01\"", "lambda = \"0:6\"");
+        assert!(check(&format!("{HEAD}{bad}")).unwrap_err().contains("[[compute]] 'l': kind = \"locus\" (lambda)"));
+        let unknown = LOCUS.replace("delay = 2", "dealy = 2");
+        assert!(check(&format!("{HEAD}{unknown}")).unwrap_err().contains("unknown field `dealy`"));
+        let kind = LOCUS.replace("kind = \"locus\"", "kind = \"loci\"");
+        assert!(check(&format!("{HEAD}{kind}")).unwrap_err().contains("unknown kind 'loci' (known: locus, prediction)"));
+        // A computed chart names a computation; a time plot cannot draw one.
+        let plot = "[[plot]]\nkind = \"computed\"\nfile = \"l.png\"\ntitle = \"t\"\ncompute = \"m\"\n";
+        assert!(check(&format!("{HEAD}{LOCUS}{plot}")).unwrap_err().contains("no [[compute]] named 'm'"));
+        let time = "[[plot]]\nkind = \"time\"\nfile = \"l.png\"\ntitle = \"t\"\n[[plot.panel]]\nlabel = \"p\"\nseries = [\"largest\"]\n";
+        assert!(check(&format!("{HEAD}{LOCUS}{time}")).unwrap_err().contains("is a [[compute]]"));
+        // A value of a run is refused.
+        let run = format!("{HEAD}[[run]]\nname = \"a\"\nconfig = \"a.toml\"\n{value}");
+        assert!(check(&run).unwrap_err().contains("`value` names a computation's number: 'a' is a [[run]]"));
     }
 }

@@ -79,8 +79,11 @@ pub fn run(args: ReproduceArgs) -> ExitCode {
         let done = reproduce(entry, &configs, &search, &args.out).and_then(|reproduced| {
             let recordings = reproduced.recordings();
             let rows: Vec<_> = reproduced.setup.iter().chain(&reproduced.claims).cloned().collect();
-            let drawn =
-                entry.plots.iter().map(|p| plots::draw(p, &recordings, &rows)).collect::<Result<Vec<_>, _>>()?;
+            let drawn = entry
+                .plots
+                .iter()
+                .map(|p| plots::draw(p, &recordings, &rows, &reproduced.computed))
+                .collect::<Result<Vec<_>, _>>()?;
             Ok((reproduced, drawn))
         });
         let (reproduced, drawn) = match done {

@@ -1,7 +1,8 @@
 //! Judging an entry's rows on its runs: each row's measured value, and its verdict.
 
-use super::catalogue::{Entry, Row};
-use super::relation::{Expectation, Rhs};
+use super::catalogue::{Entry, Quantity, Row};
+use super::compute::Computed;
+use super::relation::Expectation;
 use super::run::Recording;
 use std::collections::HashMap;
 
@@ -40,11 +41,11 @@ impl Verdict {
 #[derive(Debug, Clone)]
 pub struct Judged {
     pub row: Row,
-    /// The unit of the signal measured.
+    /// The unit of the signal measured (of the value, for a computed value).
     pub signal_unit: String,
     /// The measured value, or why there is none.
     pub value: Result<f64, String>,
-    /// The value the relation compares with (a row's times its factor), if it has one.
+    /// The value the relation compares with (its terms with the rows' values), if it has one.
     pub against: Option<f64>,
     pub verdict: Verdict,
 }
@@ -52,19 +53,37 @@ pub struct Judged {
 impl Judged {
     /// The unit of the measured value.
     pub fn unit(&self) -> String {
-        self.row.measure.unit(&self.signal_unit)
+        match &self.row.quantity {
+            Quantity::Measured { measure, .. } => measure.unit(&self.signal_unit),
+            Quantity::Value(_) => self.signal_unit.clone(),
+        }
     }
 }
 
-/// An entry's rows judged on its recordings (by run name). An error is a table that does not fit
-/// its runs (a column that is not recorded, a window outside the run).
-pub fn judge(entry: &Entry, recordings: &HashMap<String, Recording>) -> Result<(Vec<Judged>, Vec<Judged>), String> {
+/// An entry's rows judged on its recordings (by run name) and computations. An error is a table
+/// that does not fit its runs (a column that is not recorded, a window outside the run).
+pub fn judge(
+    entry: &Entry,
+    recordings: &HashMap<String, Recording>,
+    computed: &[Computed],
+) -> Result<(Vec<Judged>, Vec<Judged>), String> {
     let measure = |row: &Row| -> Result<(Result<f64, String>, String), String> {
-        let what = || format!("{}: '{}'", entry.file.display(), row.label);
-        let recording = &recordings[&row.run];
-        let x = row.signal.evaluate(recording, row.window.0, row.window.1).map_err(|e| format!("{}: {e}", what()))?;
-        let unit = row.signal.unit(recording).map_err(|e| format!("{}: {e}", what()))?;
-        Ok((row.measure.apply(&x).map_err(|e| e.to_string()), unit))
+        let at = |e: String| format!("{}: '{}': {e}", entry.file.display(), row.label);
+        let computation = computed.iter().find(|c| c.compute.name == row.run);
+        match (&row.quantity, computation) {
+            (Quantity::Value(name), Some(c)) => c.value(name).map_err(at),
+            (Quantity::Value(_), None) => Err(at(format!("'{}' is not a computation", row.run))),
+            (Quantity::Measured { table, signal, window, measure }, c) => {
+                let recording = match c {
+                    Some(c) => c.table(table.as_deref()).map_err(at)?,
+                    None => &recordings[&row.run],
+                };
+                let (from, to) = recording.rows_in(*window).map_err(at)?;
+                let x = signal.evaluate(recording, from, to).map_err(at)?;
+                let unit = signal.unit(recording).map_err(at)?;
+                Ok((measure.apply(&x).map_err(|e| e.to_string()), unit))
+            }
+        }
     };
     let all: Vec<&Row> = entry.setup.iter().chain(&entry.claims).collect();
     let measured = all.iter().map(|r| measure(r)).collect::<Result<Vec<_>, String>>()?;
@@ -89,10 +108,7 @@ fn verdict(
 ) -> (Verdict, Option<f64>) {
     let Some(expect) = &row.expect else { return (Verdict::Measured, None) };
     let Ok(v) = value else { return (Verdict::NotReproduced, None) };
-    let against = match &expect.rhs {
-        Rhs::Value(x) => Some(*x),
-        Rhs::Row { factor, name } => rows.get(name.as_str()).and_then(|r| r.as_ref().ok()).map(|x| factor * x),
-    };
+    let against = expect.rhs.value(|name| rows.get(name).and_then(|r| r.as_ref().ok()).copied());
     let holds = against.is_some_and(|a| Expectation::holds(expect, *v, a));
     let verdict = match (holds, &row.differs) {
         (false, _) => Verdict::NotReproduced,

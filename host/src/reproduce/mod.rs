@@ -6,6 +6,7 @@
 //!   plots. The scenario tests read the same tables, so a test and the report cannot disagree.
 //! - [`signal`], [`measures`], [`relation`]: a row's parts.
 //! - [`run`]: a config run on simulated time in this process, its historian read back.
+//! - [`compute`]: computed figures (a root locus, a study of many runs): tables, values, a chart.
 //! - [`evaluate`]: rows judged ([`Verdict`]).
 //! - [`plots`]: plot descriptions drawn as charts ([`crate::chart`]).
 //! - [`document`], [`report`]: the page, in Markdown and HTML, and the table of verdicts.
@@ -13,6 +14,7 @@
 
 pub mod catalogue;
 pub mod command;
+pub mod compute;
 pub mod document;
 pub mod evaluate;
 pub mod measures;
@@ -23,6 +25,7 @@ pub mod run;
 pub mod signal;
 
 pub use catalogue::{Catalogue, Entry};
+pub use compute::Computed;
 pub use evaluate::{Judged, Verdict};
 
 use crate::ffi::plugin::{PluginRegistry, default_search_path, env_search_path};
@@ -61,8 +64,8 @@ pub fn status(entry: &Entry, configs: &Path, plugin_path: &[PathBuf]) -> Status 
     let mut registry = PluginRegistry::new(plugin_path.to_vec());
     let acts: Vec<&str> =
         entry.figure.acts.iter().filter(|act| registry.get(act, configs).is_err()).map(String::as_str).collect();
-    let configs: Vec<&str> =
-        entry.runs.iter().filter(|r| !configs.join(&r.config).is_file()).map(|r| r.config.as_str()).collect();
+    let named = entry.runs.iter().map(|r| r.config.as_str()).chain(entry.computes.iter().filter_map(|c| c.config()));
+    let configs: Vec<&str> = named.filter(|c| !configs.join(c).is_file()).collect();
     let mut missing = Vec::new();
     if !acts.is_empty() {
         missing.push(format!("no plugin {} on the plugin path", acts.join(", ")));
@@ -94,11 +97,12 @@ pub struct Ran {
     pub csv: PathBuf,
 }
 
-/// An entry reproduced: its runs, its rows judged.
+/// An entry reproduced: its runs and computations, its rows judged.
 #[derive(Debug, Clone)]
 pub struct Reproduced {
     pub entry: Entry,
     pub runs: Vec<Ran>,
+    pub computed: Vec<Computed>,
     pub run_checks: Vec<RunCheck>,
     pub setup: Vec<Judged>,
     pub claims: Vec<Judged>,
@@ -122,8 +126,8 @@ impl Reproduced {
     }
 }
 
-/// Run an entry's configs (their CSVs written into `out`, as `<config stem>.csv`) and judge its
-/// rows. Drawing is separate ([`plots::draw`]).
+/// Run an entry's configs (their CSVs written into `out`, as `<config stem>.csv`) and its
+/// computations, and judge its rows. Drawing is separate ([`plots::draw`]).
 pub fn reproduce(entry: &Entry, configs: &Path, plugin_path: &[PathBuf], out: &Path) -> Result<Reproduced, String> {
     let mut runs = Vec::new();
     let mut run_checks = Vec::new();
@@ -158,9 +162,14 @@ pub fn reproduce(entry: &Entry, configs: &Path, plugin_path: &[PathBuf], out: &P
         }
         runs.push(Ran { section: section.clone(), recording, csv });
     }
+    let computed = entry
+        .computes
+        .iter()
+        .map(|c| c.run(configs, plugin_path).map_err(|e| format!("[[compute]] '{}': {e}", c.name)))
+        .collect::<Result<Vec<_>, _>>()?;
     let recordings = runs.iter().map(|r| (r.section.name.clone(), r.recording.clone())).collect();
-    let (setup, claims) = evaluate::judge(entry, &recordings)?;
-    Ok(Reproduced { entry: entry.clone(), runs, run_checks, setup, claims })
+    let (setup, claims) = evaluate::judge(entry, &recordings, &computed)?;
+    Ok(Reproduced { entry: entry.clone(), runs, computed, run_checks, setup, claims })
 }
 
 /// The configs folder of the source tree this program was built from (the default of

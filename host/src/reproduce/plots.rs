@@ -1,7 +1,8 @@
-//! An entry's plot descriptions made into charts: recorded signals against the sample index, or
-//! rows' measured values against an x the table gives.
+//! An entry's plot descriptions made into charts: recorded signals against the sample index,
+//! rows' measured values against an x the table gives, or a computation's own chart.
 
 use super::catalogue::{Plot, TimePanel};
+use super::compute::Computed;
 use super::evaluate::Judged;
 use super::run::Recording;
 use crate::chart::{Axis, Chart, Mark, Panel, Rendered, Series, Style};
@@ -23,8 +24,22 @@ pub struct Source {
     pub column: Option<String>,
     /// The first sample drawn: the series' x is the sample index (time plots).
     pub first_sample: Option<usize>,
-    /// The points drawn (measure plots).
+    /// The points drawn (measure plots and computed charts).
     pub points: Option<Vec<(f64, f64)>>,
+}
+
+impl Source {
+    /// A series drawn from points given (not read from a recording).
+    fn points(label: &str, run: Option<&str>, points: &[(f64, f64)]) -> Source {
+        Source {
+            label: label.into(),
+            run: run.map(str::to_string),
+            signal: None,
+            column: None,
+            first_sample: None,
+            points: Some(points.to_vec()),
+        }
+    }
 }
 
 /// A chart drawn for a plot.
@@ -38,8 +53,23 @@ pub struct Drawn {
 }
 
 /// Make and draw the chart of `plot`.
-pub fn draw(plot: &Plot, recordings: &HashMap<String, Recording>, rows: &[Judged]) -> Result<Drawn, String> {
+pub fn draw(
+    plot: &Plot,
+    recordings: &HashMap<String, Recording>,
+    rows: &[Judged],
+    computed: &[Computed],
+) -> Result<Drawn, String> {
     let (chart, sources) = match plot {
+        Plot::Computed { title, compute, .. } => {
+            let c = computed.iter().find(|c| &c.compute.name == compute).ok_or_else(|| format!("no '{compute}'"))?;
+            let chart = Chart { title: title.clone(), ..c.chart.clone() };
+            let sources = chart
+                .panels
+                .iter()
+                .map(|p| p.series.iter().map(|s| Source::points(&s.label, Some(compute), &s.points)).collect())
+                .collect();
+            (chart, sources)
+        }
         Plot::Time { title, run, window, marks, panels, .. } => {
             time_chart(title, &recordings[run], *window, marks, panels)?
         }
@@ -58,24 +88,14 @@ pub fn draw(plot: &Plot, recordings: &HashMap<String, Recording>, rows: &[Judged
                         .iter()
                         .map(|(x, r)| (*x, by_name[r.as_str()].value.clone().unwrap_or(f64::NAN)))
                         .collect();
-                    sources.push(Source {
-                        label: s.label.clone(),
-                        run: None,
-                        signal: None,
-                        column: None,
-                        first_sample: None,
-                        points: Some(points.clone()),
-                    });
+                    sources.push(Source::points(&s.label, None, &points));
                     Series { label: s.label.clone(), points, style: Style::LineAndMarkers }
                 })
                 .collect();
             let whole = series.iter().flat_map(|s| &s.points).all(|(x, _)| x.fract() == 0.0);
             let x = Axis { discrete: whole, ..Axis::new(x_label, x_unit) };
-            let panel = Panel { x, y: Axis::new(y_label, unit), series, marks: Vec::new() };
-            (
-                Chart { title: title.clone(), width: WIDTH, panel_height: PANEL_HEIGHT + 60, panels: vec![panel] },
-                vec![sources],
-            )
+            let panel = Panel::new(x, Axis::new(y_label, unit), series);
+            (Chart::stacked(title.clone(), WIDTH, PANEL_HEIGHT + 60, vec![panel]), vec![sources])
         }
     };
     let rendered = crate::chart::render(&chart).map_err(|e| format!("plot '{}': {e}", plot.file()))?;
@@ -116,10 +136,11 @@ fn time_chart(
         }
         let unit = one_unit(&units).map_err(|e| format!("panel '{}': {e}", panel.label))?;
         let marks = marks.iter().map(|(x, label)| Mark { x: *x, label: label.clone() }).collect();
-        chart_panels.push(Panel { x: x_axis.clone(), y: Axis::new(&panel.label, unit), series, marks });
+        let y = Axis { range: panel.y_range, ..Axis::new(&panel.label, unit) };
+        chart_panels.push(Panel { marks, ..Panel::new(x_axis.clone(), y, series) });
         all_sources.push(sources);
     }
-    Ok((Chart { title: title.into(), width: WIDTH, panel_height: PANEL_HEIGHT, panels: chart_panels }, all_sources))
+    Ok((Chart::stacked(title, WIDTH, PANEL_HEIGHT, chart_panels), all_sources))
 }
 
 /// The one unit the series of a panel are in ("" when none declares one).

@@ -1,12 +1,11 @@
 //! The report: one page (Markdown and HTML, the PNGs beside it), a JSON twin for tests and
 //! scripts, and the table of verdicts that `docs/reproduction.md` holds.
 
-use super::catalogue::{Catalogue, Entry};
+use super::catalogue::{Catalogue, Entry, Quantity};
 use super::document::{Block, Document, Inline, slug, text};
 use super::evaluate::{Judged, Verdict};
 use super::plots::{Drawn, Source};
-use super::relation::Rhs;
-use super::{Reproduced, Status};
+use super::{Computed, Reproduced, Status};
 use crate::chart::Frame;
 use std::path::{Path, PathBuf};
 
@@ -48,18 +47,19 @@ pub fn measured(j: &Judged) -> String {
     }
 }
 
-/// The relation, with the value of the row it compares with.
+/// The relation, with the value of the rows it compares with.
 pub fn expected(j: &Judged) -> String {
+    let plain = |e: &dyn std::fmt::Display| format!("{e} {}", j.unit()).trim_end().to_string();
     match (&j.row.expect, j.against) {
         (None, _) => String::new(),
-        (Some(e), Some(a)) => match &e.rhs {
-            Rhs::Row { factor, .. } if *factor != 1.0 => {
+        (Some(e), Some(a)) if e.rhs.references().next().is_some() => match e.rhs.single_row() {
+            Some((factor, _)) if factor != 1.0 => {
                 format!("{e} ({factor} × {} = {})", number(a / factor), with_unit(a, &j.unit()))
             }
-            Rhs::Row { .. } => format!("{e} ({})", with_unit(a, &j.unit())),
-            Rhs::Value(_) => format!("{e} {}", j.unit()).trim_end().to_string(),
+            Some(_) => format!("{e} ({})", with_unit(a, &j.unit())),
+            None => format!("{e} (= {})", with_unit(a, &j.unit())),
         },
-        (Some(e), _) => format!("{e} {}", j.unit()).trim_end().to_string(),
+        (Some(e), _) => plain(e),
     }
 }
 
@@ -207,6 +207,24 @@ fn entry_blocks(outcome: &Outcome, links: &Links) -> Vec<Block> {
         Outcome::Done { reproduced, drawn } => (reproduced, drawn),
     };
     let mut about = Vec::new();
+    for c in &reproduced.computed {
+        about.push(text(format!(
+            "Computed '{}'{}: kind {}{}, in {:.2} s; tables: ",
+            c.compute.name,
+            if c.compute.what.is_empty() { String::new() } else { format!(" ({})", c.compute.what) },
+            c.compute.kind_name(),
+            c.compute.config().map(|f| format!(" of configs/{f}")).unwrap_or_default(),
+            c.wall.as_secs_f64()
+        )));
+        for (k, (table, _)) in c.tables.iter().enumerate() {
+            let csv = computed_csv(&entry.name, c, table);
+            about.push(text(if k == 0 { "" } else { ", " }));
+            about.push(Inline::Link { text: csv.clone(), href: csv });
+        }
+        let values: Vec<String> =
+            c.values.iter().map(|(n, v, u)| format!("{n} = {}", v.as_ref().map_or("none".into(), |v| with_unit(*v, u)))).collect();
+        about.push(text(format!("; values: {}. ", values.join(", "))));
+    }
     for ran in &reproduced.runs {
         let r = &ran.recording;
         let csv = ran.csv.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -259,14 +277,29 @@ fn entry_blocks(outcome: &Outcome, links: &Links) -> Vec<Block> {
     blocks
 }
 
-/// The measure, its signal and its window.
+/// The measure, its signal and its window; or the computed value.
 fn measure_cell(j: &Judged) -> Vec<Inline> {
     let r = &j.row;
-    vec![
-        text(format!("{} of ", r.measure.describe(&j.signal_unit))),
-        Inline::Code(r.signal.to_string()),
-        text(format!(", samples {}–{}", r.window.0, r.window.1)),
-    ]
+    match &r.quantity {
+        Quantity::Measured { table, signal, window, measure } => {
+            let of = match table {
+                Some(t) => format!("table '{t}' of '{}'", r.run),
+                None => format!("'{}'", r.run),
+            };
+            let over = if table.is_some() || window.0.fract() != 0.0 || window.1.fract() != 0.0 {
+                format!(", {of} over [{}, {})", window.0, window.1)
+            } else {
+                format!(", samples {}–{}", window.0, window.1)
+            };
+            vec![text(format!("{} of ", measure.describe(&j.signal_unit))), Inline::Code(signal.to_string()), text(over)]
+        }
+        Quantity::Value(name) => vec![text("computed "), Inline::Code(name.clone()), text(format!(" of '{}'", r.run))],
+    }
+}
+
+/// The CSV file a computed table is written to, in the report's folder.
+pub fn computed_csv(entry: &str, c: &Computed, table: &str) -> String {
+    format!("{entry}_{}_{table}.csv", c.compute.name)
 }
 
 /// The claims, grouped by the thesis's words they test.
@@ -343,6 +376,7 @@ pub struct JsonEntry {
     /// "ready", or why it was not run (as `--list` says).
     pub status: String,
     pub runs: Vec<JsonRun>,
+    pub computed: Vec<JsonComputed>,
     /// Each run check and whether it passed.
     pub run_checks: Vec<(String, bool)>,
     /// Setup rows, then claims, in table order.
@@ -365,15 +399,31 @@ pub struct JsonRun {
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct JsonComputed {
+    pub name: String,
+    pub kind: String,
+    /// Its tables' CSV files, in the report's folder.
+    pub csv: Vec<String>,
+    /// (name, value; none when it has none).
+    pub values: Vec<(String, Option<f64>)>,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct JsonRow {
     /// "setup" or "claim".
     pub kind: String,
     pub name: Option<String>,
     pub label: String,
+    /// The run or computation it reads.
     pub run: String,
-    pub signal: String,
-    pub window: (usize, usize),
-    /// The measure as the report names it.
+    /// The signal measured and its window (none for a computed value).
+    pub signal: Option<String>,
+    pub window: Option<(f64, f64)>,
+    /// The computed value it is (none for a measured signal).
+    pub value_of: Option<String>,
+    /// The measure as the report names it ("computed" for a value).
     pub measure: String,
     /// The measured value, or `error` says why there is none.
     pub value: Option<f64>,
@@ -414,6 +464,7 @@ pub fn json(outcomes: &[Outcome]) -> JsonReport {
                 figures: e.figure.numbers.clone(),
                 status: Status::Ready.describe(),
                 runs: Vec::new(),
+                computed: Vec::new(),
                 run_checks: Vec::new(),
                 rows: Vec::new(),
                 plots: Vec::new(),
@@ -437,6 +488,17 @@ pub fn json(outcomes: &[Outcome]) -> JsonReport {
                             faults: r.recording.faults.clone(),
                         })
                         .collect();
+                    entry.computed = reproduced
+                        .computed
+                        .iter()
+                        .map(|c| JsonComputed {
+                            name: c.compute.name.clone(),
+                            kind: c.compute.kind_name().into(),
+                            csv: c.tables.iter().map(|(t, _)| computed_csv(&e.name, c, t)).collect(),
+                            values: c.values.iter().map(|(n, v, _)| (n.clone(), v.as_ref().ok().copied())).collect(),
+                            wall_s: c.wall.as_secs_f64(),
+                        })
+                        .collect();
                     entry.run_checks = reproduced.run_checks.iter().map(|c| (c.what.clone(), c.ok)).collect();
                     let rows = reproduced
                         .setup
@@ -449,9 +511,22 @@ pub fn json(outcomes: &[Outcome]) -> JsonReport {
                             name: j.row.name.clone(),
                             label: j.row.label.clone(),
                             run: j.row.run.clone(),
-                            signal: j.row.signal.to_string(),
-                            window: j.row.window,
-                            measure: j.row.measure.describe(&j.signal_unit),
+                            signal: match &j.row.quantity {
+                                Quantity::Measured { signal, .. } => Some(signal.to_string()),
+                                Quantity::Value(_) => None,
+                            },
+                            window: match &j.row.quantity {
+                                Quantity::Measured { window, .. } => Some(*window),
+                                Quantity::Value(_) => None,
+                            },
+                            value_of: match &j.row.quantity {
+                                Quantity::Value(v) => Some(v.clone()),
+                                Quantity::Measured { .. } => None,
+                            },
+                            measure: match &j.row.quantity {
+                                Quantity::Measured { measure, .. } => measure.describe(&j.signal_unit),
+                                Quantity::Value(_) => "computed".into(),
+                            },
                             value: j.value.as_ref().ok().copied(),
                             error: j.value.as_ref().err().cloned(),
                             unit: j.unit(),
@@ -490,9 +565,14 @@ pub fn write(outcomes: &[Outcome], catalogue: &Catalogue, out: &Path) -> Result<
         std::fs::write(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))
     };
     for outcome in outcomes {
-        if let Outcome::Done { drawn, .. } = outcome {
+        if let Outcome::Done { drawn, reproduced } = outcome {
             for d in drawn {
                 write(&d.file, &d.rendered.png)?;
+            }
+            for c in &reproduced.computed {
+                for (table, recording) in &c.tables {
+                    write(&computed_csv(&reproduced.entry.name, c, table), recording.table.to_csv().as_bytes())?;
+                }
             }
         }
     }

@@ -1,5 +1,6 @@
 //! Running a figure's config on simulated time, in this process, as the scenario tests do: its
-//! first historian writes a CSV file, which is read back with the units its ports declare.
+//! first historian writes a CSV file, which is read back with the units its ports declare. A
+//! computation's tables ([`super::compute`]) are recordings too, keyed by a column.
 
 use crate::engine::{Engine, RunOptions};
 use crate::historian::Table;
@@ -12,12 +13,15 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-/// One run of a config, as its historian recorded it.
+/// One run of a config, as its historian recorded it, or a computation's table.
 #[derive(Debug, Clone)]
 pub struct Recording {
-    /// The run's name in its figure's table.
+    /// The run's (or computation's) name in its figure's table.
     pub run: String,
     pub table: Table,
+    /// The column a window's bounds are values of (a computed table's λ or model delay);
+    /// `None`: the row index, the sample of a run.
+    pub key: Option<String>,
     /// Column → the unit its variable's ports declare (absent: none).
     units: HashMap<String, String>,
     /// The historian loop's period, in seconds.
@@ -36,12 +40,35 @@ impl Recording {
         Recording {
             run: run.into(),
             table,
+            key: None,
             units,
             period,
             faults: Vec::new(),
             refused: Vec::new(),
             wall: Duration::ZERO,
         }
+    }
+
+    /// A computed table whose windows select rows by the values of column `key` (in order).
+    pub fn keyed(table: Table, units: HashMap<String, String>, key: &str) -> Recording {
+        Recording { key: Some(key.into()), ..Recording::from_table("", table, units, 0.0) }
+    }
+
+    /// The same, called `run`.
+    pub fn named(self, run: &str) -> Recording {
+        Recording { run: run.into(), ..self }
+    }
+
+    /// The rows `from..to` a window `[first, one past the last)` selects: the samples of a run,
+    /// the rows whose key lies in it for a computed table.
+    pub fn rows_in(&self, (first, end): (f64, f64)) -> Result<(usize, usize), String> {
+        let Some(key) = &self.key else { return Ok((first as usize, end as usize)) };
+        let x = self.column(key)?;
+        let (from, to) = (x.partition_point(|&v| v < first), x.partition_point(|&v| v < end));
+        if from >= to {
+            return Err(format!("no row of '{}' has {key} in [{first}, {end})", self.run));
+        }
+        Ok((from, to))
     }
 
     /// The values of a column, or an error listing the recorded ones.
@@ -86,6 +113,7 @@ pub fn run_config(run: &str, config: &Path, plugin_path: &[PathBuf], csv: &Path)
     Ok(Recording {
         run: run.into(),
         table,
+        key: None,
         units,
         period,
         faults: report.loops.iter().flat_map(|l| l.faults.iter().cloned()).collect(),

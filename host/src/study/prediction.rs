@@ -178,8 +178,22 @@ impl PredictionStudy {
     }
 }
 
+/// Model delays as a command line or a claims table writes them: `1..12` (inclusive) or
+/// `1,6,12`.
+pub fn parse_delays(s: &str) -> Result<Vec<usize>, String> {
+    let number = |t: &str| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number of samples"));
+    if let Some((from, to)) = s.split_once("..") {
+        let (from, to) = (number(from)?, number(to.trim_start_matches('='))?);
+        if from > to {
+            return Err(format!("the range {from}..{to} is empty"));
+        }
+        return Ok((from..=to).collect());
+    }
+    s.split(',').map(number).collect()
+}
+
 /// A ratio as people write it: 2.4, 120, 6000 (rounding's last digits dropped).
-fn short(q: f64) -> String {
+pub fn short(q: f64) -> String {
     let s = format!("{q:.6}");
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }

@@ -1,6 +1,7 @@
 //! Figures of merit of a recorded loop, the measures the thesis judges its experiments by:
 //! integral of absolute error, RMS, offset, variance, overshoot and decay ratio of a step
-//! response, settling time, and the growth of an oscillation.
+//! response, settling time, the growth of an oscillation, the error left before each setpoint
+//! change, the share of time an actuator spends on its limits and how far it travels.
 //!
 //! Every function takes the samples of one window of a signal (usually an error, y − sp) and
 //! counts time in samples: IAE is Σ|e| (unit·samples), a settling time is a number of samples.
@@ -23,6 +24,8 @@ pub enum MeasureError {
     NoStep { noise: f64 },
     /// `growth`: the window does not hold two chunks, or a chunk's RMS is 0.
     Growth(String),
+    /// `settled`: the window is not whole chunks of at least `tail` samples.
+    Chunks(String),
 }
 
 impl fmt::Display for MeasureError {
@@ -37,7 +40,7 @@ impl fmt::Display for MeasureError {
             MeasureError::NoStep { noise } => {
                 write!(f, "no step: the first half-cycle is not the step's (threshold {noise})")
             }
-            MeasureError::Growth(why) => write!(f, "{why}"),
+            MeasureError::Growth(why) | MeasureError::Chunks(why) => write!(f, "{why}"),
         }
     }
 }
@@ -194,6 +197,38 @@ pub fn growth(x: &[f64], chunk: usize) -> Result<f64, MeasureError> {
     Ok(chunks.windows(2).map(|w| w[1] / w[0]).fold(f64::INFINITY, f64::min))
 }
 
+/// The largest |x| over the last `tail` samples of each `chunk`-sample segment of the window:
+/// with a setpoint that moves every `chunk` samples from the window's start, the error still left
+/// when it next moves.
+pub fn settled(x: &[f64], chunk: usize, tail: usize) -> Result<f64, MeasureError> {
+    finite(x)?;
+    if chunk == 0 || tail == 0 || tail > chunk || !x.len().is_multiple_of(chunk) {
+        return Err(MeasureError::Chunks(format!(
+            "a window of {} samples is not whole chunks of {chunk} with a tail of {tail} (1 to {chunk})",
+            x.len()
+        )));
+    }
+    Ok(x.chunks(chunk).map(|c| peak(&c[chunk - tail..]).expect("finite, not empty")).fold(0.0, f64::max))
+}
+
+/// The share of the samples at or beyond either limit (x <= `low` or x >= `high`): how much of
+/// the time an actuator sits on its limits.
+pub fn saturated(x: &[f64], low: f64, high: f64) -> Result<f64, MeasureError> {
+    finite(x)?;
+    Ok(x.iter().filter(|&&v| v <= low || v >= high).count() as f64 / x.len() as f64)
+}
+
+/// The largest value less the smallest (peak to peak).
+pub fn range(x: &[f64]) -> Result<f64, MeasureError> {
+    Ok(max(x)? - min(x)?)
+}
+
+/// Σ|x(k) − x(k−1)|: how far a signal travels (an actuator's wear); 0 for one sample.
+pub fn travel(x: &[f64]) -> Result<f64, MeasureError> {
+    finite(x)?;
+    Ok(x.windows(2).map(|w| (w[1] - w[0]).abs()).sum())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,5 +317,30 @@ mod tests {
         assert_eq!(constant(&[2.0, 2.0, 3.0]), Err(MeasureError::NotConstant { first: 2.0, at: 2, value: 3.0 }));
         assert_eq!(rms(&[1.0, f64::NAN]), Err(MeasureError::NotFinite(1)));
         assert_eq!(iae(&[]), Err(MeasureError::Empty));
+    }
+
+    #[test]
+    fn settled_is_the_worst_tail_of_the_chunks() {
+        // Three chunks of 4 decaying from a step: 1, 0.5, 0.25, 0.125, then scaled by 2 and 3;
+        // the last two samples of each: 0.125·3 = 0.375 is the worst.
+        let x: Vec<f64> = [1.0, 2.0, 3.0].iter().flat_map(|s| [1.0, -0.5, 0.25, -0.125].map(|v| s * v)).collect();
+        assert_eq!(settled(&x, 4, 2), Ok(0.75));
+        assert_eq!(settled(&x, 4, 1), Ok(0.375));
+        assert_eq!(settled(&x, 12, 12), Ok(3.0));
+        for (chunk, tail) in [(5, 1), (4, 5), (4, 0), (0, 1)] {
+            assert!(matches!(settled(&x, chunk, tail), Err(MeasureError::Chunks(_))), "{chunk} {tail}");
+        }
+    }
+
+    #[test]
+    fn saturation_range_and_travel_count_what_they_say() {
+        let u = [0.0, 50.0, 100.0, 100.0, 20.0];
+        assert_eq!(saturated(&u, 0.0, 100.0), Ok(0.6));
+        assert_eq!(saturated(&u, -1.0, 101.0), Ok(0.0));
+        assert_eq!(range(&u), Ok(100.0));
+        // 50 + 50 + 0 + 80.
+        assert_eq!(travel(&u), Ok(180.0));
+        assert_eq!(travel(&[3.0]), Ok(0.0));
+        assert_eq!(saturated(&[], 0.0, 1.0), Err(MeasureError::Empty));
     }
 }

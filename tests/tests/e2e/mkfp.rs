@@ -1,8 +1,9 @@
 //! The MKFP's open-loop prediction study of thesis section 4.2.4 (configs/fig4_3.toml,
 //! fig4_4.toml: the `ctf` plant of eq. 4.2.34 with the disturbance and noise of eq. 4.2.36, three
 //! `kfp` predictors), run through the study module and the `multicon study prediction` command,
-//! against the thesis's conclusions and against the optimal predictor's error variance computed
-//! independently (scipy, sdk/control/tests/reference/make_mkfp_reference.py).
+//! against the thesis's conclusions (the claims table configs/claims/fig4_3.toml, as the report
+//! judges it) and against the optimal predictor's error variance computed independently (scipy,
+//! sdk/control/tests/reference/make_mkfp_reference.py).
 //!
 //! Values measured on the shipped configs are quoted in the comments (`--nocapture` prints them).
 
@@ -25,60 +26,14 @@ fn study(config: &str, options: PredictionOptions) -> PredictionStudy {
     s
 }
 
-fn var(s: &PredictionStudy, predictor: &str, delay: usize) -> f64 {
-    s.row(predictor, delay).unwrap_or_else(|| panic!("no row {predictor} at {delay}")).variance
-}
-
+// Figs. 4.3-4.6: the thesis's conclusions about the study (the least variance at the right R2/R1
+// and d^, offset-free prediction, a small ratio tracking and a large one pseudo-predicting at
+// d^ = 1, worse when the delay is overestimated, a large R2/R1 best beyond a few samples of
+// mismatch only) are the rows of configs/claims/fig4_3.toml, which `multicon reproduce` judges
+// in its report; the measured values are quoted there.
 #[test]
-fn the_variance_against_the_model_delay_has_the_shape_of_fig_4_6() {
-    let s = study(
-        "fig4_3.toml",
-        PredictionOptions {
-            delays: Some((1..=12).collect()),
-            reference: Some("y_process".into()),
-            ..Default::default()
-        },
-    );
-    assert_eq!(s.process_delay, 6, "from the plant's model z^-7 b/(1 + a z^-1)");
-    assert!(s.input_known);
-    assert_eq!(s.rows.len(), 36);
-    // "The variance is least when both R2/R1 and d^ are set to the correct values" (0.639).
-    let best = s.best().unwrap();
-    assert_eq!((best.predictor.as_str(), best.delay), ("kfp_r120", 6));
-    // Measured (variance against y_process(t+7)):
-    //   d^ = 1:  4.37 / 3.74 / 3.15      (2.4 / 120 / 6000)
-    //   d^ = 6:  2.02 / 0.639 / 1.47
-    //   d^ = 12: 13.8 / 7.52 / 4.49
-    // "As d^ departs from d, a large R2/R1 is necessary to reduce the variance": with the delay
-    // 4 or more samples wrong either way, 6000 < 120 < 2.4 ...
-    for d in [1, 2, 10, 11, 12] {
-        let (low, right, high) = (var(&s, "kfp_r2_4", d), var(&s, "kfp_r120", d), var(&s, "kfp_r6000", d));
-        assert!(high < right && right < low, "d^ = {d}: {low} / {right} / {high}");
-    }
-    // ... but not for a small mismatch: within 2 samples of d the process's own ratio 120 stays
-    // best (0.80 against 1.52 at d^ = 5, 1.49 against 1.85 at d^ = 8). The thesis's statement
-    // holds only beyond that (d^ = 3 and 9 are near the crossing).
-    for d in [4, 5, 7, 8] {
-        assert!(var(&s, "kfp_r120", d) < var(&s, "kfp_r6000", d), "d^ = {d}");
-    }
-    // "The performance is worse when the delay is overestimated" (Figs. 4.5a, b: small and
-    // correct ratios): 5 samples over (d^ = 11) against 5 under (d^ = 1): 11.4 vs 4.37, 5.57 vs
-    // 3.74. At R2/R1 = 6000 the two are alike (3.60 vs 3.15).
-    for p in ["kfp_r2_4", "kfp_r120"] {
-        assert!(var(&s, p, 11) > 1.25 * var(&s, p, 1), "{p}");
-    }
-    // The larger R2/R1, the flatter the curve: the spread over d^ = 1..12 is 11.8, 6.9, 3.0.
-    let spread = |p: &str| {
-        let v: Vec<f64> = (1..=12).map(|d| var(&s, p, d)).collect();
-        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
-    };
-    assert!(spread("kfp_r6000") < spread("kfp_r120") && spread("kfp_r120") < spread("kfp_r2_4"));
-    // Offset-free prediction: the mean error is a small fraction of its spread (at most 0.07 of
-    // the standard deviation here; a predictor without x0 would be off by the drift, several
-    // standard deviations).
-    for r in &s.rows {
-        assert!(r.mean.abs() < 0.15 * r.variance.sqrt(), "{r:?}");
-    }
+fn fig4_3_the_variance_against_the_model_delay_has_the_shape_of_fig_4_6() {
+    multicon_tests::assert_figure_reproduces("fig4_3");
 }
 
 #[test]
@@ -115,24 +70,6 @@ fn without_mismatch_the_measured_variances_are_the_optimal_predictors() {
         let with_noise = measured.row(p, 6).unwrap().variance;
         assert!((with_noise - row.variance - case.r2_true).abs() < 0.03, "{p}: {with_noise} vs {} + 0.3", row.variance);
     }
-}
-
-#[test]
-fn with_the_delay_underestimated_a_small_ratio_tracks_and_a_large_one_pseudo_predicts() {
-    // Fig. 4.4 (d = 6, d^ = 1): "with small R2/R1 ... or the correct R2/R1 the prediction tracks
-    // the process output very closely ... with a large R2/R1 the MKFP 'averages' out the error:
-    // the 1 step ahead prediction resembles the 6 step ahead prediction".
-    let reference = Some("y_process".to_string());
-    // What it nominally predicts, y(t + d^ + 1): 1.13 / 1.22 / 2.45.
-    let nominal = study(
-        "fig4_4.toml",
-        PredictionOptions { process_delay: Some(1), reference: reference.clone(), ..Default::default() },
-    );
-    // What the process does, y(t + d + 1): 4.37 / 3.74 / 3.15.
-    let actual = study("fig4_4.toml", PredictionOptions { reference, ..Default::default() });
-    let (n, a) = (|p| var(&nominal, p, 1), |p| var(&actual, p, 1));
-    assert!(n("kfp_r2_4") < n("kfp_r120") && n("kfp_r120") < n("kfp_r6000"));
-    assert!(a("kfp_r6000") < a("kfp_r120") && a("kfp_r120") < a("kfp_r2_4"));
 }
 
 fn multicon(args: &[&str]) -> std::process::Output {

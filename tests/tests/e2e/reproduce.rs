@@ -136,8 +136,8 @@ fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
     (info.width, info.height, buf)
 }
 
-/// Share of `points` with a pixel of `color` within 2 px of where `frame` maps them.
-fn drawn_share(rgb: &[u8], width: u32, height: u32, frame: &Frame, points: &[(f64, f64)], color: [u8; 3]) -> f64 {
+/// Share of `points` with a pixel of one of `colors` within 2 px of where `frame` maps them.
+fn drawn_share(rgb: &[u8], width: u32, height: u32, frame: &Frame, points: &[(f64, f64)], colors: &[[u8; 3]]) -> f64 {
     let hit = |&(x, y): &(f64, f64)| {
         let (px, py) = frame.pixel(x, y);
         (-2..=2).any(|dx: i64| {
@@ -145,12 +145,18 @@ fn drawn_share(rgb: &[u8], width: u32, height: u32, frame: &Frame, points: &[(f6
                 let (c, r) = (px.round() as i64 + dx, py.round() as i64 + dy);
                 (0..width as i64).contains(&c) && (0..height as i64).contains(&r) && {
                     let i = 3 * (r as usize * width as usize + c as usize);
-                    rgb[i..i + 3] == color
+                    colors.iter().any(|color| rgb[i..i + 3] == *color)
                 }
             })
         })
     };
     points.iter().filter(|p| hit(p)).count() as f64 / points.len() as f64
+}
+
+/// Whether a point lies in the frame's ranges (a zoomed panel does not draw the others).
+fn in_frame(frame: &Frame, &(x, y): &(f64, f64)) -> bool {
+    let within = |v: f64, (a, b): (f64, f64)| v >= a.min(b) && v <= a.max(b);
+    within(x, frame.x_range) && within(y, frame.y_range)
 }
 
 #[test]
@@ -164,10 +170,9 @@ fn the_charts_draw_the_series_the_historians_recorded() {
             // Big enough to read: 1100 px wide, 300 px a panel.
             assert!(w >= 1000 && h >= 300 * plot.panels.len() as u32, "{}: {w}x{h}", plot.file);
             for panel in &plot.panels {
-                let last = panel.series.len() - 1;
                 for (k, source) in panel.series.iter().enumerate() {
                     let color = panel.frame.colors[k];
-                    let points: Vec<(f64, f64)> = match (&source.column, &source.run, &source.points) {
+                    let all: Vec<(f64, f64)> = match (&source.column, &source.run, &source.points) {
                         // A recorded column: the CSV's values, at their sample index.
                         (Some(column), Some(run_name), _) => {
                             let csv_file = &e.runs.iter().find(|r| &r.name == run_name).expect("its run").csv;
@@ -175,28 +180,30 @@ fn the_charts_draw_the_series_the_historians_recorded() {
                             let first = source.first_sample.expect("time series start");
                             csv.column(column).iter().enumerate().skip(first).map(|(i, &v)| (i as f64, v)).collect()
                         }
-                        // Measured values: the rows' values in the report.
+                        // Measured values and computed figures: the points in the report.
                         (_, _, Some(points)) => points.clone(),
                         _ => continue,
                     };
-                    let share = drawn_share(&rgb, w, h, &panel.frame, &points, color);
-                    // The last series is drawn over the others: all of it shows. An earlier one is
-                    // covered where a later one runs over it (a setpoint under its measurement:
-                    // 96 % and 98 % of Figs 2.1's and 2.8's setpoints show).
-                    let need = if k == last { 0.99 } else { 0.9 };
-                    assert!(share >= need, "{} '{}': {:.3} of its points drawn", plot.file, source.label, share);
+                    let points: Vec<(f64, f64)> = all.into_iter().filter(|p| in_frame(&panel.frame, p)).collect();
+                    // A series is drawn under the ones after it: where a later one runs over it (a
+                    // setpoint its output tracks) the pixel has the later one's colour.
+                    let share = drawn_share(&rgb, w, h, &panel.frame, &points, &panel.frame.colors[k..]);
+                    assert!(share >= 0.99, "{} '{}': {:.3} of its points drawn", plot.file, source.label, share);
                     // The check tells a series from a wrong one: shifted by a tenth of the axis, it
-                    // meets its own line only where that crosses (at most 12 % of the points here).
-                    let shift = 0.1 * (panel.frame.y_range.1 - panel.frame.y_range.0);
-                    let wrong: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
-                    let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, color);
-                    assert!(miss < 0.3, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
+                    // meets its own line only where that crosses (at most 12 % of the points of
+                    // Figs 2.1 and 2.8); only its own colour counts here.
+                    if points.len() > 1 {
+                        let shift = 0.1 * (panel.frame.y_range.1 - panel.frame.y_range.0);
+                        let wrong: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
+                        let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, &[color]);
+                        assert!(miss < 0.3, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
+                    }
                     checked += 1;
                 }
             }
         }
     }
-    assert!(checked >= 7, "the series of Figs 2.1 and 2.8 ({checked} checked)");
+    assert!(checked >= 7, "the series of Figs 2.1 and 2.8 at least ({checked} checked)");
     // Fig. 2.8's IAE chart shows the claims' IAE rows.
     let fig = entry(&run.report, "fig2_8");
     let iae = |name: &str| fig.rows.iter().find(|r| r.name.as_deref() == Some(name)).and_then(|r| r.value).expect(name);
@@ -213,10 +220,20 @@ fn list_shows_every_figure_and_those_whose_acts_are_missing_as_not_built() {
     for e in &catalogue().entries {
         assert!(text.lines().any(|l| l.starts_with(&e.name)), "{} missing from:\n{text}", e.name);
     }
-    let line = |name: &str| text.lines().find(|l| l.starts_with(name)).unwrap().to_string();
-    assert!(line("fig2_8 ").ends_with("ready"), "{}", line("fig2_8 "));
-    if !workspace_root().join("configs/fig3_4.toml").exists() {
-        assert!(line("fig3_4 ").contains("ACT not built yet: no plugin rac on the plugin path"), "{}", line("fig3_4 "));
+    let line = |name: &str| text.lines().find(|l| l.starts_with(&format!("{name} "))).unwrap().to_string();
+    assert!(line("fig2_8").ends_with("ready"), "{}", line("fig2_8"));
+    // Each entry as its status says: ready, or what is missing (an ACT being built, its config).
+    let (catalogue, search) = (catalogue(), multicon::reproduce::plugin_path(&[]));
+    for e in &catalogue.entries {
+        let status = multicon::reproduce::status(e, &catalogue.configs, &search);
+        assert!(line(&e.name).ends_with(&status.describe()), "{}: {}", e.name, line(&e.name));
+        if let Status::NotBuilt(what) = status {
+            assert!(what.contains("no plugin") || what.contains("in configs/"), "{}: {what}", e.name);
+        }
+    }
+    // The figures of chapters 2-4 whose ACTs exist are ready.
+    for name in ["fig2_1", "fig3_3", "fig3_4", "fig3_9", "fig3_13", "fig3_16", "fig3_21", "fig4_3"] {
+        assert!(line(name).ends_with("ready"), "{}", line(name));
     }
 }
 
@@ -226,7 +243,7 @@ fn an_unknown_figure_is_an_error_that_lists_the_known_ones_and_a_number_names_it
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("unknown figure '2.9'; known figures: fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8)"), "{err}");
-    assert!(err.contains("fig3_9 (Fig. 3.9, 3.11, 3.12, 3.13, 3.15)"), "{err}");
+    assert!(err.contains("fig3_9 (Fig. 3.9, 3.10, 3.11, 3.12, 3.14, 3.15)"), "{err}");
     // "Fig. 2.1" names fig2_1: the report holds that figure only.
     let dir = tempfile::tempdir().unwrap();
     let out = reproduce(&["Fig. 2.1".as_ref(), "--out".as_ref(), dir.path().as_os_str()]);
