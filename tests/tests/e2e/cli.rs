@@ -311,13 +311,53 @@ fn a_config_that_is_not_utf8_is_refused_at_its_first_bad_byte() {
     );
 }
 
+/// A PI loop on thermocouple 1's model (the default job before it became adaptive), sampled
+/// every 10 µs: nothing in it refuses so fine a period but the run's tick count.
+const FAST_PI: &str = r#"[system]
+name = "fast"
+
+[run]
+clock = "sim"
+duration = "1600s"
+
+[[instance]]
+name = "plant"
+plugin = "tf"
+params = { num = [0.0, 0.0820777], den = [1.0, -0.8920031] }
+alias = { u = { var = "u", delay = 1 }, y = "y" }
+
+[[instance]]
+name = "error"
+plugin = "sum"
+alias = { a = "sp", b = "y", y = "e" }
+
+[[instance]]
+name = "pi"
+plugin = "tf"
+params = { num = [4.28, -3.84], den = [1.0, -1.0] }
+alias = { u = "e", y = "u" }
+
+[[loop]]
+name = "main"
+period = "10us"
+tasks = ["plant", "error", "pi"]
+
+[variables]
+sp = 1.0
+
+[[historian]]
+file = "multicon-default.csv"
+loop = "main"
+variables = ["sp", "y", "u"]
+"#;
+
 #[test]
 fn a_simulated_run_of_absurdly_many_ticks_is_refused_before_it_starts() {
     let dir = tempfile::tempdir().unwrap();
-    // The default job's 1600 s at 10 µs: 1.6e8 ticks, which ran for minutes writing a 10 GB CSV.
-    let default = std::fs::read_to_string(multicon_tests::workspace_root().join("configs/default.toml")).unwrap();
-    std::fs::write(dir.path().join("fast.toml"), default.replace("period = \"8s\"", "period = \"10us\"")).unwrap();
-    let line = default.lines().position(|l| l.starts_with("duration =")).unwrap() + 1;
+    // The PI job's 1600 s at 10 µs: 1.6e8 ticks, which ran for minutes writing a 10 GB CSV.
+    let config = FAST_PI.to_string();
+    std::fs::write(dir.path().join("fast.toml"), &config).unwrap();
+    let line = config.lines().position(|l| l.starts_with("duration =")).unwrap() + 1;
     let refusal = "a simulated run of 1600 s would be 160000000 ticks (loop 'main' every 10 µs: 160000000); a run has \
                    at most 100000000: shorten the run or lengthen the period";
     for command in ["check", "run"] {

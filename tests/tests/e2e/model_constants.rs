@@ -237,8 +237,8 @@ fn every_model_constant_in_a_shipped_config_is_the_plants_to_the_digits_written(
             checked.push(format!("{}: {}", typed.config, typed.instance));
         }
     }
-    // The test is for these: the thermocouple-1 models of the PI, Smith and serial configs.
-    for expected in ["default.toml: plant", "fig2_8.toml: smith", "serial_csth.toml: smith"] {
+    // The test is for these: the thermocouple-1 models of the Smith and serial configs.
+    for expected in ["fig2_8.toml: smith", "serial_csth.toml: smith"] {
         assert!(checked.iter().any(|c| c == expected), "{expected} was not recognised as a model: {checked:?}");
     }
     println!("model constants checked: {checked:?}");

@@ -191,8 +191,10 @@ fn the_charts_draw_the_series_the_historians_recorded() {
                     assert!(share >= 0.99, "{} '{}': {:.3} of its points drawn", plot.file, source.label, share);
                     // The check tells a series from a wrong one: shifted by a tenth of the axis, it
                     // meets its own line only where that crosses (at most 12 % of the points of
-                    // Figs 2.1 and 2.8); only its own colour counts here.
-                    if points.len() > 1 {
+                    // Figs 2.1 and 2.8); only its own colour counts here. Time series only: a
+                    // locus in the complex plane mirrors each branch about the real axis, and a
+                    // branch near it meets its mirror image when shifted.
+                    if points.len() > 1 && source.column.is_some() {
                         let shift = 0.1 * (panel.frame.y_range.1 - panel.frame.y_range.0);
                         let wrong: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
                         let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, &[color]);

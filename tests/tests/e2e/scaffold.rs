@@ -44,7 +44,8 @@ fn a_rust_and_a_c_plugin_from_the_templates_build_test_load_and_run_alike() {
         let target = dir.join("target");
         let outputs: Vec<String> =
             steps.iter().map(|s| String::from_utf8(run_script(s, &dir, &target).stdout).unwrap()).collect();
-        assert!(outputs[2].contains(&format!("{name} 0.1.0 (ABI 1.1)")), "{}", outputs[2]);
+        let abi = format!("(ABI {}.{})", multicon_sdk::abi::MC_ABI_MAJOR, multicon_sdk::abi::MC_ABI_MINOR);
+        assert!(outputs[2].contains(&format!("{name} 0.1.0 {abi}")), "{}", outputs[2]);
         assert!(outputs[2].contains("terms            output     vector[2]"), "{}", outputs[2]);
         assert!(outputs[3].contains("historian: "), "{}", outputs[3]);
         let csv = Csv::read(&dir.join(format!("{name}.csv")));

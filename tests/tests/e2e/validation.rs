@@ -639,9 +639,15 @@ fn an_operator_set_is_held_to_the_same_rule_as_the_config() {
 #[test]
 fn plugin_files_that_are_no_library_say_the_system_s_reason() {
     let dir = tempfile::tempdir().unwrap();
-    // The sum plugin's library, which cargo builds next to the multicon binary.
+    // The sum plugin's library, which cargo builds into the multicon binary's deps/ (and copies
+    // next to the binary when it builds the library itself).
     let bin = multicon_tests::multicon_bin();
-    let sum = std::fs::read(bin.with_file_name(multicon::ffi::plugin::library_file_name("sum"))).unwrap();
+    let file = multicon::ffi::plugin::library_file_name("sum");
+    let dir = bin.parent().unwrap();
+    let sum = [dir.join("deps").join(&file), dir.join(&file)]
+        .iter()
+        .find_map(|p| std::fs::read(p).ok())
+        .expect("the sum plugin's library is built by cargo test --workspace");
     let noise: Vec<u8> = (0..3000u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
     for (name, bytes, reason) in [
         ("empty", Vec::new(), "not a loadable shared library: file too short"),
