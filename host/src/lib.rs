@@ -25,8 +25,8 @@
 #![deny(unsafe_code)]
 
 pub mod analysis;
-pub mod chart;
 pub mod autotune;
+pub mod chart;
 pub mod cli;
 pub mod config;
 pub mod console;
@@ -50,8 +50,8 @@ pub mod scaffold;
 pub mod schedule;
 pub mod stats;
 pub mod study;
-pub mod units;
 pub mod summary;
+pub mod units;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

@@ -221,11 +221,17 @@ mod tests {
 
     #[test]
     fn bands_of_lambda_are_round_and_cover_the_grid() {
-        assert_eq!(bands(1.0, 6.0), [(1.0, 2.0, false), (2.0, 3.0, false), (3.0, 4.0, false), (4.0, 5.0, false), (5.0, 6.0, true)]);
+        assert_eq!(
+            bands(1.0, 6.0),
+            [(1.0, 2.0, false), (2.0, 3.0, false), (3.0, 4.0, false), (4.0, 5.0, false), (5.0, 6.0, true)]
+        );
         assert_eq!(bands(0.0, 6.0), [(0.0, 2.0, false), (2.0, 4.0, false), (4.0, 6.0, true)]);
         assert_eq!(bands(0.01, 20.0).first(), Some(&(0.01, 5.0, false)));
         assert_eq!(bands(2.0, 2.0), [(2.0, 2.0, true)]);
-        assert_eq!((short(4.385795), short(0.1764706), short(12.11887), short(5.0)), ("4.386".into(), "0.1765".into(), "12.12".into(), "5".into()));
+        assert_eq!(
+            (short(4.385795), short(0.1764706), short(12.11887), short(5.0)),
+            ("4.386".into(), "0.1765".into(), "12.12".into(), "5".into())
+        );
     }
 
     #[test]

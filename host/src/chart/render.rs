@@ -275,7 +275,8 @@ mod tests {
     #[test]
     fn panels_side_by_side_with_markers_and_the_unit_circle() {
         // A z-plane beside a line: two columns of one row; the markers where the frame says.
-        let zeros: Vec<(f64, f64)> = (0..12).map(|k| (0.8 * (k as f64 * 0.5).cos(), 0.8 * (k as f64 * 0.5).sin())).collect();
+        let zeros: Vec<(f64, f64)> =
+            (0..12).map(|k| (0.8 * (k as f64 * 0.5).cos(), 0.8 * (k as f64 * 0.5).sin())).collect();
         let mut plane = Panel::new(
             Axis { range: Some((-1.2, 1.2)), ..Axis::new("Re z", "") },
             Axis { range: Some((-1.2, 1.2)), ..Axis::new("Im z", "") },
@@ -287,7 +288,8 @@ mod tests {
             Axis::new("largest |z|", ""),
             vec![Series { label: "max".into(), points: vec![(0.0, 2.0), (1.0, 0.5)], style: Style::Line }],
         );
-        let chart = Chart { title: "grid".into(), width: 1000, panel_height: 500, columns: 2, panels: vec![plane, line] };
+        let chart =
+            Chart { title: "grid".into(), width: 1000, panel_height: 500, columns: 2, panels: vec![plane, line] };
         let drawn = render(&chart).unwrap();
         assert_eq!((drawn.width, drawn.height), (1000, TITLE_HEIGHT + 500));
         let (w, _, rgb) = decode(&drawn.png);
@@ -397,7 +399,8 @@ mod tests {
     #[test]
     fn a_panel_with_nothing_finite_is_refused() {
         let series = vec![Series { label: "y".into(), points: vec![(0.0, f64::NAN)], style: Style::Line }];
-        let chart = Chart::stacked("empty", 400, 200, vec![Panel::new(Axis::new("t", "s"), Axis::new("y", ""), series)]);
+        let chart =
+            Chart::stacked("empty", 400, 200, vec![Panel::new(Axis::new("t", "s"), Axis::new("y", ""), series)]);
         assert!(render(&chart).unwrap_err().contains("no finite point"));
     }
 }

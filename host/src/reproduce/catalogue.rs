@@ -477,7 +477,9 @@ impl Row {
                     return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
                 }
                 match (compute, &s.table) {
-                    (None, Some(_)) => return Err(format!("`table` names a computation's table: '{run}' is a [[run]]")),
+                    (None, Some(_)) => {
+                        return Err(format!("`table` names a computation's table: '{run}' is a [[run]]"));
+                    }
                     (None, None) if from.fract() != 0.0 || to.fract() != 0.0 || from < 0.0 => {
                         return Err(format!("window [{from}, {to}]: a run's windows are samples, whole numbers"));
                     }
@@ -486,8 +488,14 @@ impl Row {
                     }
                     _ => {}
                 }
-                let params =
-                    Params { step: s.step, noise: s.noise, band: s.band, chunk: s.chunk, tail: s.tail, limits: s.limits };
+                let params = Params {
+                    step: s.step,
+                    noise: s.noise,
+                    band: s.band,
+                    chunk: s.chunk,
+                    tail: s.tail,
+                    limits: s.limits,
+                };
                 Quantity::Measured {
                     table: s.table,
                     signal: Signal::parse(&signal)?,
@@ -605,7 +613,10 @@ mod tests {
         assert_eq!(c.find("3.10").map(|e| e.name.as_str()), Some("fig3_9"));
         assert_eq!(c.find("3.22").map(|e| e.name.as_str()), Some("fig3_21"));
         assert!(c.find("2.9").is_none() && c.find("fig9_9").is_none());
-        assert!(c.known().starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_3 (Fig. 3.3), fig3_4 (Fig. 3.4, 3.5, 3.7)"));
+        assert!(
+            c.known()
+                .starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_3 (Fig. 3.3), fig3_4 (Fig. 3.4, 3.5, 3.7)")
+        );
     }
 
     fn check(text: &str) -> Result<Entry, String> {
@@ -662,7 +673,9 @@ mod tests {
         let unknown = LOCUS.replace("delay = 2", "dealy = 2");
         assert!(check(&format!("{HEAD}{unknown}")).unwrap_err().contains("unknown field `dealy`"));
         let kind = LOCUS.replace("kind = \"locus\"", "kind = \"loci\"");
-        assert!(check(&format!("{HEAD}{kind}")).unwrap_err().contains("unknown kind 'loci' (known: locus, prediction)"));
+        assert!(
+            check(&format!("{HEAD}{kind}")).unwrap_err().contains("unknown kind 'loci' (known: locus, prediction)")
+        );
         // A computed chart names a computation; a time plot cannot draw one.
         let plot = "[[plot]]\nkind = \"computed\"\nfile = \"l.png\"\ntitle = \"t\"\ncompute = \"m\"\n";
         assert!(check(&format!("{HEAD}{LOCUS}{plot}")).unwrap_err().contains("no [[compute]] named 'm'"));

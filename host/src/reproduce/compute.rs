@@ -287,7 +287,11 @@ fn study_chart(s: &PredictionStudy) -> Chart {
         .map(|p| {
             let ratio = s.rows.iter().find(|r| r.predictor == *p).map(|r| r.ratio()).unwrap_or(f64::NAN);
             let points = s.rows.iter().filter(|r| r.predictor == *p).map(|r| (r.delay as f64, r.variance)).collect();
-            Series { label: format!("R2/R1 = {} ({p})", prediction::short(ratio)), points, style: Style::LineAndMarkers }
+            Series {
+                label: format!("R2/R1 = {} ({p})", prediction::short(ratio)),
+                points,
+                style: Style::LineAndMarkers,
+            }
         })
         .collect();
     // No combining accents in a chart (its text is not shaped): d^ for d̂.

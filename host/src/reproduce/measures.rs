@@ -119,7 +119,9 @@ impl Measure {
                 Some([low, high]) if low.is_finite() && high.is_finite() && low < high => {
                     Measure::Saturated { low, high }
                 }
-                Some([low, high]) => return Err(format!("{name}: limits = [{low}, {high}] must be finite, low < high")),
+                Some([low, high]) => {
+                    return Err(format!("{name}: limits = [{low}, {high}] must be finite, low < high"));
+                }
                 None => return Err(format!("{name} needs `limits` = [low, high]")),
             },
             "range" => Measure::Range,
@@ -246,7 +248,10 @@ mod tests {
         let limits = |limits| Measure::new("saturated", Params { limits, ..Params::default() });
         assert_eq!(limits(Some([0.0, 100.0])), Ok(Measure::Saturated { low: 0.0, high: 100.0 }));
         assert!(limits(Some([1.0, 1.0])).is_err() && limits(None).is_err());
-        assert_eq!(Measure::new("range", Params { tail: Some(1), ..Params::default() }).unwrap_err(), "range takes no `tail`");
+        assert_eq!(
+            Measure::new("range", Params { tail: Some(1), ..Params::default() }).unwrap_err(),
+            "range takes no `tail`"
+        );
         let e = Measure::new("decay", Params::default()).unwrap_err();
         assert!(e.starts_with("unknown measure 'decay' (known: iae, rms,"), "{e}");
         // Every listed name is a measure (it may want parameters, but it is known).

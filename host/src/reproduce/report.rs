@@ -221,8 +221,11 @@ fn entry_blocks(outcome: &Outcome, links: &Links) -> Vec<Block> {
             about.push(text(if k == 0 { "" } else { ", " }));
             about.push(Inline::Link { text: csv.clone(), href: csv });
         }
-        let values: Vec<String> =
-            c.values.iter().map(|(n, v, u)| format!("{n} = {}", v.as_ref().map_or("none".into(), |v| with_unit(*v, u)))).collect();
+        let values: Vec<String> = c
+            .values
+            .iter()
+            .map(|(n, v, u)| format!("{n} = {}", v.as_ref().map_or("none".into(), |v| with_unit(*v, u))))
+            .collect();
         about.push(text(format!("; values: {}. ", values.join(", "))));
     }
     for ran in &reproduced.runs {
@@ -291,7 +294,11 @@ fn measure_cell(j: &Judged) -> Vec<Inline> {
             } else {
                 format!(", samples {}–{}", window.0, window.1)
             };
-            vec![text(format!("{} of ", measure.describe(&j.signal_unit))), Inline::Code(signal.to_string()), text(over)]
+            vec![
+                text(format!("{} of ", measure.describe(&j.signal_unit))),
+                Inline::Code(signal.to_string()),
+                text(over),
+            ]
         }
         Quantity::Value(name) => vec![text("computed "), Inline::Code(name.clone()), text(format!(" of '{}'", r.run))],
     }

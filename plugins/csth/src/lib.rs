@@ -43,7 +43,8 @@ const PORTS: &[PortSpec] = &[
         .unit("cm3/s")
         .default(&[50.0])
         .describe("inlet water flow held over the last period (the disturbance)"),
-    PortSpec::input("thermocouple", Shape::scalar()).unit("#")
+    PortSpec::input("thermocouple", Shape::scalar())
+        .unit("#")
         .default(&[1.0])
         .describe("which thermocouple along the exit pipe is read: 1, 2 or 3"),
     PortSpec::output("temperature", Shape::scalar())

@@ -29,20 +29,23 @@ mod tests;
 use bias::{Feedforward, Settings};
 use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Role, Shape, StepContext, ValueRef, port};
 
-const PORTS: &[PortSpec] = &[
-    PortSpec::input("u_fb", Shape::scalar()).describe("feedback controller output"),
-    PortSpec::input("v", Shape::scalar()).describe("measured disturbance"),
-    PortSpec::output("u", Shape::scalar()).unit("=u_fb")
-        .describe("u_fb + kff (v - v_nominal) + switching bias; not written in manual"),
-    PortSpec::parameter("kff", Shape::scalar()).default(&[0.0]).describe("feedforward gain (u per unit of v)"),
-    PortSpec::parameter("v_nominal", Shape::scalar()).unit("=v").default(&[0.0]).describe("nominal disturbance V̄ (units of v)"),
-    PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),
-    PortSpec::parameter("fade_time", Shape::scalar())
-        .unit("s")
-        .default(&[f64::INFINITY])
-        .non_finite()
-        .describe("time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching"),
-];
+const PORTS: &[PortSpec] =
+    &[
+        PortSpec::input("u_fb", Shape::scalar()).describe("feedback controller output"),
+        PortSpec::input("v", Shape::scalar()).describe("measured disturbance"),
+        PortSpec::output("u", Shape::scalar())
+            .unit("=u_fb")
+            .describe("u_fb + kff (v - v_nominal) + switching bias; not written in manual"),
+        PortSpec::parameter("kff", Shape::scalar()).default(&[0.0]).describe("feedforward gain (u per unit of v)"),
+        PortSpec::parameter("v_nominal", Shape::scalar())
+            .unit("=v")
+            .default(&[0.0])
+            .describe("nominal disturbance V̄ (units of v)"),
+        PortSpec::parameter("enabled", Shape::flag()).default(&[1.0]).describe("feedforward on/off"),
+        PortSpec::parameter("fade_time", Shape::scalar()).unit("s").default(&[f64::INFINITY]).non_finite().describe(
+            "time constant of the switching bias; ∞: kept (velocity-form switching), 0: no bumpless switching",
+        ),
+    ];
 
 const IN_U_FB: usize = port(PORTS, Role::Input, "u_fb");
 const IN_V: usize = port(PORTS, Role::Input, "v");

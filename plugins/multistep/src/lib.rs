@@ -87,7 +87,10 @@ pub const PARAMETERS: [PortSpec; 13] = [
         .default(&[0.0])
         .fixed()
         .describe("setpoint filter delay (thesis Rlag)"),
-    PortSpec::parameter("u_min", Shape::scalar()).default(&[f64::NEG_INFINITY]).non_finite().describe("low output limit"),
+    PortSpec::parameter("u_min", Shape::scalar())
+        .default(&[f64::NEG_INFINITY])
+        .non_finite()
+        .describe("low output limit"),
     PortSpec::parameter("u_max", Shape::scalar()).default(&[f64::INFINITY]).non_finite().describe("high output limit"),
     PortSpec::parameter("du_max", Shape::scalar())
         .default(&[f64::INFINITY])

@@ -62,14 +62,16 @@ use multicon_sdk::{Act, Log, Mode, Params, PluginInfo, PortSpec, Role, Shape, St
 const PORTS: &[PortSpec] = &[
     PortSpec::input("sp", Shape::scalar()).unit("=y").describe("setpoint, in the units of y"),
     PortSpec::input("y", Shape::scalar()).describe("measurement (controlled variable)"),
-    PortSpec::input("u_track", Shape::scalar()).unit("=u")
+    PortSpec::input("u_track", Shape::scalar())
+        .unit("=u")
         .default(&[0.0])
         .describe("with track on: the value applied over the last period, in u's units (external reset)"),
     PortSpec::output("u", Shape::scalar())
         .describe("manipulated variable, within [u_min, u_max]; not written in manual"),
     PortSpec::output("model", Shape::transfer_function(3, 3))
         .describe("C(z^-1) from e = sp - y to u, setpoint-on-PID form (the feedback path of every structure)"),
-    PortSpec::output("sp_work", Shape::scalar()).unit("=y")
+    PortSpec::output("sp_work", Shape::scalar())
+        .unit("=y")
         .describe("working setpoint: sp, or with sp_track y in manual and the tracked value after it"),
     PortSpec::parameter("kc", Shape::scalar()).default(&[1.0]).describe("proportional gain K_c (u per unit of e)"),
     PortSpec::parameter("ki", Shape::scalar())
@@ -83,11 +85,13 @@ const PORTS: &[PortSpec] = &[
     PortSpec::parameter("structure", Shape::scalar())
         .default(&[0.0])
         .describe("0: setpoint on PID, 1: on PI (D on -y), 2: on I only (P and D on -y)"),
-    PortSpec::parameter("u_min", Shape::scalar()).unit("=u")
+    PortSpec::parameter("u_min", Shape::scalar())
+        .unit("=u")
         .default(&[f64::NEG_INFINITY])
         .non_finite()
         .describe("low output limit (thesis cntl); -inf: none"),
-    PortSpec::parameter("u_max", Shape::scalar()).unit("=u")
+    PortSpec::parameter("u_max", Shape::scalar())
+        .unit("=u")
         .default(&[f64::INFINITY])
         .non_finite()
         .describe("high output limit (thesis cnth); inf: none"),

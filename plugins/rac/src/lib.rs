@@ -122,7 +122,10 @@ const PORTS: &[PortSpec] = &[
     PortSpec::parameter("ident_amplitude", Shape::scalar())
         .default(&[1.0])
         .describe("identification steps: +/- this about the input at their start"),
-    PortSpec::parameter("u_min", Shape::scalar()).default(&[f64::NEG_INFINITY]).non_finite().describe("low output limit"),
+    PortSpec::parameter("u_min", Shape::scalar())
+        .default(&[f64::NEG_INFINITY])
+        .non_finite()
+        .describe("low output limit"),
     PortSpec::parameter("u_max", Shape::scalar()).default(&[f64::INFINITY]).non_finite().describe("high output limit"),
     PortSpec::parameter("a", Shape::vector(0)).describe("nominal model A = 1 + a1 z^-1 + ... for `augmented` only"),
     PortSpec::parameter("b", Shape::vector(0)).describe("nominal model B = b1 + b2 z^-1 + ... for `augmented` only"),

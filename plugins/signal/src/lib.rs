@@ -21,7 +21,10 @@ const PORTS: &[PortSpec] = &[
         .default(&[f64::INFINITY])
         .non_finite()
         .describe("ramp stop time (the ramp then holds); inf: never"),
-    PortSpec::parameter("prbs_amplitude", Shape::scalar()).unit("=y").default(&[0.0]).describe("PRBS amplitude (0: off)"),
+    PortSpec::parameter("prbs_amplitude", Shape::scalar())
+        .unit("=y")
+        .default(&[0.0])
+        .describe("PRBS amplitude (0: off)"),
     PortSpec::parameter("prbs_order", Shape::scalar())
         .default(&[7.0])
         .fixed()

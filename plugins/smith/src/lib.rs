@@ -37,9 +37,12 @@ use predictor::SmithPredictor;
 const PORTS: &[PortSpec] = &[
     PortSpec::input("u", Shape::scalar()).describe("process input (controller output) as the plant receives it"),
     PortSpec::input("y", Shape::scalar()).describe("measured process output"),
-    PortSpec::output("y_pred", Shape::scalar()).unit("=y")
+    PortSpec::output("y_pred", Shape::scalar())
+        .unit("=y")
         .describe("prediction B/A u + G_f residual: the controller's feedback (y when disabled)"),
-    PortSpec::output("residual", Shape::scalar()).unit("Δ=y").describe("y - B/A z^-d u: measurement minus model with delay"),
+    PortSpec::output("residual", Shape::scalar())
+        .unit("Δ=y")
+        .describe("y - B/A z^-d u: measurement minus model with delay"),
     PortSpec::output("gf", Shape::transfer_function(1, 2))
         .describe("residual filter G_f(z^-1) = (1 - kf)/(1 - kf z^-1)"),
     PortSpec::z_numerator().describe("model numerator B(z^-1), ascending powers of z^-1 (order fixed)"),

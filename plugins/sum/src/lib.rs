@@ -13,8 +13,16 @@ const PORTS: &[PortSpec] = &[
     PortSpec::parameter("kb", Shape::scalar()).default(&[-1.0]).describe("weight of b"),
     PortSpec::parameter("kc", Shape::scalar()).default(&[0.0]).describe("weight of c"),
     PortSpec::parameter("bias", Shape::scalar()).unit("=y").default(&[0.0]).describe("added after the weights"),
-    PortSpec::parameter("lo", Shape::scalar()).unit("=y").default(&[f64::NEG_INFINITY]).non_finite().describe("lower limit; -inf: none"),
-    PortSpec::parameter("hi", Shape::scalar()).unit("=y").default(&[f64::INFINITY]).non_finite().describe("upper limit; inf: none"),
+    PortSpec::parameter("lo", Shape::scalar())
+        .unit("=y")
+        .default(&[f64::NEG_INFINITY])
+        .non_finite()
+        .describe("lower limit; -inf: none"),
+    PortSpec::parameter("hi", Shape::scalar())
+        .unit("=y")
+        .default(&[f64::INFINITY])
+        .non_finite()
+        .describe("upper limit; inf: none"),
 ];
 
 const IN_A: usize = port(PORTS, Role::Input, "a");

@@ -78,7 +78,17 @@ fn the_reports_verdicts_are_the_scenario_tests_verdicts() {
     // The page says so too: each claim's label beside its verdict, in both forms.
     let (md, html) = (read(&run.dir.join("index.md")), read(&run.dir.join("index.html")));
     for row in run.report.entries.iter().flat_map(|e| &e.rows).filter(|r| r.kind == "claim" && r.expect.is_some()) {
-        let md_line = md.lines().find(|l| l.starts_with(&format!("| {} |", row.label))).expect("a row per claim");
+        // A table cell escapes Markdown's characters and the column bar (a |zero| in a label).
+        let cell: String = row
+            .label
+            .chars()
+            .flat_map(|c| {
+                let escaped = matches!(c, '*' | '<' | '>' | '[' | ']' | '`' | '\\' | '|');
+                escaped.then_some('\\').into_iter().chain([c])
+            })
+            .collect();
+        let md_line =
+            md.lines().find(|l| l.starts_with(&format!("| {cell} |"))).unwrap_or_else(|| panic!("a row for {cell}"));
         assert!(md_line.contains(&format!("| {}", row.verdict_text())), "{md_line}");
         let html_cell = format!("<span class=\"{}\">", row.verdict_text().replace(' ', "-"));
         assert!(html.contains(&html_cell) && html.contains(&html_escape(&row.label)), "{}", row.label);
@@ -195,10 +205,25 @@ fn the_charts_draw_the_series_the_historians_recorded() {
                     // locus in the complex plane mirrors each branch about the real axis, and a
                     // branch near it meets its mirror image when shifted.
                     if points.len() > 1 && source.column.is_some() {
-                        let shift = 0.1 * (panel.frame.y_range.1 - panel.frame.y_range.0);
-                        let wrong: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y + shift)).collect();
-                        let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, &[color]);
-                        assert!(miss < 0.3, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
+                        let span = panel.frame.y_range.1 - panel.frame.y_range.0;
+                        let shift = 0.1 * span;
+                        // Where the series itself swings through the shifted point within a few
+                        // pixels (an oscillation), its own line is there by right: only points
+                        // shifted clear of their neighbourhood's envelope tell a wrong series.
+                        // The neighbourhood: 3 samples, and at least 4 pixels' worth of them.
+                        let k = 3 + 4 * points.len() / w as usize;
+                        let wrong: Vec<(f64, f64)> = (0..points.len())
+                            .filter(|&i| {
+                                let near = &points[i.saturating_sub(k)..(i + k + 1).min(points.len())];
+                                let top = near.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+                                points[i].1 + shift > top + 0.02 * span
+                            })
+                            .map(|i| (points[i].0, points[i].1 + shift))
+                            .collect();
+                        if wrong.len() >= 10 {
+                            let miss = drawn_share(&rgb, w, h, &panel.frame, &wrong, &[color]);
+                            assert!(miss < 0.3, "{} '{}': shifted {miss:.3} vs {share:.3}", plot.file, source.label);
+                        }
                     }
                     checked += 1;
                 }

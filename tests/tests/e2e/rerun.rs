@@ -488,7 +488,7 @@ fn the_command_line_records_only_when_asked() {
     assert!(stdout.contains("rerun: default.rrd"), "{stdout}");
     verify(&dir.path().join("default.rrd"));
     let d = dump(&dir.path().join("default.rrd"));
-    assert_eq!(rows(&d, "/main/plant/y").len(), 10, "ticks at 0, 8, ..., 72 s: before --until");
+    assert_eq!(rows(&d, "/main/plant/temperature").len(), 10, "ticks at 0, 8, ..., 72 s: before --until");
 }
 
 /// The `rerun` executable itself (pip's `rerun` on PATH is a wrapper that runs it as a child,
@@ -564,11 +564,11 @@ fn connect_streams_to_a_running_viewer() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // The run has sent everything when it ends; the server saves it as fast as the machine lets it.
-    wait_until_saved(&received, "/main/plant/y", 10);
+    wait_until_saved(&received, "/main/plant/temperature", 10);
     terminate(server.id());
     let _ = server.wait();
     let d = dump(&received);
-    assert_eq!(rows(&d, "/main/plant/y").len(), 10);
+    assert_eq!(rows(&d, "/main/plant/temperature").len(), 10);
     assert!(!d["blueprint"].as_object().unwrap().is_empty(), "the blueprint goes to the viewer too");
 }
 
@@ -607,11 +607,11 @@ fn spawn_starts_the_rerun_on_path_and_streams_to_it() {
     let pid = std::fs::read_to_string(&pid_file)
         .unwrap_or_else(|_| panic!("the rerun on PATH was not started: {}", log_text()));
     if status.success() {
-        wait_until_saved(&received, "/main/plant/y", 10);
+        wait_until_saved(&received, "/main/plant/temperature", 10);
     }
     terminate(pid.trim().parse().unwrap());
     assert!(status.success(), "{}", log_text());
-    assert_eq!(rows(&dump(&received), "/main/plant/y").len(), 10);
+    assert_eq!(rows(&dump(&received), "/main/plant/temperature").len(), 10);
 }
 
 /// Run the shipped Fig. 2.8 config for `until`, recorded in `dir`; the recording.

@@ -643,8 +643,8 @@ fn plugin_files_that_are_no_library_say_the_system_s_reason() {
     // next to the binary when it builds the library itself).
     let bin = multicon_tests::multicon_bin();
     let file = multicon::ffi::plugin::library_file_name("sum");
-    let dir = bin.parent().unwrap();
-    let sum = [dir.join("deps").join(&file), dir.join(&file)]
+    let built = bin.parent().unwrap();
+    let sum = [built.join("deps").join(&file), built.join(&file)]
         .iter()
         .find_map(|p| std::fs::read(p).ok())
         .expect("the sum plugin's library is built by cargo test --workspace");
