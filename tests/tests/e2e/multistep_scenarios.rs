@@ -42,3 +42,26 @@ fn gpc_on_the_heater_tracks_setpoint_steps_and_rejects_the_inlet_flow_without_of
     let valve = csv.column("valve");
     assert!(valve.iter().all(|v| (0.0..=100.0).contains(v)), "within the limits");
 }
+
+// The adaptive MAPC loop's figures, judged by their claims tables (configs/claims/fig4_1*.toml);
+// `multicon reproduce 4.13 4.17 4.18` shows the same rows in its report.
+
+// Fig. 4.13: the loop converges from its rough initial model and tracks the setpoint steps at
+// every R2/R1 (the servo response does not depend on the ratio: thesis-notes derives why).
+#[test]
+fn fig4_13_the_adaptive_loop_converges_and_tracks_at_every_r2_r1() {
+    multicon_tests::assert_figure_reproduces("fig4_13");
+}
+
+// Fig. 4.17: the inlet-flow drops are rejected faster the smaller R2/R1.
+#[test]
+fn fig4_17_disturbance_rejection_is_more_active_at_a_small_r2_r1() {
+    multicon_tests::assert_figure_reproduces("fig4_17");
+}
+
+// Fig. 4.18: under thermocouple 3's delay mismatch the large ratios keep their loops tracking in
+// auto, the small one does not.
+#[test]
+fn fig4_18_a_large_r2_r1_keeps_the_loop_under_the_delay_mismatch_of_thermocouple_3() {
+    multicon_tests::assert_figure_reproduces("fig4_18");
+}
