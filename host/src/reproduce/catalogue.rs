@@ -473,7 +473,7 @@ impl Row {
                 let (Some(signal), Some([from, to]), Some(measure)) = (s.signal, s.window, s.measure) else {
                     return Err("give `signal`, `window` and `measure` (or a computation's `value`)".into());
                 };
-                if !(from < to) {
+                if from.is_nan() || to.is_nan() || from >= to {
                     return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
                 }
                 match (compute, &s.table) {
@@ -553,7 +553,7 @@ fn check_plot<'c>(
                         })
                         .collect::<Result<Vec<_>, String>>()?;
                     if let Some([lo, hi]) = p.y_range
-                        && !(lo < hi)
+                        && (lo.is_nan() || hi.is_nan() || lo >= hi)
                     {
                         return Err(format!("{what}: panel '{}': y_range [{lo}, {hi}] is empty", p.label));
                     }

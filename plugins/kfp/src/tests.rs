@@ -103,8 +103,8 @@ fn the_step_output_is_the_simulated_response_to_a_step_of_u_from_t() {
     // U steps from 0 to 1 at t: u(t + j) = U(t + j − 1) = 1 for j ≥ 1.
     let u: Vec<f64> = (0..17).map(|k| if k >= 1 { 1.0 } else { 0.0 }).collect();
     let y = simulate(&a, &b, d, &u, 0.0, 0.0);
-    for j in 1..=15 {
-        assert!((h.output(OUT_STEP)[j - 1] - y[j]).abs() < 1e-12, "s_{j}");
+    for (j, (s, y)) in h.output(OUT_STEP).iter().zip(&y[1..=15]).enumerate() {
+        assert!((s - y).abs() < 1e-12, "s_{}", j + 1);
     }
     assert_eq!(h.output(OUT_STEP)[..d], [0.0, 0.0], "nothing before the hold and the delay");
     // The model output: z^-(d+1) B/A.
@@ -144,10 +144,11 @@ fn the_steady_gain_is_the_riccati_gain_and_the_time_varying_gain_converges_to_it
         step(&mut steady, &io);
         step(&mut varying, &io);
     }
-    for i in 0..8 {
+    assert_eq!(want.len(), 8);
+    for (i, &w) in want.iter().enumerate() {
         let (s, v) = (steady.output(OUT_GAIN)[i], varying.output(OUT_GAIN)[i]);
-        assert!((s - want[i]).abs() < 1e-10, "steady l{i}: {s} vs {}", want[i]);
-        assert!((v - want[i]).abs() < 1e-10, "time-varying l{i}: {v} vs {}", want[i]);
+        assert!((s - w).abs() < 1e-10, "steady l{i}: {s} vs {w}");
+        assert!((v - w).abs() < 1e-10, "time-varying l{i}: {v} vs {w}");
     }
 }
 

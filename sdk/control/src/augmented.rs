@@ -74,10 +74,15 @@ pub fn augmented_transfer(
 /// the orders an on-line change may use). `q_num = 0` stands for Q = 0, which adds nothing to B'.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WeightingLengths {
+    /// Coefficients of P's numerator.
     pub p_num: usize,
+    /// Coefficients of P's denominator.
     pub p_den: usize,
+    /// Coefficients of Q's numerator (0: Q = 0).
     pub q_num: usize,
+    /// Coefficients of Q's denominator.
     pub q_den: usize,
+    /// Coefficients of the T filter's numerator.
     pub t_num: usize,
 }
 
@@ -125,15 +130,18 @@ pub struct ZeroLocus {
 /// One point of a locus.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocusPoint {
+    /// The weighting's gain λ of this point.
     pub lambda: f64,
     /// The zeros; `None`: one went to infinity (see [`zeros_of`]).
     pub zeros: Option<Vec<Complex<f64>>>,
+    /// The largest modulus among the zeros (infinite when one went to infinity).
     pub max_modulus: f64,
 }
 
 /// Where the largest zero modulus crosses 1 between two grid points, found by bisection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Crossing {
+    /// The λ at which the largest modulus is 1.
     pub lambda: f64,
     /// True when the zeros are all stable just above `lambda`.
     pub becomes_stable: bool,
@@ -174,6 +182,7 @@ impl ZeroLocus {
         poly::add(&self.base, &scaled)
     }
 
+    /// The zeros of the augmented numerator at `lambda`.
     pub fn at(&self, lambda: f64) -> Result<LocusPoint, ControlError> {
         let zeros = zeros_of(&self.numerator(lambda))?;
         let max_modulus = match &zeros {

@@ -35,9 +35,13 @@ pub fn fundamental_amplitude(y: &[f64], cycles: usize) -> Result<f64, ControlErr
 /// (at rest) tell the fit where the output started.
 #[derive(Debug, Clone, Copy)]
 pub struct StepData<'a> {
+    /// The measured output, one sample per period.
     pub y: &'a [f64],
+    /// The sample period, seconds.
     pub ts: f64,
+    /// The size of the input step.
     pub step: f64,
+    /// The sample at which the input stepped.
     pub step_at: usize,
 }
 
@@ -51,6 +55,7 @@ impl StepData<'_> {
 /// A fitted FOPDT and how well it fits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FopdtFit {
+    /// The fitted gain, time constant and dead time.
     pub model: Fopdt,
     /// The output before the step (fitted too).
     pub y0: f64,

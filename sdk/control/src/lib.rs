@@ -26,9 +26,11 @@
 //! * [`mkfp`] — the Modified Kalman Filter Predictor: model, filter, innovations model, G_f.
 
 #![forbid(unsafe_code)]
-// Every public item is documented; `warn`, not `deny` as in multicon-sdk, while modules being
-// added on other branches catch up: make it `deny` once `cargo check -p multicon-control` is quiet.
-#![warn(missing_docs)]
+// Every public item is documented, as in multicon-sdk.
+#![deny(missing_docs)]
+// `!(x > 0.0)` is how a NaN is refused along with the values out of range; and the matrix code
+// indexes rows and columns by number, as the equations it follows do.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod augmented;
 mod c2d;

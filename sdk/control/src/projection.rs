@@ -77,7 +77,9 @@ impl DeadZone {
 /// A coefficient of θ a controller divides by (RAC's g0), kept at least `min_abs` from zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Guard {
+    /// The index of the guarded coefficient in θ.
     pub index: usize,
+    /// The least |θ[index]| an update may leave.
     pub min_abs: f64,
 }
 
@@ -98,7 +100,9 @@ pub struct Update {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProjectionEstimator {
     theta: Vec<f64>,
+    /// The dead-zone of eqs. 3.3.3–3.3.9.
     pub dead_zone: DeadZone,
+    /// The coefficient kept away from zero, if any.
     pub guard: Option<Guard>,
 }
 
@@ -119,6 +123,7 @@ impl ProjectionEstimator {
         Ok(ProjectionEstimator { theta: theta0.to_vec(), dead_zone, guard })
     }
 
+    /// The parameter estimate θ.
     pub fn theta(&self) -> &[f64] {
         &self.theta
     }

@@ -52,6 +52,7 @@ pub struct Fopdt {
 /// edge of stability, oscillating with period P_u.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ultimate {
+    /// The ultimate gain K_u.
     pub gain: f64,
     /// Seconds.
     pub period: f64,
@@ -60,6 +61,7 @@ pub struct Ultimate {
 /// Gains of the parallel form u = K_c e + K_i ∫e + K_d de/dt (the `pid` ACT's kc, ki, kd).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PidGains {
+    /// Proportional gain K_c.
     pub kc: f64,
     /// 1/s.
     pub ki: f64,
@@ -77,8 +79,11 @@ impl PidGains {
 /// Which terms the controller has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Controller {
+    /// Proportional only.
     P,
+    /// Proportional and integral.
     Pi,
+    /// Proportional, integral and derivative.
     Pid,
 }
 
@@ -93,6 +98,7 @@ impl Controller {
         }
     }
 
+    /// The controller's name, for reports.
     pub const fn name(self) -> &'static str {
         match self {
             Controller::P => "P",
@@ -103,10 +109,15 @@ impl Controller {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A published tuning rule.
 pub enum Rule {
+    /// Ziegler–Nichols (1942): closed loop from K_u, P_u; reaction curve from a FOPDT.
     ZieglerNichols,
+    /// Cohen–Coon (1953), from a FOPDT.
     CohenCoon,
+    /// Skogestad's SIMC (2003), from a FOPDT.
     Simc,
+    /// Åström and Hägglund's AMIGO (2004), from a FOPDT.
     Amigo,
 }
 
@@ -122,6 +133,7 @@ impl Rule {
         }
     }
 
+    /// The rule's name, for reports.
     pub const fn name(self) -> &'static str {
         match self {
             Rule::ZieglerNichols => "Ziegler-Nichols",

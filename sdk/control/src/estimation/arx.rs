@@ -56,6 +56,7 @@ impl ArxStructure {
         self.na + self.nb + self.nc
     }
 
+    /// Whether the structure has no parameter at all.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -241,6 +242,7 @@ impl ArxEstimator {
         })
     }
 
+    /// The model's structure: orders, delay, measured disturbances.
     pub fn structure(&self) -> &ArxStructure {
         &self.structure
     }
@@ -260,14 +262,17 @@ impl ArxEstimator {
         &self.phi
     }
 
+    /// The recursive least-squares estimator underneath.
     pub fn rls(&self) -> &Rls {
         &self.rls
     }
 
+    /// New estimator settings (forgetting, dead-zone, bounds), checked first.
     pub fn set_settings(&mut self, settings: RlsSettings) -> Result<(), ControlError> {
         self.rls.set_settings(settings)
     }
 
+    /// How many consecutive outliers are set aside before they count as a change of the process.
     pub fn outlier_limit(&self) -> usize {
         self.outliers.limit
     }
@@ -278,6 +283,7 @@ impl ArxEstimator {
         self.outliers.pending = Vec::with_capacity(limit + 1);
     }
 
+    /// The latched fault, if any: θ is frozen until it is cleared.
     pub fn fault(&self) -> Option<Fault> {
         self.rls.fault()
     }

@@ -97,6 +97,7 @@ impl Covariance {
         Ok(c)
     }
 
+    /// How the covariance is stored and updated (UDU or plain).
     pub fn factorization(&self) -> Factorization {
         self.kind
     }
@@ -106,6 +107,7 @@ impl Covariance {
         self.n
     }
 
+    /// Whether the covariance has order 0.
     pub fn is_empty(&self) -> bool {
         self.n == 0
     }

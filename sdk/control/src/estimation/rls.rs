@@ -28,6 +28,7 @@ pub struct RlsSettings {
     pub p0: f64,
     /// UDU (Bierman) or plain.
     pub factorization: Factorization,
+    /// How past data are forgotten.
     pub forgetting: Forgetting,
     /// Upper bound on trace P: λ is raised (towards 1) so that an update never takes the trace
     /// above it. This is the anti-windup: without excitation and with λ < 1, P grows as λ^-t.
@@ -39,6 +40,7 @@ pub struct RlsSettings {
     pub trace_fault: f64,
     /// Cluett's normalisation with constant c.
     pub normalization: Option<f64>,
+    /// The dead-zone on the normalised prediction error; `None`: off.
     pub dead_zone: Option<DeadZone>,
 }
 
@@ -168,6 +170,7 @@ pub struct Update {
     pub normalized_error: f64,
     /// The forgetting factor applied to P this sample (1 when P was not updated).
     pub lambda: f64,
+    /// What the step did with θ and P.
     pub outcome: Outcome,
 }
 
@@ -203,10 +206,12 @@ impl Rls {
         })
     }
 
+    /// The parameter estimate θ.
     pub fn theta(&self) -> &[f64] {
         &self.theta
     }
 
+    /// The settings the estimator runs with.
     pub fn settings(&self) -> &RlsSettings {
         &self.settings
     }
@@ -225,6 +230,7 @@ impl Rls {
         Ok(())
     }
 
+    /// The covariance P.
     pub fn covariance(&self) -> &Covariance {
         &self.cov
     }
@@ -234,6 +240,7 @@ impl Rls {
         self.trace
     }
 
+    /// The latched fault, if any: θ is frozen until it is cleared.
     pub fn fault(&self) -> Option<Fault> {
         self.fault
     }

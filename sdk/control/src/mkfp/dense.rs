@@ -51,18 +51,22 @@ impl DenseMkfp {
         }
     }
 
+    /// The state estimate X̂(t|t).
     pub fn state(&self) -> &[f64] {
         &self.x
     }
 
+    /// Set the state estimate (of length N).
     pub fn set_state(&mut self, x: &[f64]) {
         self.x.copy_from_slice(x);
     }
 
+    /// The covariance P(t|t), row-major N × N.
     pub fn covariance(&self) -> &[f64] {
         &self.p
     }
 
+    /// The Kalman gain of the last step.
     pub fn gain(&self) -> &[f64] {
         &self.gain
     }

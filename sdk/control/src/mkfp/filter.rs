@@ -89,6 +89,7 @@ impl Mkfp {
         f
     }
 
+    /// The state-space model the filter runs on.
     pub fn model(&self) -> &MkfpModel {
         &self.model
     }
