@@ -290,6 +290,23 @@ pub const fn table_index(ports: &[PortSpec], role: Role, name: &str) -> usize {
     }
 }
 
+/// Panics when two ports of `ports` share a name: the host refuses such a plugin, since configs
+/// alias ports by name. Called in a `const` (as `port` and `table_index` are), it refuses the
+/// table when the plugin compiles; for tables assembled from parts, e.g. a shared shell's.
+pub const fn assert_unique_names(ports: &[PortSpec]) {
+    let mut i = 0;
+    while i < ports.len() {
+        let mut j = 0;
+        while j < i {
+            if str_eq(ports[i].name, ports[j].name) {
+                panic!("two ports of the table have one name (the host refuses such a plugin)");
+            }
+            j += 1;
+        }
+        i += 1;
+    }
+}
+
 /// `a == b` in a `const` context.
 const fn str_eq(a: &str, b: &str) -> bool {
     let (a, b) = (a.as_bytes(), b.as_bytes());

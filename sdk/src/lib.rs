@@ -45,7 +45,10 @@ pub mod limits;
 pub mod raw;
 mod value;
 
-pub use act::{Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, default_shape, port, raw_slice, table_index};
+pub use act::{
+    Act, Log, Params, PluginInfo, PortSpec, Role, StepContext, assert_unique_names, default_shape, port, raw_slice,
+    table_index,
+};
 pub use value::{
     Kind, Mode, ModelOutput, Shape, TfRef, ValueRef, state_from_bytes, state_to_bytes, transfer_function_data,
 };

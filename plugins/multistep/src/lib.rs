@@ -138,31 +138,8 @@ pub const fn port_table<const I: usize, const O: usize, const P: usize, const N:
         (n, i) = (n + 1, i + 1);
     }
     // The host refuses two ports of one name (config aliases name ports): refuse it here first.
-    i = 0;
-    while i < N {
-        let mut j = 0;
-        while j < i {
-            assert!(!same_name(table[i].name, table[j].name), "two ports of one name");
-            j += 1;
-        }
-        i += 1;
-    }
+    multicon_sdk::assert_unique_names(&table);
     table
-}
-
-const fn same_name(a: &str, b: &str) -> bool {
-    let (a, b) = (a.as_bytes(), b.as_bytes());
-    if a.len() != b.len() {
-        return false;
-    }
-    let mut i = 0;
-    while i < a.len() {
-        if a[i] != b[i] {
-            return false;
-        }
-        i += 1;
-    }
-    true
 }
 
 /// The input port `fault` both ACTs have: the upstream estimator's or predictor's flag.
