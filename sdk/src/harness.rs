@@ -157,6 +157,46 @@ impl<T: Act> Harness<T> {
         self.act.set_mode(mode, &mut ctx)
     }
 
+    /// Whether `T`'s saved state is all it needs to continue exactly where it was, as a snapshot
+    /// or a hot swap relies on: steps an instance made from `params` `before` times, loads its
+    /// [`save_state`](Act::save_state) into a second instance made from the same parameters, then
+    /// steps both `after` times and compares every output bit for bit. `drive(tick, harness)`
+    /// sets each step's inputs (the same for both instances). The error names the first output
+    /// that differs, and the step.
+    pub fn check_resume(
+        params: &Params<'_>,
+        period: f64,
+        before: u64,
+        after: u64,
+        mut drive: impl FnMut(u64, &mut Harness<T>),
+    ) -> Result<(), String> {
+        let mut first = Harness::<T>::new(params, period)?;
+        for _ in 0..before {
+            drive(first.tick, &mut first);
+            first.step()?;
+        }
+        let mut second = Harness::<T>::new(params, period)?;
+        second.tick = first.tick;
+        second.mode = first.mode;
+        second.outputs.clone_from(&first.outputs);
+        second.act.load_state(&first.act.save_state()).map_err(|e| format!("load_state: {e}"))?;
+        for _ in 0..after {
+            let tick = first.tick;
+            drive(tick, &mut first);
+            drive(tick, &mut second);
+            first.step()?;
+            second.step().map_err(|e| format!("the resumed instance at tick {tick}: {e}"))?;
+            for (i, ((_, a), (_, b))) in first.outputs.iter().zip(&second.outputs).enumerate() {
+                let same = a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                if !same {
+                    let name = T::INFO.ports.iter().filter(|p| p.role == Role::Output).nth(i).map_or("?", |p| p.name);
+                    return Err(format!("output '{name}' at tick {tick}: {a:?} continued, {b:?} resumed"));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The step's context, as the host builds it. The port arrays are refilled in place (their
     /// capacity stays): a step through the harness allocates nothing, so it costs what the
     /// ACT's step costs (`cargo bench -p multicon --bench step_overhead`).

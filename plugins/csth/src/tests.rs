@@ -236,3 +236,16 @@ fn a_pipe_history_longer_than_an_instance_may_allocate_is_refused() {
     // In 1 ms periods it is 78 000 intervals, and the models have 78 000 coefficients.
     assert!(heater(&[], 1e-3).is_ok());
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // The tank, the exit pipe's history and the noise generators are state.
+    let mut p = Params::defaults(&Csth::INFO);
+    p = p.with("noise_std", Shape::scalar(), &[0.02]).with("flow_noise_std", Shape::scalar(), &[0.1]);
+    Harness::<Csth>::check_resume(&p, 8.0, 30, 40, |t, h| {
+        h.set_input(IN_VALVE, &[50.0 + 10.0 * (0.37 * t as f64).sin()]);
+        h.set_input(IN_FLOW, &[if t >= 40 { 40.0 } else { 50.0 }]);
+        h.set_input(IN_THERMOCOUPLE, &[if t >= 50 { 3.0 } else { 1.0 }]);
+    })
+    .unwrap();
+}

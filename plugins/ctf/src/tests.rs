@@ -202,3 +202,14 @@ fn gain_change_on_line_acts_on_new_inputs_only() {
     assert!(h.act.set_param(PORT_NOISE, ValueRef { shape: Shape::scalar(), data: &[-1.0] }).is_err());
     assert!(h.act.set_param(3, ValueRef { shape: Shape::vector(1), data: &[2.0] }).unwrap_err().contains("on line"));
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // A continuous plant with dead time (the sampled delay line) and measurement noise.
+    let p = Params::defaults(&Ctf::INFO)
+        .with("num", Shape::vector(1), &[2.0])
+        .with("den", Shape::vector(3), &[10.0, 7.0, 1.0])
+        .with("dead_time", Shape::scalar(), &[2.5])
+        .with("noise_std", Shape::scalar(), &[0.05]);
+    Harness::<Ctf>::check_resume(&p, 1.0, 30, 40, |t, h| h.set_input(IN_U, &[(0.37 * t as f64).sin()])).unwrap();
+}

@@ -163,3 +163,17 @@ fn bad_parameters_and_state_are_refused() {
     b.act.load_state(&a.act.save_state()).unwrap();
     assert_eq!(step(&mut a, 0.5, 4.0), step(&mut b, 0.5, 4.0));
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    let p = Params::defaults(&FeedforwardAct::INFO).with("kff", Shape::scalar(), &[0.5]).with(
+        "fade_time",
+        Shape::scalar(),
+        &[10.0],
+    );
+    Harness::<FeedforwardAct>::check_resume(&p, 2.0, 30, 40, |t, h| {
+        h.set_input(IN_U_FB, &[(0.37 * t as f64).sin()]);
+        h.set_input(IN_V, &[if t >= 20 { 2.0 } else { 1.0 }]);
+    })
+    .unwrap();
+}

@@ -187,3 +187,16 @@ fn more_filters_than_an_instance_may_allocate_are_refused() {
     let e = Harness::<FilterAct>::new(&many, 1.0).err().unwrap();
     assert!(e.contains("n = 1000000000 filters needs") && e.contains("more than an instance may allocate"), "{e}");
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    let params = Params::defaults(&FilterAct::INFO)
+        .with("num", Shape::vector(2), &NUM)
+        .with("den", Shape::vector(3), &DEN)
+        .with("delay", Shape::scalar(), &[DELAY as f64])
+        .with("n", Shape::scalar(), &[2.0]);
+    Harness::<FilterAct>::check_resume(&params, 0.5, 30, 40, |t, h| {
+        h.set_input(IN_U, &[(0.37 * t as f64).sin(), (0.11 * t as f64).cos()])
+    })
+    .unwrap();
+}

@@ -154,6 +154,30 @@ impl Act for Gpc {
         let name = Self::INFO.ports[port].name;
         self.law.set_param(name, value).unwrap_or_else(|| Err(format!("parameter '{name}' cannot be changed on line")))
     }
+
+    /// `[last tick (NaN: none), the law's length, the law's state, the predictor's state]`.
+    fn save_state(&self) -> Vec<u8> {
+        let law = self.law.save_state();
+        let mut s = vec![self.last_tick.map_or(f64::NAN, |t| t as f64), law.len() as f64];
+        s.extend(law);
+        s.extend(self.predictor.save());
+        multicon_sdk::state_to_bytes(&s)
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let s = multicon_sdk::state_from_bytes(bytes, "gpc")?;
+        let law_len = match s.get(1) {
+            Some(&n) if n >= 0.0 && n.fract() == 0.0 && 2 + n as usize <= s.len() => n as usize,
+            _ => return Err(format!("gpc state of {} numbers is not one this version wrote", s.len())),
+        };
+        let (law, predictor) = s[2..].split_at(law_len);
+        let mut restored = self.predictor.clone();
+        restored.load(predictor).map_err(|e| format!("gpc predictor state: {e}"))?;
+        self.law.load_state(law)?;
+        self.predictor = restored;
+        self.last_tick = if s[0].is_nan() { None } else { Some(s[0] as u64) };
+        Ok(())
+    }
 }
 
 multicon_sdk::export_act!(Gpc);

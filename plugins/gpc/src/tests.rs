@@ -214,3 +214,29 @@ fn faults_bad_models_and_bad_settings_are_refused_with_their_reason() {
     let port = Gpc::INFO.port_index("t").unwrap();
     assert!(h.act.set_param(port, ValueRef { shape: Shape::vector(3), data: &T }).is_err(), "T is fixed");
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // The CARIMA predictor's data filters and histories, the setpoint trajectory and the last tick.
+    let p = params_with(
+        &Gpc::INFO,
+        &[
+            ("na", &[1.0]),
+            ("nb", &[2.0]),
+            ("delay", &[1.0]),
+            ("t", &[1.0, -0.8]),
+            ("sp_filter", &[1.0]),
+            ("r_num", &[0.3]),
+            ("r_den", &[1.0, -0.7]),
+        ],
+    );
+    Harness::<Gpc>::check_resume(&p, 8.0, 30, 40, |t, h| {
+        let t = t as f64;
+        h.set_input(IN_U, &[50.0 + (0.37 * t).sin()]);
+        h.set_input(IN_Y, &[35.0 + (0.21 * t).cos()]);
+        h.set_input(IN_SP, &[if (5.0..45.0).contains(&t) { 37.0 } else { 35.0 }]);
+        h.set_input(IN_A, &[-0.89]);
+        h.set_input(IN_B, &[0.05, 0.03]);
+    })
+    .unwrap();
+}

@@ -314,3 +314,21 @@ fn configuration_errors_name_the_parameter() {
     g.act.set_param(PARAM_XI, xi).unwrap();
     assert!(g.act.set_param(PARAM_XI, ValueRef { shape: Shape::vector(1), data: &[0.0] }).is_err());
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // The time-varying filter: state, covariance, gain, and the operating point it started at.
+    let mut p = Params::defaults(&Kfp::INFO);
+    for (name, value) in [("na", &[2.0]), ("nb", &[2.0]), ("delay", &[1.0]), ("n2", &[6.0])] {
+        p = p.with(name, Shape::scalar(), value);
+    }
+    Harness::<Kfp>::check_resume(&p, 5.0, 30, 40, |t, h| {
+        let t = t as f64;
+        h.set_input(IN_U, &[50.0 + (0.37 * t).sin()]);
+        h.set_input(IN_Y, &[35.0 + (0.21 * t).cos()]);
+        // An estimate that moves, as rls's does.
+        h.set_input(IN_A, &[-1.2 + 0.01 * (0.1 * t).sin(), 0.35]);
+        h.set_input(IN_B, &[0.2, 0.1]);
+    })
+    .unwrap();
+}

@@ -110,6 +110,14 @@ impl Act for Mapc {
         let name = Self::INFO.ports[port].name;
         self.law.set_param(name, value).unwrap_or_else(|| Err(format!("parameter '{name}' cannot be changed on line")))
     }
+
+    fn save_state(&self) -> Vec<u8> {
+        multicon_sdk::state_to_bytes(&self.law.save_state())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        self.law.load_state(&multicon_sdk::state_from_bytes(bytes, "mapc")?)
+    }
 }
 
 multicon_sdk::export_act!(Mapc);

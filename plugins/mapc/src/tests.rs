@@ -304,3 +304,29 @@ fn weights_change_on_line_and_a_bad_weight_is_refused() {
     let fixed = Mapc::INFO.port_index("n2").unwrap();
     assert!(h.act.set_param(fixed, ValueRef { shape: Shape::scalar(), data: &[5.0] }).is_err());
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // The setpoint trajectory's filters are state; the rest is recomputed every sample.
+    let p = params_with(&Mapc::INFO, &[("sp_filter", &[1.0]), ("r_num", &[0.3]), ("r_den", &[1.0, -0.7])]);
+    Harness::<Mapc>::check_resume(&p, 8.0, 30, 40, |t, h| {
+        let n2 = 10;
+        let step: Vec<f64> = (1..=n2).map(|j| 1.0 - 0.8f64.powi(j)).collect::<Vec<f64>>();
+        h.set_input(IN_SP, &[if t >= 5 && t < 45 { 37.0 } else { 35.0 }]);
+        h.set_input(IN_Y_FREE, &vec![35.0 + 0.1 * (0.37 * t as f64).sin(); n2 as usize]);
+        h.set_input(IN_STEP, &step);
+        h.set_input(IN_U_TRACK, &[50.0]);
+    })
+    .unwrap();
+}
+
+#[test]
+fn a_state_of_another_shape_is_refused_and_changes_nothing() {
+    let p = params_with(&Mapc::INFO, &[("sp_filter", &[1.0]), ("r_num", &[0.3]), ("r_den", &[1.0, -0.7])]);
+    let mut h = Harness::<Mapc>::new(&p, 8.0).unwrap();
+    let before = h.act.save_state();
+    let err = h.act.load_state(&multicon_sdk::state_to_bytes(&[1.0, 2.0])).unwrap_err();
+    assert!(err.contains("setpoint trajectory"), "{err}");
+    assert_eq!(h.act.load_state(&[0u8; 5]).unwrap_err(), "mapc state is a whole number of f64s, got 5 bytes");
+    assert_eq!(h.act.save_state(), before);
+}

@@ -313,6 +313,17 @@ impl Multistep {
         Some(result)
     }
 
+    /// The state a snapshot keeps: the setpoint trajectory's (the gain row, the plan and the
+    /// outputs are computed afresh every sample; the parameters are the instance's own).
+    pub fn save_state(&self) -> Vec<f64> {
+        self.trajectory.save()
+    }
+
+    /// Restore what [`save_state`](Self::save_state) wrote.
+    pub fn load_state(&mut self, state: &[f64]) -> Result<(), String> {
+        self.trajectory.load(state).map_err(|e| format!("setpoint trajectory: {e}"))
+    }
+
     /// One sample: the gain row from the step response, the setpoint trajectory, the plan, and in
     /// auto the output. Writes the shared outputs ([`out`]). Does not allocate.
     pub fn step(&mut self, ctx: &mut StepContext<'_>, sample: Sample<'_>) -> Result<(), String> {

@@ -498,3 +498,17 @@ fn tracked_setpoint_survives_a_state_round_trip() {
     assert_eq!(b.output(OUT_SP_WORK), a.output(OUT_SP_WORK));
     assert_eq!(b.output(OUT_U), a.output(OUT_U));
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // The velocity form's memory, the derivative filter and a limit that binds.
+    let mut p = Params::defaults(&Pid::INFO);
+    for (name, value) in [("kc", &[2.0]), ("ki", &[0.1]), ("kd", &[3.0]), ("deriv_tau", &[2.0]), ("u_max", &[5.0])] {
+        p = p.with(name, Shape::scalar(), value);
+    }
+    Harness::<Pid>::check_resume(&p, 1.0, 30, 40, |t, h| {
+        h.set_input(IN_SP, &[if t >= 5 { 1.0 } else { 0.0 }]);
+        h.set_input(IN_Y, &[(0.37 * t as f64).sin()]);
+    })
+    .unwrap();
+}

@@ -226,3 +226,17 @@ fn a_restored_instance_continues_bit_for_bit() {
     }
     assert!(b.act.load_state(&[0u8; 16]).is_err());
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    let params = Params::defaults(&Rls::INFO).with("delay", Shape::scalar(), &[1.0]);
+    let u = prbs(120);
+    Harness::<Rls>::check_resume(&params, 8.0, 60, 60, |t, h| {
+        let k = t as usize;
+        h.set_input(IN_U, &[u[k]]);
+        // A first-order response to the PRBS, evaluated from the tick alone.
+        let y: f64 = (1..=k).map(|j| 0.08 * 0.89f64.powi(j as i32 - 1) * u[k - j]).sum();
+        h.set_input(IN_Y, &[35.0 + y]);
+    })
+    .unwrap();
+}

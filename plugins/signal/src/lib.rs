@@ -291,4 +291,16 @@ mod tests {
         let params = Params::defaults(&Signal::INFO).with("step_times", Shape::vector(1), &[2.0]);
         assert!(Harness::<Signal>::new(&params, 1.0).err().unwrap().contains("step_values has 0"));
     }
+
+    #[test]
+    fn a_saved_state_resumes_bit_for_bit() {
+        // Steps, a ramp and a PRBS (its shift register and hold count are state).
+        let params = Params::defaults(&Signal::INFO)
+            .with("step_times", Shape::vector(1), &[10.0])
+            .with("step_values", Shape::vector(1), &[2.0])
+            .with("ramp_rate", Shape::scalar(), &[0.1])
+            .with("prbs_amplitude", Shape::scalar(), &[1.0])
+            .with("prbs_hold", Shape::scalar(), &[3.0]);
+        Harness::<Signal>::check_resume(&params, 1.0, 37, 60, |_, _| {}).unwrap();
+    }
 }

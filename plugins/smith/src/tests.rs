@@ -260,3 +260,17 @@ fn a_delay_line_longer_than_an_instance_may_allocate_is_refused() {
     let e = Harness::<Smith>::new(&huge, 2.0).err().unwrap();
     assert!(e.contains("max_delay = 1000000000000 samples needs 8.0 TB, more than an instance may allocate"), "{e}");
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    let params = Params::defaults(&Smith::INFO)
+        .with("num", Shape::vector(3), &B)
+        .with("den", Shape::vector(3), &A)
+        .with("delay", Shape::scalar(), &[D as f64])
+        .with("kf", Shape::scalar(), &[0.9]);
+    Harness::<Smith>::check_resume(&params, 2.0, 30, 40, |t, h| {
+        h.set_input(IN_U, &[(0.37 * t as f64).sin()]);
+        h.set_input(IN_Y, &[(0.21 * t as f64).cos()]);
+    })
+    .unwrap();
+}

@@ -180,4 +180,16 @@ mod tests {
         assert!(err.unwrap_err().contains("order"));
         assert!(h.act.set_param(PORT_NOISE, ValueRef { shape: Shape::scalar(), data: &[-1.0] }).is_err());
     }
+
+    #[test]
+    fn a_saved_state_resumes_bit_for_bit() {
+        // A second-order filter with a delay line and measurement noise (its generator's state).
+        let params = Params::defaults(&Tf::INFO)
+            .with("num", Shape::vector(2), &[0.2, 0.1])
+            .with("den", Shape::vector(3), &[1.0, -1.2, 0.35])
+            .with("delay", Shape::scalar(), &[3.0])
+            .with("noise_std", Shape::scalar(), &[0.1]);
+        Harness::<Tf>::check_resume(&params, 1.0, 40, 40, |t, h| h.set_input(IN_U, &[(0.37 * t as f64).sin()]))
+            .unwrap();
+    }
 }

@@ -214,6 +214,38 @@ impl CarimaPredictor {
         &self.gamma[row * self.gamma_len..(row + 1) * self.gamma_len]
     }
 
+    /// The state a snapshot keeps (the data filters and their histories, the last input; the
+    /// model is set again every sample): with it a predictor made with the same orders, delay,
+    /// T and horizon continues exactly.
+    pub fn save(&self) -> Vec<f64> {
+        let mut s = vec![self.last_u.unwrap_or(f64::NAN)];
+        s.extend(self.y_filter.state());
+        s.extend(self.du_filter.state());
+        s.extend_from_slice(&self.y_f);
+        s.extend_from_slice(&self.du_f);
+        s
+    }
+
+    /// Restore what [`save`](Self::save) wrote; on an error nothing changes.
+    pub fn load(&mut self, s: &[f64]) -> Result<(), ControlError> {
+        let (ny, nu) = (self.y_filter.state_len(), self.du_filter.state_len());
+        let expected = 1 + ny + nu + self.y_f.len() + self.du_f.len();
+        if s.len() != expected {
+            return Err(ControlError::StateLength { expected, got: s.len() });
+        }
+        let (mut y_filter, mut du_filter) = (self.y_filter.clone(), self.du_filter.clone());
+        y_filter.set_state(&s[1..1 + ny])?;
+        du_filter.set_state(&s[1 + ny..1 + ny + nu])?;
+        let rest = &s[1 + ny + nu..];
+        crate::error::check_finite("state", rest)?;
+        (self.y_filter, self.du_filter) = (y_filter, du_filter);
+        let (y_f, du_f) = rest.split_at(self.y_f.len());
+        self.y_f.copy_from_slice(y_f);
+        self.du_f.copy_from_slice(du_f);
+        self.last_u = if s[0].is_nan() { None } else { Some(s[0]) };
+        Ok(())
+    }
+
     /// Start again at rest at the next sample (after a gap in the samples).
     pub fn restart(&mut self) {
         self.last_u = None;

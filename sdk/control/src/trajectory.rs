@@ -96,6 +96,26 @@ impl SetpointTrajectory {
         self.start = value;
     }
 
+    /// The state a snapshot keeps, `[started (0 or 1), start (NaN: none), filter...]`: with it a
+    /// trajectory made with the same settings continues exactly.
+    pub fn save(&self) -> Vec<f64> {
+        let mut s = vec![if self.started { 1.0 } else { 0.0 }, self.start.unwrap_or(f64::NAN)];
+        s.extend(self.filter.state());
+        s
+    }
+
+    /// Restore what [`save`](Self::save) wrote; on an error nothing changes.
+    pub fn load(&mut self, s: &[f64]) -> Result<(), ControlError> {
+        let expected = 2 + self.filter.state_len();
+        if s.len() != expected {
+            return Err(ControlError::StateLength { expected, got: s.len() });
+        }
+        self.filter.set_state(&s[2..])?;
+        self.started = s[0] != 0.0;
+        self.start = if s[1].is_nan() { None } else { Some(s[1]) };
+        Ok(())
+    }
+
     /// One sample with setpoint `sp`: returns w(t), and writes w(t+j) for j = n1..n1 + len − 1
     /// into `out`, the setpoint held at sp. Does not allocate.
     pub fn next(&mut self, sp: f64, n1: usize, out: &mut [f64]) -> f64 {
