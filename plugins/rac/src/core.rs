@@ -71,6 +71,7 @@ impl Fault {
     }
 }
 
+#[derive(Clone)]
 struct Filters {
     /// Pn/Pd on y.
     p: Filter,
@@ -85,6 +86,14 @@ struct Filters {
 }
 
 impl Filters {
+    fn all(&self) -> [&Filter; 5] {
+        [&self.p, &self.q, &self.z, &self.u, &self.r]
+    }
+
+    fn all_mut(&mut self) -> [&mut Filter; 5] {
+        [&mut self.p, &mut self.q, &mut self.z, &mut self.u, &mut self.r]
+    }
+
     fn new(w: &Weightings, k: usize) -> Result<Filters, String> {
         let filtering = w.check()?;
         let make = |num: &[f64], den: &[f64], delay: usize| Filter::new(num, den, delay).map_err(|e| e.to_string());
@@ -221,6 +230,77 @@ impl Rac {
             self.estimator.set_theta(&self.theta0).expect("θ(0) was checked at create");
             self.auto_samples = 0;
         }
+    }
+
+    /// The state a snapshot keeps: `[last tick (NaN: none), auto samples, identification base,
+    /// last setpoint, fault (0 none, 1 input, 2 estimator), θ, the raw and filtered histories
+    /// (oldest first), the filters' states]`. With it an instance made with the same parameters
+    /// (weightings and tuning as they are now) continues exactly.
+    pub fn save(&self) -> Vec<f64> {
+        let fault = match self.fault {
+            None => 0.0,
+            Some(Fault::Input(_)) => 1.0,
+            Some(Fault::Estimator(_)) => 2.0,
+        };
+        let mut s = vec![
+            self.last_tick.map_or(f64::NAN, |t| t as f64),
+            self.auto_samples as f64,
+            self.ident_base,
+            self.last_sp,
+            fault,
+        ];
+        s.extend_from_slice(self.estimator.theta());
+        for h in self.histories() {
+            s.extend(h.oldest_first());
+        }
+        for f in self.filters.all() {
+            s.extend(f.state());
+        }
+        s
+    }
+
+    /// Restore what [`save`](Self::save) wrote; on an error nothing changes.
+    pub fn load(&mut self, s: &[f64]) -> Result<(), String> {
+        let n_theta = self.estimator.theta().len();
+        let n_hist = self.y.len();
+        let filter_lens: Vec<usize> = self.filters.all().iter().map(|f| f.state_len()).collect();
+        let expected = 5 + n_theta + 5 * n_hist + filter_lens.iter().sum::<usize>();
+        if s.len() != expected {
+            return Err(format!("a rac state of these parameters has {expected} numbers, got {}", s.len()));
+        }
+        let fault = match s[4] {
+            0.0 => None,
+            1.0 => Some(Fault::Input("an input fault, restored from a saved state".into())),
+            2.0 => Some(Fault::Estimator("an estimator fault, restored from a saved state".into())),
+            other => return Err(format!("fault code {other} in a rac state")),
+        };
+        let mut filters = self.filters.clone();
+        let mut at = 5 + n_theta + 5 * n_hist;
+        for (f, len) in filters.all_mut().into_iter().zip(&filter_lens) {
+            f.set_state(&s[at..at + len]).map_err(|e| format!("rac filter state: {e}"))?;
+            at += len;
+        }
+        let mut estimator = self.estimator.clone();
+        estimator.set_theta(&s[5..5 + n_theta]).map_err(|e| format!("rac θ: {e}"))?;
+        let hist = &s[5 + n_theta..5 + n_theta + 5 * n_hist];
+        if hist.iter().any(|v| !v.is_finite()) {
+            return Err("a rac state's histories must be finite".into());
+        }
+        (self.filters, self.estimator, self.fault) = (filters, estimator, fault);
+        for (h, values) in self.histories_mut().into_iter().zip(hist.chunks_exact(n_hist)) {
+            h.set_oldest_first(values);
+        }
+        self.last_tick = if s[0].is_nan() { None } else { Some(s[0] as u64) };
+        (self.auto_samples, self.ident_base, self.last_sp) = (s[1] as usize, s[2], s[3]);
+        Ok(())
+    }
+
+    fn histories(&self) -> [&History; 5] {
+        [&self.y, &self.u, &self.z, &self.z_f, &self.u_f]
+    }
+
+    fn histories_mut(&mut self) -> [&mut History; 5] {
+        [&mut self.y, &mut self.u, &mut self.z, &mut self.z_f, &mut self.u_f]
     }
 
     /// One sample: `y` = Y(t), `u` = U(t−1) as applied, `sp` the setpoint, `auto` the loop's mode.

@@ -41,6 +41,16 @@ impl History {
         self.data.len()
     }
 
+    /// Replace every sample with `values`, oldest first (as [`oldest_first`](Self::oldest_first)
+    /// gives them); `values` must be as long as the history.
+    pub fn set_oldest_first(&mut self, values: &[f64]) {
+        assert_eq!(values.len(), self.data.len(), "a history of {} samples", self.data.len());
+        for (age, &v) in values.iter().rev().enumerate() {
+            self.data[age] = v;
+        }
+        self.head = 0;
+    }
+
     /// Samples oldest first (for a replay or a saved state).
     pub fn oldest_first(&self) -> impl Iterator<Item = f64> + '_ {
         (0..self.data.len()).rev().map(|age| self.get(age))

@@ -390,6 +390,14 @@ impl Act for RacAct {
         }
         Ok(())
     }
+
+    fn save_state(&self) -> Vec<u8> {
+        multicon_sdk::state_to_bytes(&self.rac.save())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        self.rac.load(&multicon_sdk::state_from_bytes(bytes, "rac")?)
+    }
 }
 
 multicon_sdk::export_act!(RacAct);

@@ -397,3 +397,25 @@ fn the_augmented_output_is_b_prime_over_a_prime_of_the_nominal_model() {
     assert!(den.iter().zip(&a_aug).all(|(x, w)| (x - w).abs() < 1e-15));
     assert_eq!(value[value.len() - 1], 0.5, "the sample time");
 }
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // θ as it adapts, the raw and filtered histories, the weighting filters and the last tick.
+    let p = params(&[]);
+    let u = prbs(100);
+    Harness::<RacAct>::check_resume(&p, 1.0, 40, 50, |t, h| {
+        let k = t as usize;
+        let y = (1..=k.min(30)).map(|j| 0.3 * 0.7f64.powi(j as i32 - 1) * u[k - j]).sum::<f64>();
+        set(h, if k >= 10 { 1.0 } else { 0.0 }, y, u[k]);
+    })
+    .unwrap();
+}
+
+#[test]
+fn a_rac_state_of_other_parameters_is_refused() {
+    let mut h = Harness::<RacAct>::new(&params(&[]), 1.0).unwrap();
+    let before = h.act.save_state();
+    let err = h.act.load_state(&multicon_sdk::state_to_bytes(&[0.0; 3])).unwrap_err();
+    assert!(err.starts_with("a rac state of these parameters has"), "{err}");
+    assert_eq!(h.act.save_state(), before);
+}
