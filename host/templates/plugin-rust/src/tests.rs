@@ -77,3 +77,15 @@ fn a_saved_state_continues_exactly_in_a_new_instance() {
     }
     assert!(b.act.load_state(&[0; 8]).is_err(), "a state of another size is refused");
 }
+
+#[test]
+fn the_harness_finds_the_saved_state_complete() {
+    // The SDK's check: one instance continued, one restored from its saved state, every output
+    // compared bit for bit. Keep it passing as the state grows: snapshots and hot swap rely on it.
+    let params = Params::defaults(&{{Type}}::INFO).with("kc", Shape::scalar(), &[2.0]);
+    Harness::<{{Type}}>::check_resume(&params, PERIOD, 5, 10, |t, h| {
+        h.set_input(IN_SP, &[10.0]);
+        h.set_input(IN_Y, &[0.5 * t as f64]);
+    })
+    .unwrap();
+}
