@@ -115,6 +115,105 @@ impl Experiment {
         }
     }
 
+    /// Everything the experiment holds, for a saved state: its settings, what it measured so
+    /// far, its phase and every sample.
+    pub fn save(&self, out: &mut Vec<f64>) {
+        let s = &self.settings;
+        out.extend([
+            match s.kind {
+                Kind::Relay => 0.0,
+                Kind::Step => 1.0,
+            },
+            s.relay_amplitude,
+            s.hysteresis,
+            s.step_size,
+            s.direction,
+            s.quiet_samples as f64,
+            s.cycles as f64,
+            s.tolerance,
+            s.max_samples as f64,
+            s.band,
+            s.u_min,
+            s.u_max,
+            self.u0,
+            self.y0,
+            self.sigma,
+            self.eps,
+            self.period,
+            match self.phase {
+                Phase::Quiet => 0.0,
+                Phase::Relay { high: false } => 1.0,
+                Phase::Relay { high: true } => 2.0,
+                Phase::Step => 3.0,
+            },
+            self.started_at as f64,
+        ]);
+        for v in
+            [&self.y, &self.ups.iter().map(|&i| i as f64).collect(), &self.downs.iter().map(|&i| i as f64).collect()]
+        {
+            out.push(v.len() as f64);
+            out.extend_from_slice(v);
+        }
+    }
+
+    /// The experiment [`save`](Self::save) wrote at the start of `s`, and how many numbers it
+    /// took. Sized as [`Experiment::new`] sizes it, so its steps do not allocate.
+    pub fn load(s: &[f64]) -> Result<(Experiment, usize), String> {
+        const FIXED: usize = 19;
+        let bad = || "an autotune experiment's state is cut short or not one this version wrote".to_string();
+        if s.len() < FIXED {
+            return Err(bad());
+        }
+        let count = |v: f64| if v >= 0.0 && v.fract() == 0.0 && v < 1e12 { Ok(v as usize) } else { Err(bad()) };
+        let kind = match s[0] {
+            0.0 => Kind::Relay,
+            1.0 => Kind::Step,
+            _ => return Err(bad()),
+        };
+        let settings = Settings {
+            kind,
+            relay_amplitude: s[1],
+            hysteresis: s[2],
+            step_size: s[3],
+            direction: s[4],
+            quiet_samples: count(s[5])?,
+            cycles: count(s[6])?,
+            tolerance: s[7],
+            max_samples: count(s[8])?,
+            band: s[9],
+            u_min: s[10],
+            u_max: s[11],
+        };
+        let mut e = Experiment::new(settings, s[16]);
+        (e.u0, e.y0, e.sigma, e.eps) = (s[12], s[13], s[14], s[15]);
+        e.phase = match s[17] {
+            0.0 => Phase::Quiet,
+            1.0 => Phase::Relay { high: false },
+            2.0 => Phase::Relay { high: true },
+            3.0 => Phase::Step,
+            _ => return Err(bad()),
+        };
+        e.started_at = count(s[18])?;
+        let mut at = FIXED;
+        let mut next = |s: &[f64]| -> Result<Vec<f64>, String> {
+            let n = count(*s.get(at).ok_or_else(bad)?)?;
+            let v = s.get(at + 1..at + 1 + n).ok_or_else(bad)?.to_vec();
+            at += 1 + n;
+            Ok(v)
+        };
+        let (y, ups, downs) = (next(s)?, next(s)?, next(s)?);
+        if y.len() > e.y.capacity() || ups.len() > e.ups.capacity() || downs.len() > e.downs.capacity() {
+            return Err(bad());
+        }
+        e.y.extend_from_slice(&y);
+        for (to, from) in [(&mut e.ups, ups), (&mut e.downs, downs)] {
+            for v in from {
+                to.push(count(v)?);
+            }
+        }
+        Ok((e, at))
+    }
+
     /// Start from the output `u0` the plant now has.
     pub fn begin(&mut self, u0: f64) {
         self.u0 = u0;

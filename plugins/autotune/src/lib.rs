@@ -177,6 +177,14 @@ pub enum State {
     NoResult = 6,
 }
 
+/// Every value of [`State`], for reading one back from a saved state.
+const STATES: [State; 7] =
+    [State::Idle, State::Quiet, State::Relay, State::Step, State::Proposed, State::Aborted, State::NoResult];
+
+/// Why a running experiment is to stop at the next step (index 0: it is not).
+const ABORT_REASONS: [&str; 4] =
+    ["", "the loop went to manual", "the loop went to auto", "stopped by the operator (run = 0)"];
+
 /// Every parameter, as set.
 #[derive(Debug, Clone, Copy)]
 struct Config {
@@ -593,10 +601,90 @@ impl Act for Autotune {
     fn set_mode(&mut self, mode: Mode, _ctx: &mut StepContext<'_>) -> Result<(), String> {
         if self.running.is_some() && mode != self.mode_at_start {
             self.abort = Some(match mode {
-                Mode::Manual => "the loop went to manual",
-                Mode::Auto => "the loop went to auto",
+                Mode::Manual => ABORT_REASONS[1],
+                Mode::Auto => ABORT_REASONS[2],
             });
         }
+        Ok(())
+    }
+
+    /// `[state, mode at start, pending abort, results, period, then the requested and the running
+    /// experiment, each as a flag and its state]`: an experiment carries on where it was.
+    fn save_state(&self) -> Vec<u8> {
+        let r = &self.results;
+        let abort = self.abort.and_then(|a| ABORT_REASONS.iter().position(|&b| b == a)).unwrap_or(0);
+        let mut s = vec![
+            self.state as u8 as f64,
+            if self.mode_at_start == Mode::Auto { 1.0 } else { 0.0 },
+            abort as f64,
+            r.ku,
+            r.pu,
+            r.amplitude,
+            r.eps,
+            r.noise,
+        ];
+        match r.model {
+            Some(m) => s.extend([1.0, m.gain, m.time_constant, m.dead_time]),
+            None => s.extend([0.0; 4]),
+        }
+        match r.gains {
+            Some(g) => s.extend([1.0, g.kc, g.ki, g.kd]),
+            None => s.extend([0.0; 4]),
+        }
+        s.push(self.period);
+        for e in [&self.requested, &self.running] {
+            match e {
+                Some(e) => {
+                    s.push(1.0);
+                    e.save(&mut s);
+                }
+                None => s.push(0.0),
+            }
+        }
+        multicon_sdk::state_to_bytes(&s)
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let s = multicon_sdk::state_from_bytes(bytes, "autotune")?;
+        let bad = || "an autotune state cut short or not one this version wrote".to_string();
+        if s.len() < 18 {
+            return Err(bad());
+        }
+        let state = STATES.iter().copied().find(|&st| st as u8 as f64 == s[0]).ok_or_else(bad)?;
+        let abort = match s[2] {
+            0.0 => None,
+            c if c.fract() == 0.0 && (c as usize) < ABORT_REASONS.len() => Some(ABORT_REASONS[c as usize]),
+            _ => return Err(bad()),
+        };
+        let results = Results {
+            ku: s[3],
+            pu: s[4],
+            amplitude: s[5],
+            eps: s[6],
+            noise: s[7],
+            model: (s[8] == 1.0).then_some(Fopdt { gain: s[9], time_constant: s[10], dead_time: s[11] }),
+            gains: (s[12] == 1.0).then_some(PidGains { kc: s[13], ki: s[14], kd: s[15] }),
+        };
+        let mut at = 17;
+        let mut experiments = [None, None];
+        for slot in &mut experiments {
+            match s.get(at) {
+                Some(0.0) => at += 1,
+                Some(1.0) => {
+                    let (e, used) = Experiment::load(&s[at + 1..])?;
+                    *slot = Some(e);
+                    at += 1 + used;
+                }
+                _ => return Err(bad()),
+            }
+        }
+        if at != s.len() {
+            return Err(bad());
+        }
+        let [requested, running] = experiments;
+        (self.state, self.abort, self.results, self.period) = (state, abort, results, s[16]);
+        self.mode_at_start = if s[1] == 1.0 { Mode::Auto } else { Mode::Manual };
+        (self.requested, self.running) = (requested, running);
         Ok(())
     }
 }
@@ -606,7 +694,7 @@ impl Autotune {
     fn run(&mut self, code: f64) -> Result<(), String> {
         if code == 0.0 {
             if self.running.is_some() {
-                self.abort = Some("stopped by the operator (run = 0)");
+                self.abort = Some(ABORT_REASONS[3]);
             }
             self.requested = None;
             return Ok(());

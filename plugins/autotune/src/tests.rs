@@ -235,3 +235,32 @@ fn a_reverse_acting_process_is_tuned_with_direction_minus_one() {
     l.run_to_end(2000);
     assert_eq!((l.state(), l.out(OUT_U)), (5.0, 50.0));
 }
+
+/// The measurement of `a_saved_state_resumes_bit_for_bit`: an oscillation the relay follows (no
+/// plant: the drive may depend on the tick only), with a little deterministic noise.
+fn oscillation(t: u64) -> f64 {
+    let t = t as f64;
+    35.0 + 0.5 * (std::f64::consts::TAU * t / 12.0).sin() + 0.01 * (1.7 * t).sin()
+}
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit() {
+    // Saved in the middle of a relay experiment: its samples, switches, phase and u0 go along.
+    let p = Params::defaults(&Autotune::INFO).with("quiet_samples", Shape::scalar(), &[10.0]);
+    let run = Autotune::INFO.port_index("run").unwrap();
+    let drive = |t: u64, h: &mut Harness<Autotune>| {
+        if t == 0 {
+            h.set_param(run, &[1.0]).unwrap();
+        }
+        h.set_input(IN_Y, &[oscillation(t)]);
+        h.set_input(IN_U, &[50.0]);
+    };
+    // Where the state is saved: in the relay phase, switches recorded.
+    let mut h = Harness::<Autotune>::new(&p, 8.0).unwrap();
+    for t in 0..30 {
+        drive(t, &mut h);
+        h.step().unwrap();
+    }
+    assert_eq!(h.output(OUT_STATE), [State::Relay as u8 as f64], "saved while the relay runs");
+    Harness::<Autotune>::check_resume(&p, 8.0, 30, 80, drive).unwrap();
+}

@@ -312,7 +312,7 @@ fn a_saved_state_resumes_bit_for_bit() {
     Harness::<Mapc>::check_resume(&p, 8.0, 30, 40, |t, h| {
         let n2 = 10;
         let step: Vec<f64> = (1..=n2).map(|j| 1.0 - 0.8f64.powi(j)).collect::<Vec<f64>>();
-        h.set_input(IN_SP, &[if t >= 5 && t < 45 { 37.0 } else { 35.0 }]);
+        h.set_input(IN_SP, &[if (5..45).contains(&t) { 37.0 } else { 35.0 }]);
         h.set_input(IN_Y_FREE, &vec![35.0 + 0.1 * (0.37 * t as f64).sin(); n2 as usize]);
         h.set_input(IN_STEP, &step);
         h.set_input(IN_U_TRACK, &[50.0]);
