@@ -674,7 +674,9 @@ mod tests {
         assert!(check(&format!("{HEAD}{unknown}")).unwrap_err().contains("unknown field `dealy`"));
         let kind = LOCUS.replace("kind = \"locus\"", "kind = \"loci\"");
         assert!(
-            check(&format!("{HEAD}{kind}")).unwrap_err().contains("unknown kind 'loci' (known: locus, prediction)")
+            check(&format!("{HEAD}{kind}"))
+                .unwrap_err()
+                .contains("unknown kind 'loci' (known: locus, prediction, filter_roots)")
         );
         // A computed chart names a computation; a time plot cannot draw one.
         let plot = "[[plot]]\nkind = \"computed\"\nfile = \"l.png\"\ntitle = \"t\"\ncompute = \"m\"\n";

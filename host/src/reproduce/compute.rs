@@ -14,6 +14,9 @@
 //!   ([`crate::locus`], `multicon locus`).
 //! - `prediction`: the MKFP's prediction-error variance against the model delay
 //!   ([`crate::study::prediction`], `multicon study prediction`).
+//! - `filter_roots`: the roots of the steady MKFP's characteristic polynomial C' (the poles of
+//!   its residual filter G_f) as R2/R1 varies ([`multicon_control::mkfp`], as the `kfp` ACT
+//!   computes its `gf` output).
 
 use super::run::Recording;
 use crate::chart::{Axis, Chart, Mark, Panel, Series, Style};
@@ -26,7 +29,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The kinds, as a table names them.
-pub const KINDS: [&str; 2] = ["locus", "prediction"];
+pub const KINDS: [&str; 3] = ["locus", "prediction", "filter_roots"];
 
 /// A `[[compute]]` section, checked.
 #[derive(Debug, Clone)]
@@ -43,6 +46,35 @@ pub struct Compute {
 pub enum Kind {
     Locus(LocusParams),
     Prediction(PredictionParams),
+    FilterRoots(FilterRootsParams),
+}
+
+/// `kind = "filter_roots"`: the model A y = z^-d̂ B u with the integrating disturbance ξ/(AΔ)
+/// (eqs. 4.2.14–4.2.15), the steady Kalman filter at each R2/R1 of `ratios` (R1 = `r1`), and
+/// the roots of C' = z^-N det(zI − Φ(I − LH)) and G_f's DC gain.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilterRootsParams {
+    /// a1..an of A = 1 + a1 z^-1 + ... (docs/adaptive.md).
+    pub a: Vec<f64>,
+    /// b1..bn.
+    pub b: Vec<f64>,
+    /// The model delay d̂ beyond the hold.
+    pub delay: usize,
+    /// The noise vector ξ; none: the kfp's default [0, .., 0, 1].
+    #[serde(default)]
+    pub xi: Option<Vec<f64>>,
+    #[serde(default = "unit")]
+    pub r1: f64,
+    /// R2/R1 at each row, increasing.
+    pub ratios: Vec<f64>,
+    /// The horizon j of G_f = F_j/C' whose DC gain is given; none: d̂ + 1.
+    #[serde(default)]
+    pub horizon: Option<usize>,
+}
+
+fn unit() -> f64 {
+    1.0
 }
 
 /// `kind = "locus"`: as `multicon locus`, the process `A y = B U(t−1−delay)`, the RAC's model
@@ -115,6 +147,26 @@ impl Compute {
                 }
                 Kind::Prediction(p)
             }
+            "filter_roots" => {
+                let p: FilterRootsParams = params.try_into().map_err(|e| format!("{}: {e}", typed("parameters")))?;
+                let n = p.a.len().max(p.b.len());
+                if n == 0 || p.b.iter().all(|&b| b == 0.0) {
+                    return Err(typed("a and b: a model with at least one non-zero b"));
+                }
+                if p.ratios.is_empty() || p.ratios.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
+                    return Err(typed("ratios: positive numbers, one at least"));
+                }
+                if !p.ratios.windows(2).all(|w| w[0] < w[1]) {
+                    return Err(typed("ratios: increasing"));
+                }
+                if !(p.r1.is_finite() && p.r1 > 0.0) {
+                    return Err(typed("r1: a positive variance"));
+                }
+                if p.xi.as_ref().is_some_and(|xi| xi.len() != n) {
+                    return Err(typed(&format!("xi: {n} numbers, the model's order")));
+                }
+                Kind::FilterRoots(p)
+            }
             other => return Err(format!("unknown kind '{other}' (known: {})", KINDS.join(", "))),
         };
         Ok(Compute { name, what, kind })
@@ -125,6 +177,7 @@ impl Compute {
         match self.kind {
             Kind::Locus(_) => "locus",
             Kind::Prediction(_) => "prediction",
+            Kind::FilterRoots(_) => "filter_roots",
         }
     }
 
@@ -133,6 +186,7 @@ impl Compute {
         match self.kind {
             Kind::Locus(_) => &["lambda"],
             Kind::Prediction(_) => &["variance", "mean", "offset"],
+            Kind::FilterRoots(_) => &["ratio"],
         }
     }
 
@@ -141,13 +195,14 @@ impl Compute {
         match self.kind {
             Kind::Locus(_) => &["threshold", "crossings", "zeros"],
             Kind::Prediction(_) => &["best_delay", "best_ratio", "process_delay"],
+            Kind::FilterRoots(_) => &["largest", "nonzero"],
         }
     }
 
     /// The config it runs, if any (in the configs folder).
     pub fn config(&self) -> Option<&str> {
         match &self.kind {
-            Kind::Locus(_) => None,
+            Kind::Locus(_) | Kind::FilterRoots(_) => None,
             Kind::Prediction(p) => Some(&p.config),
         }
     }
@@ -158,6 +213,7 @@ impl Compute {
         let (tables, values, chart) = match &self.kind {
             Kind::Locus(p) => locus(p)?,
             Kind::Prediction(p) => study(p, configs, plugin_path)?,
+            Kind::FilterRoots(p) => filter_roots(p)?,
         };
         let tables = tables.into_iter().map(|(name, r)| (name.to_string(), r.named(&self.name))).collect();
         Ok(Computed { compute: self.clone(), tables, values, chart, wall: started.elapsed() })
@@ -227,6 +283,68 @@ fn locus(p: &LocusParams) -> Result<Output, String> {
     ];
     let chart = report.chart("");
     Ok((vec![("lambda", table)], values, chart))
+}
+
+/// A root of C' counts as non-zero beyond this modulus: the delay chain's roots sit exactly at
+/// the origin, and a computed multiple root there scatters at a radius near 1e-3 (as
+/// numpy.roots shows too; docs/thesis-notes.md, Figs 4.7 and 4.8).
+const ORIGIN: f64 = 0.01;
+
+fn filter_roots(p: &FilterRootsParams) -> Result<Output, String> {
+    use multicon_control::mkfp::{Mkfp, MkfpModel, ResidualFilter};
+    let n = p.a.len().max(p.b.len());
+    let mut model = MkfpModel::new(n, p.delay);
+    let pad = |v: &[f64]| v.iter().copied().chain(std::iter::repeat(0.0)).take(n).collect::<Vec<f64>>();
+    model.set_a(&pad(&p.a));
+    model.set_b(&pad(&p.b));
+    model.set_xi(p.xi.as_deref().unwrap_or(&MkfpModel::default_xi(n)));
+    let horizon = p.horizon.unwrap_or(p.delay + 1);
+    let mut gf = ResidualFilter::new(&model, horizon.max(p.delay + 1)).map_err(|e| e.to_string())?;
+    let mut dare = multicon_control::Dare::new(model.states());
+    let mut rows = Vec::new();
+    let mut roots_by_ratio = Vec::new();
+    for &ratio in &p.ratios {
+        let mut f = Mkfp::new(model.clone(), 1.0);
+        f.use_steady_state(&mut dare, p.r1, p.r1 * ratio).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+        gf.compute(&model, f.gain(), horizon).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+        let roots = multicon_control::poly::roots(gf.c_prime()).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+        let top = roots.iter().copied().filter(|z| z.im >= 0.0).max_by(|x, y| x.norm().total_cmp(&y.norm()));
+        let top = top.unwrap_or_default();
+        let nonzero = roots.iter().filter(|z| z.norm() > ORIGIN).count();
+        rows.push(vec![ratio, top.norm(), top.re, top.im, nonzero as f64, gf.dc_gain()]);
+        roots_by_ratio.push((ratio, roots));
+    }
+    let largest = rows.iter().map(|r| r[1]).fold(0.0, f64::max);
+    let nonzero = rows.iter().map(|r| r[4]).fold(0.0, f64::max);
+    let header = ["ratio", "largest", "re", "im", "nonzero", "gf_dc"].map(String::from).to_vec();
+    let values = vec![("largest".into(), Ok(largest), String::new()), ("nonzero".into(), Ok(nonzero), String::new())];
+    let chart = filter_roots_chart(&roots_by_ratio, &rows);
+    Ok((vec![("ratio", keyed("ratio", header, rows, HashMap::new()))], values, chart))
+}
+
+/// The roots of C' in the z-plane, one marker series per decade of R2/R1, and the largest
+/// modulus against R2/R1.
+fn filter_roots_chart(roots: &[(f64, Vec<multicon_control::Complex<f64>>)], rows: &[Vec<f64>]) -> Chart {
+    let mut decades: Vec<Series> = Vec::new();
+    for (ratio, zs) in roots {
+        let decade = ratio.log10().floor() as i32;
+        let label = format!("R2/R1 1e{decade}–1e{}", decade + 1);
+        let points = zs.iter().filter(|z| z.norm() > ORIGIN).map(|z| (z.re, z.im));
+        match decades.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.extend(points),
+            None => decades.push(Series { label, points: points.collect(), style: Style::Markers }),
+        }
+    }
+    let square = |label: &str| Axis { range: Some((-1.05, 1.05)), ..Axis::new(label, "") };
+    let mut plane = Panel::new(square("Re z"), square("Im z"), decades);
+    plane.unit_circle = true;
+    let largest: Vec<(f64, f64)> = rows.iter().map(|r| (r[0].log10(), r[1])).collect();
+    let modulus = Panel::new(
+        Axis::new("log10 R2/R1", ""),
+        Axis { range: Some((0.0, 1.05)), ..Axis::new("largest |root| of C'", "") },
+        vec![Series { label: "largest |root|".into(), points: largest, style: Style::LineAndMarkers }],
+    );
+    Chart::stacked("", 1100, 900, vec![plane, modulus])
 }
 
 fn study(p: &PredictionParams, configs: &Path, plugin_path: &[PathBuf]) -> Result<Output, String> {

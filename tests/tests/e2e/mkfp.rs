@@ -206,3 +206,10 @@ fn the_residual_filter_reaches_the_viewer_when_r2_r1_changes() {
         assert!(worst[what].as_f64().unwrap() < 1e-9, "{what} differs from python-control by {}", worst[what]);
     }
 }
+
+// Figs. 4.7 and 4.8: the poles of G_f as R2/R1 varies, against the stable spectral factor of
+// R1 + R2 |AΔ|² (numpy); the same for d^ = 1 and 6, inside the unit circle at every ratio.
+#[test]
+fn fig4_7_the_residual_filter_s_poles_are_the_spectral_factor_s_roots_whatever_the_model_delay() {
+    multicon_tests::assert_figure_reproduces("fig4_7");
+}
