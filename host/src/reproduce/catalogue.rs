@@ -676,7 +676,7 @@ mod tests {
         assert!(
             check(&format!("{HEAD}{kind}"))
                 .unwrap_err()
-                .contains("unknown kind 'loci' (known: locus, prediction, filter_roots)")
+                .contains("unknown kind 'loci' (known: locus, prediction, filter_roots, filter_response)")
         );
         // A computed chart names a computation; a time plot cannot draw one.
         let plot = "[[plot]]\nkind = \"computed\"\nfile = \"l.png\"\ntitle = \"t\"\ncompute = \"m\"\n";

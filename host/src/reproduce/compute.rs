@@ -17,6 +17,7 @@
 //! - `filter_roots`: the roots of the steady MKFP's characteristic polynomial C' (the poles of
 //!   its residual filter G_f) as R2/R1 varies ([`multicon_control::mkfp`], as the `kfp` ACT
 //!   computes its `gf` output).
+//! - `filter_response`: the magnitude of that G_f over frequency, one column per R2/R1.
 
 use super::run::Recording;
 use crate::chart::{Axis, Chart, Mark, Panel, Series, Style};
@@ -29,7 +30,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The kinds, as a table names them.
-pub const KINDS: [&str; 3] = ["locus", "prediction", "filter_roots"];
+pub const KINDS: [&str; 4] = ["locus", "prediction", "filter_roots", "filter_response"];
 
 /// A `[[compute]]` section, checked.
 #[derive(Debug, Clone)]
@@ -47,6 +48,8 @@ pub enum Kind {
     Locus(LocusParams),
     Prediction(PredictionParams),
     FilterRoots(FilterRootsParams),
+    /// The same parameters as `filter_roots`.
+    FilterResponse(FilterRootsParams),
 }
 
 /// `kind = "filter_roots"`: the model A y = z^-d̂ B u with the integrating disturbance ξ/(AΔ)
@@ -147,7 +150,7 @@ impl Compute {
                 }
                 Kind::Prediction(p)
             }
-            "filter_roots" => {
+            "filter_roots" | "filter_response" => {
                 let p: FilterRootsParams = params.try_into().map_err(|e| format!("{}: {e}", typed("parameters")))?;
                 let n = p.a.len().max(p.b.len());
                 if n == 0 || p.b.iter().all(|&b| b == 0.0) {
@@ -165,7 +168,7 @@ impl Compute {
                 if p.xi.as_ref().is_some_and(|xi| xi.len() != n) {
                     return Err(typed(&format!("xi: {n} numbers, the model's order")));
                 }
-                Kind::FilterRoots(p)
+                if kind == "filter_roots" { Kind::FilterRoots(p) } else { Kind::FilterResponse(p) }
             }
             other => return Err(format!("unknown kind '{other}' (known: {})", KINDS.join(", "))),
         };
@@ -178,6 +181,7 @@ impl Compute {
             Kind::Locus(_) => "locus",
             Kind::Prediction(_) => "prediction",
             Kind::FilterRoots(_) => "filter_roots",
+            Kind::FilterResponse(_) => "filter_response",
         }
     }
 
@@ -187,6 +191,7 @@ impl Compute {
             Kind::Locus(_) => &["lambda"],
             Kind::Prediction(_) => &["variance", "mean", "offset"],
             Kind::FilterRoots(_) => &["ratio"],
+            Kind::FilterResponse(_) => &["omega"],
         }
     }
 
@@ -196,13 +201,14 @@ impl Compute {
             Kind::Locus(_) => &["threshold", "crossings", "zeros"],
             Kind::Prediction(_) => &["best_delay", "best_ratio", "process_delay"],
             Kind::FilterRoots(_) => &["largest", "nonzero"],
+            Kind::FilterResponse(_) => &[],
         }
     }
 
     /// The config it runs, if any (in the configs folder).
     pub fn config(&self) -> Option<&str> {
         match &self.kind {
-            Kind::Locus(_) | Kind::FilterRoots(_) => None,
+            Kind::Locus(_) | Kind::FilterRoots(_) | Kind::FilterResponse(_) => None,
             Kind::Prediction(p) => Some(&p.config),
         }
     }
@@ -214,6 +220,7 @@ impl Compute {
             Kind::Locus(p) => locus(p)?,
             Kind::Prediction(p) => study(p, configs, plugin_path)?,
             Kind::FilterRoots(p) => filter_roots(p)?,
+            Kind::FilterResponse(p) => filter_response(p)?,
         };
         let tables = tables.into_iter().map(|(name, r)| (name.to_string(), r.named(&self.name))).collect();
         Ok(Computed { compute: self.clone(), tables, values, chart, wall: started.elapsed() })
@@ -290,7 +297,16 @@ fn locus(p: &LocusParams) -> Result<Output, String> {
 /// numpy.roots shows too; docs/thesis-notes.md, Figs 4.7 and 4.8).
 const ORIGIN: f64 = 0.01;
 
-fn filter_roots(p: &FilterRootsParams) -> Result<Output, String> {
+/// The steady G_f = F_j/C' at one R2/R1.
+struct SteadyFilter {
+    ratio: f64,
+    f: Vec<f64>,
+    c_prime: Vec<f64>,
+    dc_gain: f64,
+}
+
+/// The steady G_f at each R2/R1 of `p`.
+fn residual_filters(p: &FilterRootsParams) -> Result<Vec<SteadyFilter>, String> {
     use multicon_control::mkfp::{Mkfp, MkfpModel, ResidualFilter};
     let n = p.a.len().max(p.b.len());
     let mut model = MkfpModel::new(n, p.delay);
@@ -301,17 +317,67 @@ fn filter_roots(p: &FilterRootsParams) -> Result<Output, String> {
     let horizon = p.horizon.unwrap_or(p.delay + 1);
     let mut gf = ResidualFilter::new(&model, horizon.max(p.delay + 1)).map_err(|e| e.to_string())?;
     let mut dare = multicon_control::Dare::new(model.states());
+    p.ratios
+        .iter()
+        .map(|&ratio| {
+            let mut f = Mkfp::new(model.clone(), 1.0);
+            f.use_steady_state(&mut dare, p.r1, p.r1 * ratio).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+            gf.compute(&model, f.gain(), horizon).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+            Ok(SteadyFilter {
+                ratio,
+                f: gf.numerator().to_vec(),
+                c_prime: gf.c_prime().to_vec(),
+                dc_gain: gf.dc_gain(),
+            })
+        })
+        .collect()
+}
+
+/// A column name for a ratio: `r_2_4` for 2.4.
+fn ratio_column(ratio: f64) -> String {
+    format!("r_{}", crate::study::prediction::short(ratio).replace(['.', '-', '+'], "_"))
+}
+
+fn filter_response(p: &FilterRootsParams) -> Result<Output, String> {
+    const POINTS: usize = 181;
+    let filters = residual_filters(p)?;
+    let tfs = filters
+        .iter()
+        .map(|s| {
+            multicon_control::DiscreteTf::new(&s.f, &s.c_prime, 0, 1.0).map_err(|e| format!("R2/R1 = {}: {e}", s.ratio))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let omegas: Vec<f64> = (0..POINTS).map(|k| std::f64::consts::PI * k as f64 / (POINTS - 1) as f64).collect();
+    let rows: Vec<Vec<f64>> = omegas
+        .iter()
+        .map(|&w| std::iter::once(w).chain(tfs.iter().map(|g| g.response_at(w).norm())).collect())
+        .collect();
+    let header = std::iter::once("omega".to_string()).chain(filters.iter().map(|f| ratio_column(f.ratio))).collect();
+    let series = filters
+        .iter()
+        .enumerate()
+        .map(|(i, f)| Series {
+            label: format!("R2/R1 = {}", crate::study::prediction::short(f.ratio)),
+            points: rows.iter().map(|r| (r[0], r[i + 1])).collect(),
+            style: Style::Line,
+        })
+        .collect();
+    let panel = Panel::new(Axis::new("ω", "rad/sample"), Axis::new("|G_f(e^jω)|", ""), series);
+    let chart = Chart::stacked("", 1100, 480, vec![panel]);
+    let units = HashMap::from([("omega".to_string(), "rad/sample".to_string())]);
+    Ok((vec![("omega", keyed("omega", header, rows, units))], Vec::new(), chart))
+}
+
+fn filter_roots(p: &FilterRootsParams) -> Result<Output, String> {
+    let filters = residual_filters(p)?;
     let mut rows = Vec::new();
     let mut roots_by_ratio = Vec::new();
-    for &ratio in &p.ratios {
-        let mut f = Mkfp::new(model.clone(), 1.0);
-        f.use_steady_state(&mut dare, p.r1, p.r1 * ratio).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
-        gf.compute(&model, f.gain(), horizon).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
-        let roots = multicon_control::poly::roots(gf.c_prime()).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
+    for SteadyFilter { ratio, c_prime, dc_gain: dc, .. } in filters {
+        let roots = multicon_control::poly::roots(&c_prime).map_err(|e| format!("R2/R1 = {ratio}: {e}"))?;
         let top = roots.iter().copied().filter(|z| z.im >= 0.0).max_by(|x, y| x.norm().total_cmp(&y.norm()));
         let top = top.unwrap_or_default();
         let nonzero = roots.iter().filter(|z| z.norm() > ORIGIN).count();
-        rows.push(vec![ratio, top.norm(), top.re, top.im, nonzero as f64, gf.dc_gain()]);
+        rows.push(vec![ratio, top.norm(), top.re, top.im, nonzero as f64, dc]);
         roots_by_ratio.push((ratio, roots));
     }
     let largest = rows.iter().map(|r| r[1]).fold(0.0, f64::max);

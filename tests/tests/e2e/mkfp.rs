@@ -213,3 +213,9 @@ fn the_residual_filter_reaches_the_viewer_when_r2_r1_changes() {
 fn fig4_7_the_residual_filter_s_poles_are_the_spectral_factor_s_roots_whatever_the_model_delay() {
     multicon_tests::assert_figure_reproduces("fig4_7");
 }
+
+// Figs. 4.9 and 4.10: a larger R2/R1 attenuates G_f's high frequencies more; G_f(1) = 1.
+#[test]
+fn fig4_9_a_larger_r2_r1_attenuates_the_residual_filter_s_high_frequencies() {
+    multicon_tests::assert_figure_reproduces("fig4_9");
+}
