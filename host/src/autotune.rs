@@ -9,10 +9,11 @@
 //!
 //! Both paths build the set with [`confirmation`], so they apply the same three changes.
 
-use crate::engine::{Driver, Engine, ParamChange};
+use crate::engine::{Driver, Engine};
 use crate::net::operator::{Client, Target};
 use crate::net::protocol::{Assignment, Command, HostInfo};
 use crate::net::wire;
+use crate::plan::ParamChange;
 use clap::{Subcommand, ValueEnum};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};

@@ -13,10 +13,11 @@ use crate::ffi::plugin::Tick;
 use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
 use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
+use crate::plan::{LoopPlan, ParamChange, Scheduling, Task};
 use crate::pool::{Pool, Quality, VarId, Writer};
 use crate::schedule::ScheduledChange;
 pub use crate::stats::Stats;
-use crate::wiring::{ClockKind, LoopPlan, Scheduling, System, Task};
+use crate::wiring::{ClockKind, System};
 use multicon_sdk::Mode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -56,14 +57,6 @@ pub trait Driver {
     fn after_tick(&mut self, _engine: &mut Engine, _loop_index: usize, _time: f64) {}
     /// Between ticks: while waiting for a real-time deadline or while paused (every ~20 ms).
     fn idle(&mut self, _engine: &mut Engine) {}
-}
-
-/// One parameter change of an atomic set: instance, parameter, new value.
-#[derive(Debug, Clone)]
-pub struct ParamChange {
-    pub instance: String,
-    pub param: String,
-    pub data: Vec<f64>,
 }
 
 /// What happened to one loop.

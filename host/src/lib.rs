@@ -42,6 +42,7 @@ pub mod locus;
 pub mod net;
 pub mod observe;
 pub mod output;
+pub mod plan;
 pub mod pool;
 mod progress;
 pub mod recorder;
@@ -52,6 +53,7 @@ pub mod stats;
 pub mod study;
 pub mod summary;
 pub mod units;
+pub mod values;
 pub mod wiring;
 
 /// The default job's config, built into the binary so `multicon run` works anywhere.

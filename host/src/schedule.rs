@@ -16,9 +16,9 @@
 
 use crate::config::ScheduleSection;
 use crate::diag::{Reporter, Source};
-use crate::engine::ParamChange;
+use crate::plan::{LoopPlan, ParamChange};
 use crate::pool::Pool;
-use crate::wiring::{LoopPlan, Numbers, value_for_port};
+use crate::values::{Numbers, value_for_port};
 use multicon_sdk::{Mode, Role};
 use std::collections::HashSet;
 use std::time::Duration;
@@ -56,7 +56,7 @@ pub fn plan(sections: &[ScheduleSection], built: &Built, r: &mut Reporter) -> Ve
 
 fn plan_one(section: &ScheduleSection, built: &Built, r: &mut Reporter) -> Option<ScheduledChange> {
     let Built { loops, source, .. } = *built;
-    let at = crate::wiring::duration_value(&section.at, "schedule.at", r);
+    let at = crate::values::duration_value(&section.at, "schedule.at", r);
     let mut ok = at.is_some();
     if section.set.is_empty() && section.mode.is_empty() {
         r.error(section.at.span(), "a schedule entry needs `set` or `mode` (or both)");

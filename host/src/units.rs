@@ -16,8 +16,8 @@
 
 use crate::config::InstanceSection;
 use crate::diag::Reporter;
+use crate::plan::{LoopPlan, Task};
 use crate::pool::{Pool, VarId};
-use crate::wiring::LoopPlan;
 use multicon_sdk::Role;
 
 /// What a port's declared unit says.
@@ -134,7 +134,7 @@ pub fn resolve(pool: &mut Pool, loops: &[LoopPlan]) {
 }
 
 /// A task's ports by name, in port-table order.
-fn task_ports(task: &crate::wiring::Task) -> Vec<(&str, Port<'_>)> {
+fn task_ports(task: &Task) -> Vec<(&str, Port<'_>)> {
     let (mut inputs, mut outputs, mut params) = (task.inputs.iter(), task.outputs.iter(), task.params.iter());
     task.instance
         .library

@@ -84,9 +84,9 @@ impl CsthPlant {
         let mut values = Vec::new();
         for port in library.ports.iter().filter(|p| p.role == Role::Parameter) {
             let value = match params.iter().rev().find(|(n, _)| *n == port.name) {
-                Some((_, v)) => crate::wiring::value_for_port(v, port.shape, crate::wiring::Numbers::of(port))
+                Some((_, v)) => crate::values::value_for_port(v, port.shape, crate::values::Numbers::of(port))
                     .map_err(|e| format!("{}: {e}", port.name))?,
-                None => crate::wiring::default_value(port),
+                None => crate::values::default_value(port),
             };
             values.push(value);
         }

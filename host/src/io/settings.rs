@@ -11,8 +11,8 @@ use super::scaling::{Limits, Scale};
 use super::serial::{self, LineSettings};
 use crate::config::{SerialInputSection, SerialOutputSection, SerialSection};
 use crate::diag::Reporter;
+use crate::plan::LoopPlan;
 use crate::pool::{Pool, VarId, Variable, Writer};
-use crate::wiring::LoopPlan;
 use multicon_sdk::{Kind, Shape};
 use std::collections::HashSet;
 use std::time::Duration;
@@ -93,7 +93,7 @@ pub fn declare_variables(sections: &[SerialSection], pool: &mut Pool, r: &mut Re
         }
         for input in &s.inputs {
             let name = input.var.get_ref();
-            if !crate::wiring::valid_variable_name(name) {
+            if !crate::values::valid_variable_name(name) {
                 r.error(input.var.span(), format!("'{name}' is not a valid variable name"));
                 continue;
             }
@@ -382,24 +382,7 @@ fn int(
 }
 
 fn duration(value: &Option<Spanned<toml::Value>>, what: &str, r: &mut Reporter) -> Option<Duration> {
-    let v = value.as_ref()?;
-    let parsed = match v.get_ref() {
-        toml::Value::Integer(i) => crate::duration::seconds_to_duration(*i as f64),
-        toml::Value::Float(f) => crate::duration::seconds_to_duration(*f),
-        toml::Value::String(s) => crate::duration::parse_duration(s),
-        other => Err(format!("must be seconds or a string like \"100ms\", not a {}", other.type_str())),
-    };
-    match parsed {
-        Ok(d) if !d.is_zero() => Some(d),
-        Ok(_) => {
-            r.error(v.span(), format!("{what} must be positive"));
-            None
-        }
-        Err(e) => {
-            r.error(v.span(), format!("{what}: {e}"));
-            None
-        }
-    }
+    crate::values::duration_value(value.as_ref()?, what, r)
 }
 
 /// Report an error at `at`'s place; `Err(())` then.

@@ -7,7 +7,8 @@ use super::protocol::{
     Assignment, Command, HostInfo, LoopState, LoopTiming, PROTOCOL_VERSION, PortInfo, Reply, Request, TaskPorts,
     VariableInfo,
 };
-use crate::engine::{Engine, ParamChange};
+use crate::engine::Engine;
+use crate::plan::ParamChange;
 use crate::pool::Writer;
 use multicon_sdk::{Mode, Role};
 
@@ -173,8 +174,8 @@ fn param_change(engine: &Engine, a: &Assignment) -> Result<ParamChange, String> 
     let shape = engine.pool.get(var).shape;
     let value = parse_value(&a.value).map_err(|e| format!("{}: {e}", a.param))?;
     // Whether the port takes NaN or infinity is the engine's to check, as for every set.
-    let numbers = crate::wiring::Numbers::Any;
-    let (_, data) = crate::wiring::value_for_port(&value, shape, numbers).map_err(|e| format!("{}: {e}", a.param))?;
+    let numbers = crate::values::Numbers::Any;
+    let (_, data) = crate::values::value_for_port(&value, shape, numbers).map_err(|e| format!("{}: {e}", a.param))?;
     Ok(ParamChange { instance: instance.into(), param: param.into(), data })
 }
 

@@ -1,7 +1,8 @@
 //! What drivers (network links, operator commands, process I/O) do to a running engine:
 //! atomic parameter sets, writes of outside variables, and inputs of bad quality.
 
-use multicon::engine::{Engine, ParamChange};
+use multicon::engine::Engine;
+use multicon::plan::ParamChange;
 use multicon::pool::Quality;
 use multicon_sdk::Mode;
 use multicon_tests::build;

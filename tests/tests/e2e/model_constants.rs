@@ -167,7 +167,7 @@ fn typed_models(name: &str, text: &str) -> Vec<Typed> {
             continue;
         };
         // The numbers as the host reads them.
-        let numbers = |v| multicon::wiring::value_of_own_shape(v).expect("numbers").1;
+        let numbers = |v| multicon::values::value_of_own_shape(v).expect("numbers").1;
         let (num_v, den_v) = (numbers(num.get_ref()), numbers(den.get_ref()));
         let mut written = literals(&text[num.span()]);
         written.extend(literals(&text[den.span()]));

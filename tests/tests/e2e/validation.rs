@@ -624,7 +624,7 @@ fn an_operator_set_is_held_to_the_same_rule_as_the_config() {
     let dir = tempfile::tempdir().unwrap();
     let system = build(GOOD, dir.path()).unwrap_or_else(|e| panic!("{e}"));
     let mut engine = multicon::engine::Engine::new(system, None).unwrap();
-    let change = |param: &str, v: f64| multicon::engine::ParamChange {
+    let change = |param: &str, v: f64| multicon::plan::ParamChange {
         instance: "err".into(),
         param: param.into(),
         data: vec![v],
