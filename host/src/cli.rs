@@ -9,14 +9,14 @@
 //! command line or config (nothing was started); 3 the run finished but a task faulted (its
 //! loop went to manual) or a plugin refused a `[[schedule]]` entry's change.
 
-use crate::diag::Source;
 use crate::duration::parse_duration;
-use crate::engine::{Engine, RunOptions, RunReport};
+use crate::engine::{Engine, RunOptions};
 use crate::ffi::plugin::{PluginLibrary, PluginRegistry, default_search_path, env_search_path};
 use crate::output::say;
 use crate::recorder::RerunRecorder;
 use crate::recorder::settings::RerunSettings;
-use crate::wiring::{self, BuildOptions, ClockKind, System};
+use crate::report::RunReport;
+use crate::wiring::{self, ClockKind};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -267,22 +267,8 @@ fn init_logging(verbose: u8, quiet: bool) {
         .try_init();
 }
 
-/// Read, build and check a config: the file at `config`, or the built-in default job.
-pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, String> {
-    let (source, dir) = match config {
-        Some(path) => {
-            let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-            let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-            (Source::from_bytes(path.display().to_string(), bytes).map_err(|d| d.to_string())?, dir)
-        }
-        None => (Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG), PathBuf::from(".")),
-    };
-    let options = BuildOptions { plugin_path: plugin_path.to_vec() };
-    wiring::build(source, &dir, &options).map_err(|d| d.to_string())
-}
-
 fn run(args: RunArgs) -> ExitCode {
-    let mut system = match load(args.config.as_deref(), &args.path.dirs) {
+    let mut system = match wiring::load(args.config.as_deref(), &args.path.dirs) {
         Ok(s) => s,
         Err(e) => return fail(2, &e),
     };
@@ -479,7 +465,7 @@ fn micros(ns: f64) -> String {
 }
 
 fn check(config: &Path, path: &PluginPathArgs) -> ExitCode {
-    let loaded = load(Some(config), &path.dirs).and_then(|system| {
+    let loaded = wiring::load(Some(config), &path.dirs).and_then(|system| {
         // A simulated run as the config says: refused if it would tick absurdly often.
         match (system.clock, system.duration) {
             (Some(ClockKind::Simulated), Some(until)) => system.check_simulated_run(until).map(|()| system),
@@ -509,7 +495,7 @@ fn analyze(
     bode: Option<usize>,
     path: &PluginPathArgs,
 ) -> ExitCode {
-    let mut system = match load(Some(config), &path.dirs) {
+    let mut system = match wiring::load(Some(config), &path.dirs) {
         Ok(s) => s,
         Err(e) => return fail(2, &e),
     };

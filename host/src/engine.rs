@@ -15,6 +15,7 @@ use crate::historian::Historian;
 use crate::observe::{LoopInfo, Observer, RunInfo, TaskInfo, TickEvent};
 use crate::plan::{LoopPlan, ParamChange, Scheduling, Task};
 use crate::pool::{Pool, Quality, VarId, Writer};
+use crate::report::{LoopReport, RunReport};
 use crate::schedule::ScheduledChange;
 pub use crate::stats::Stats;
 use crate::wiring::{ClockKind, System};
@@ -57,40 +58,6 @@ pub trait Driver {
     fn after_tick(&mut self, _engine: &mut Engine, _loop_index: usize, _time: f64) {}
     /// Between ticks: while waiting for a real-time deadline or while paused (every ~20 ms).
     fn idle(&mut self, _engine: &mut Engine) {}
-}
-
-/// What happened to one loop.
-#[derive(Debug, Clone)]
-pub struct LoopReport {
-    pub name: String,
-    pub period: Duration,
-    pub ticks: u64,
-    pub overruns: u64,
-    pub mode: Mode,
-    /// Execution time of whole ticks.
-    pub exec: Stats,
-    /// How late ticks started after their deadlines (real time only).
-    pub lateness: Stats,
-    /// `instance: message` of every task that faulted.
-    pub faults: Vec<String>,
-}
-
-#[derive(Debug, Clone)]
-pub struct RunReport {
-    pub loops: Vec<LoopReport>,
-    /// Nominal time reached, in seconds.
-    pub time: f64,
-    pub stopped: bool,
-    pub historians: Vec<(std::path::PathBuf, u64)>,
-    /// `[[summary]]` entries' statistics, in config order.
-    pub summary: Vec<crate::summary::SummaryReport>,
-    /// `[[schedule]]` entries whose parameter set a plugin refused: where, when and why.
-    pub schedule_refused: Vec<String>,
-    /// The SCHED_FIFO priority the control thread ran at (real time, when `[run] priority`
-    /// asked and the OS allowed it).
-    pub fifo_priority: Option<u8>,
-    /// The CPU wake-up latency limit held during the run (real time, `[run] cpu_dma_latency_us`).
-    pub cpu_latency_us: Option<u32>,
 }
 
 /// How long the control thread sleeps at a time while waiting, so drivers are served promptly.

@@ -1,26 +1,33 @@
 //! The Multicon host: loads ACT plugins through the SDK's C ABI, wires their ports to pool
 //! variables as a TOML config says, and runs them in loops.
 //!
-//! Layers, bottom up:
-//! - [`ffi`]: the only unsafe code: plugin libraries ([`ffi::plugin`]) and the OS clock.
-//! - [`config`], [`diag`], [`duration`]: the config as written, with places for errors.
-//! - [`pool`]: named variables of any shape.
-//! - [`wiring`]: config → checked [`wiring::System`] (instances created, aliases resolved);
-//!   [`units`]: the units the wiring implies.
-//! - [`engine`]: runs loops, handles faults, feeds the [`historian`] and [`observe`]rs, and
-//!   applies the config's [`schedule`].
-//! - [`handoff`]: bounded, allocation-free hand-off from the control thread to a worker thread.
-//! - [`recorder`]: an observer streaming a run to Rerun, off the control path.
-//! - [`net`]: the pool over Zenoh: keys, wire format, the link driver, operator commands.
-//! - [`io`]: process I/O over serial lines (Modbus RTU): the driver, and the device emulator.
-//! - [`analysis`]: open-loop frequency response and margins of a wired loop.
-//! - [`chart`]: line charts of (x, y) series as PNG (plotters), for reports.
-//! - [`reproduce`]: the thesis's figures and claims, run, judged and drawn as a report.
-//! - [`study`]: a config run several times with parameters varied, reduced to a table.
-//! - [`console`]: `multicon console`, the operator's terminal screen over the Zenoh commands.
-//! - [`autotune`]: starting, watching and confirming the `autotune` ACT's experiments.
-//! - [`scaffold`]: `multicon new plugin`, a new plugin from the templates in `host/templates/`.
-//! - [`cli`]: the `multicon` command; [`output`]: what it prints, ending quietly on a closed pipe.
+//! Layers, bottom up: config → plan → engine → drivers and observers → CLI. A module imports
+//! only from its own layer and the ones below; a type two layers use lives in the lower one.
+//! - Foundations: [`ffi`], the only unsafe code: plugin libraries ([`ffi::plugin`]) and the OS
+//!   clock; [`pool`]: named variables of any shape, and what records them ([`historian`],
+//!   [`summary`]); [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
+//!   thread to a worker thread), [`output`] (what the CLI prints, ending quietly on a closed
+//!   pipe), [`chart`] (line charts as PNG).
+//! - Config: [`config`], [`diag`], [`duration`]: the config as written, with places for errors;
+//!   [`values`]: its values made port values and durations; the `settings` of [`recorder`] and
+//!   [`net`]: their sections, checked.
+//! - Plan: [`plan`]: the loops, tasks and bindings a run is made of; [`wiring`]: config →
+//!   checked [`wiring::System`] (instances created, aliases resolved), with [`units`] (the
+//!   units the wiring implies), [`schedule`] (the `[[schedule]]` entries) and
+//!   [`io::settings`] (the `[[serial]]` devices, checked against the loops, with the line,
+//!   register and scaling types of [`io`]'s lower modules).
+//! - Engine: [`engine`] runs loops, handles faults, feeds the historians and the [`observe`]rs,
+//!   and applies the schedule; [`report`]: what a run came to.
+//! - Drivers and observers, and what runs the engine: [`recorder`] (a run streamed to Rerun,
+//!   off the control path); [`net`] (the pool over Zenoh: keys, wire format, the link driver,
+//!   operator commands); [`io`] (process I/O over serial lines, Modbus RTU: the driver, and the
+//!   device emulator); [`autotune`] (the `autotune` ACT's experiments, started, watched and
+//!   confirmed); [`analysis`] (open-loop frequency response and margins of a wired loop);
+//!   [`locus`] (the zeros of RAC's augmented process as λ grows); [`study`] (a config run several times with parameters varied, reduced to a
+//!   table); [`reproduce`] (the thesis's figures and claims, run, judged and drawn as a
+//!   report); [`console`] (`multicon console`, the operator's terminal screen over the Zenoh
+//!   commands); [`scaffold`] (`multicon new plugin`, from the templates in `host/templates/`).
+//! - CLI: [`cli`], the `multicon` command.
 
 #![deny(unsafe_code)]
 
@@ -46,6 +53,7 @@ pub mod plan;
 pub mod pool;
 mod progress;
 pub mod recorder;
+pub mod report;
 pub mod reproduce;
 pub mod scaffold;
 pub mod schedule;

@@ -3,8 +3,8 @@
 //! streaming, network publishing) implement this; an observer must return quickly and never
 //! block, since it runs between ticks.
 
-use crate::engine::RunReport;
 use crate::pool::{Pool, VarId};
+use crate::report::RunReport;
 use multicon_sdk::{Mode, Role};
 use std::time::Duration;
 

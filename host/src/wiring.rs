@@ -200,6 +200,20 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     })
 }
 
+/// Read, build and check a config: the file at `config`, or the built-in default job.
+pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, String> {
+    let (source, dir) = match config {
+        Some(path) => {
+            let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            (Source::from_bytes(path.display().to_string(), bytes).map_err(|d| d.to_string())?, dir)
+        }
+        None => (Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG), PathBuf::from(".")),
+    };
+    let options = BuildOptions { plugin_path: plugin_path.to_vec() };
+    build(source, &dir, &options).map_err(|d| d.to_string())
+}
+
 fn run_clock(config: &Config, r: &mut Reporter) -> Option<ClockKind> {
     let clock = config.run.clock.as_ref()?;
     match clock.get_ref().as_str() {

@@ -7,7 +7,8 @@ pub mod serial;
 pub mod steps;
 
 use multicon::diag::{Diagnostics, Source};
-use multicon::engine::{Engine, RunOptions, RunReport};
+use multicon::engine::{Engine, RunOptions};
+use multicon::report::RunReport;
 use multicon::wiring::{self, BuildOptions, ClockKind, System};
 use std::path::{Path, PathBuf};
 use std::process::Command;

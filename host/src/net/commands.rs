@@ -97,7 +97,7 @@ fn host_info(engine: &Engine, keys: &KeySpace, host: &str) -> HostInfo {
     HostInfo { system: keys.system().into(), host: host.into(), paused: engine.is_paused(), loops, instances, tasks }
 }
 
-fn loop_timing(report: &crate::engine::LoopReport, realtime: bool) -> LoopTiming {
+fn loop_timing(report: &crate::report::LoopReport, realtime: bool) -> LoopTiming {
     let late = |q: f64| if realtime { report.lateness.quantile(q) } else { 0 };
     LoopTiming {
         ticks: report.ticks,

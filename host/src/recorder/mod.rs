@@ -21,10 +21,10 @@ pub mod segments;
 pub mod settings;
 pub mod worker;
 
-use crate::engine::RunReport;
 use crate::handoff;
 use crate::observe::{Observer, RunInfo, TickEvent};
 use crate::pool::{Pool, VarId};
+use crate::report::RunReport;
 use anyhow::Context;
 use re_sdk::log::ChunkBatcherConfig;
 use re_sdk::sink::{GrpcSink, LogSink};

@@ -91,7 +91,7 @@ impl Recording {
 /// Build and run the config at `config` for its `run.duration` on simulated time, its first
 /// historian's file replaced by `csv`.
 pub fn run_config(run: &str, config: &Path, plugin_path: &[PathBuf], csv: &Path) -> Result<Recording, String> {
-    let system = crate::cli::load(Some(config), plugin_path)?;
+    let system = crate::wiring::load(Some(config), plugin_path)?;
     let until = system.duration.ok_or_else(|| format!("{}: sets no run.duration", config.display()))?;
     let Some(historian) = system.historians.first() else {
         return Err(format!("{}: has no [[historian]]: a figure's run must record its signals", config.display()));
