@@ -71,6 +71,15 @@ enum Source {
     Snapshot(usize),
 }
 
+/// Which tick runs: its number, nominal time and period (s), and whether its tasks are timed.
+#[derive(Debug, Clone, Copy)]
+struct TickAt {
+    tick: u64,
+    time: f64,
+    period: f64,
+    time_tasks: bool,
+}
+
 struct LoopRuntime {
     plan: LoopPlan,
     period_ns: u64,
@@ -603,156 +612,44 @@ impl Engine {
     /// otherwise spend more time reading the clock than stepping.
     fn run_tick(&mut self, li: usize) {
         let started = clock::now_ns();
-        let task_timing_ns = self.task_timing_ns;
-        let LoopRuntime {
-            plan,
-            period_ns,
-            mode,
-            next_tick,
-            sources,
-            snapshots,
-            scratch,
-            faulted,
-            task_exec_ns,
-            lateness_ns,
-            held,
-            next_task_timing_ns,
-            report,
-        } = &mut self.loops[li];
+        let l = &mut self.loops[li];
         let pool = &mut self.pool;
-        for (var, buf) in snapshots.iter_mut() {
-            buf.copy_from_slice(pool.data(*var));
-        }
-        let tick_no = *next_tick;
-        let period = plan.period.as_secs_f64();
-        let due_ns = tick_no as u128 * *period_ns as u128;
-        let time = due_ns as f64 / 1e9;
-        let time_tasks = task_timing_ns.is_some_and(|interval| {
-            let due = due_ns >= *next_task_timing_ns;
-            if due {
-                *next_task_timing_ns = due_ns + interval;
-            }
-            due
-        });
-        task_exec_ns.iter_mut().for_each(|t| *t = 0);
-        // Qualities change only between ticks: when every input is good, no task needs looking at.
-        let any_untrusted = pool.any_holds_readers();
-        let mut task_end = started;
-        for k in 0..plan.tasks.len() {
-            if faulted[k].is_some() {
-                continue;
-            }
-            // A stale or bad input (not declared `hold_readers = false`) holds the task (its
-            // outputs keep their values) and puts the loop in manual; what brought the input in
-            // decides when to return to auto.
-            // Readers on other hosts are told the held outputs are no better than that input
-            // (`Pool::reported_quality`); tasks here still read them as before.
-            let untrusted = any_untrusted
-                .then(|| {
-                    let vars = sources[k].iter().map(|&src| source_var(snapshots, src));
-                    vars.filter(|&v| pool.holds_readers(v)).max_by_key(|&v| pool.quality(v))
-                })
-                .flatten();
-            if let Some(var) = untrusted {
-                let quality = pool.quality(var);
-                for &out in &plan.tasks[k].outputs {
-                    pool.set_held_by(out, quality);
-                }
-                if !held[k] {
-                    held[k] = true;
-                    tracing::warn!(
-                        "instance '{}' (loop '{}') holds its outputs: input '{}' is {}",
-                        plan.tasks[k].instance.name,
-                        plan.name,
-                        pool.get(var).name,
-                        pool.quality(var).name()
-                    );
-                    if *mode == Mode::Auto {
-                        *mode = Mode::Manual;
-                        pool.set_scalar(plan.mode_var, 0.0);
-                        let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
-                        tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
-                    }
-                }
-                continue;
-            }
-            if held[k] {
-                held[k] = false;
-                for &out in &plan.tasks[k].outputs {
-                    pool.set_held_by(out, Quality::Good);
-                }
-                tracing::info!("instance '{}' (loop '{}'): inputs good again", plan.tasks[k].instance.name, plan.name);
-            }
-            let task = &mut plan.tasks[k];
-            let outs = &mut scratch[k];
-            for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-                buf.copy_from_slice(pool.data(var));
-            }
-            let tick = Tick { time, period, tick: tick_no, mode: *mode };
-            let src = &sources[k];
-            let snaps = &*snapshots;
-            let view = &*pool;
-            let stepped = task.instance.step(tick, |i| input_data(view, snaps, src[i]), outs);
-            let result = stepped.and_then(|()| commit(task, outs, pool));
-            if time_tasks {
-                let now = clock::now_ns();
-                task_exec_ns[k] = now.saturating_sub(task_end);
-                task_end = now;
-            }
-            if let Err(message) = result {
-                tracing::error!(
-                    "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
-                     loop '{}' goes to manual with outputs held",
-                    task.instance.name,
-                    plan.name,
-                    plan.name
-                );
-                report.faults.push(format!("{}: {message}", task.instance.name));
-                faulted[k] = Some(message);
-                if *mode == Mode::Auto {
-                    *mode = Mode::Manual;
-                    pool.set_scalar(plan.mode_var, 0.0);
-                    let tick = Tick { time, period, tick: tick_no, mode: Mode::Manual };
-                    tell_mode(plan, sources, snapshots, scratch, faulted, pool, tick);
-                }
-            }
-        }
-        *next_tick += 1;
-        report.ticks += 1;
-        report.mode = *mode;
-        let elapsed = clock::now_ns().saturating_sub(started);
-        report.exec.add(elapsed);
-        if elapsed >= *period_ns {
-            report.overruns += 1;
-            pool.set_scalar(plan.overruns_var, report.overruns as f64);
-        }
+        let at = l.begin_tick(pool, self.task_timing_ns);
+        l.step_tasks(pool, at, started);
+        let elapsed = l.end_tick(pool, started);
         for h in self.historians.iter_mut().filter(|h| h.loop_index == li) {
-            h.record(time, pool);
+            h.record(at.time, pool);
         }
         for s in self.summaries.iter_mut().filter(|s| s.plan.loop_index == li) {
-            s.record(time, pool);
+            s.record(at.time, pool);
         }
         if !self.observers.is_empty() {
-            // Another clock read: only real time has a wall-clock timeline.
-            let wall_ns = if self.info.simulated {
-                0
-            } else {
-                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
-            };
-            let event = TickEvent {
-                loop_index: li,
-                time,
-                tick: tick_no,
-                mode: *mode,
-                wall_ns,
-                exec_ns: elapsed,
-                task_exec_ns: if time_tasks { task_exec_ns } else { &[] },
-                lateness_ns: *lateness_ns,
-                overruns: report.overruns,
-            };
-            for o in &mut self.observers {
-                o.on_tick(&event, pool);
-            }
+            self.notify_observers(li, at, elapsed);
+        }
+    }
+
+    /// Tell the observers about the tick of loop `li` just run, which took `elapsed_ns`.
+    fn notify_observers(&mut self, li: usize, at: TickAt, elapsed_ns: u64) {
+        // Another clock read: only real time has a wall-clock timeline.
+        let wall_ns = if self.info.simulated {
+            0
+        } else {
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
+        };
+        let l = &self.loops[li];
+        let event = TickEvent {
+            loop_index: li,
+            time: at.time,
+            tick: at.tick,
+            mode: l.mode,
+            wall_ns,
+            exec_ns: elapsed_ns,
+            task_exec_ns: if at.time_tasks { &l.task_exec_ns } else { &[] },
+            lateness_ns: l.lateness_ns,
+            overruns: l.report.overruns,
+        };
+        for o in &mut self.observers {
+            o.on_tick(&event, &self.pool);
         }
     }
 
@@ -855,6 +752,155 @@ impl LoopRuntime {
             scratch,
             report,
         }
+    }
+
+    /// Start a tick: copy the delayed inputs' values, and say when it is and whether its tasks
+    /// are timed (observers asked for task times, at most once per `task_timing_ns`).
+    fn begin_tick(&mut self, pool: &Pool, task_timing_ns: Option<u128>) -> TickAt {
+        for (var, buf) in self.snapshots.iter_mut() {
+            buf.copy_from_slice(pool.data(*var));
+        }
+        let tick = self.next_tick;
+        let due_ns = tick as u128 * self.period_ns as u128;
+        let next_task_timing_ns = &mut self.next_task_timing_ns;
+        let time_tasks = task_timing_ns.is_some_and(|interval| {
+            let due = due_ns >= *next_task_timing_ns;
+            if due {
+                *next_task_timing_ns = due_ns + interval;
+            }
+            due
+        });
+        TickAt { tick, time: due_ns as f64 / 1e9, period: self.plan.period.as_secs_f64(), time_tasks }
+    }
+
+    /// Step every task in order and commit its outputs; a held or faulted task is skipped.
+    fn step_tasks(&mut self, pool: &mut Pool, at: TickAt, started: u64) {
+        self.task_exec_ns.iter_mut().for_each(|t| *t = 0);
+        // Qualities change only between ticks: when every input is good, no task needs looking at.
+        let any_untrusted = pool.any_holds_readers();
+        let mut task_end = started;
+        for k in 0..self.plan.tasks.len() {
+            if self.faulted[k].is_some() {
+                continue;
+            }
+            // A stale or bad input (not declared `hold_readers = false`) holds the task (its
+            // outputs keep their values) and puts the loop in manual; what brought the input in
+            // decides when to return to auto.
+            // Readers on other hosts are told the held outputs are no better than that input
+            // (`Pool::reported_quality`); tasks here still read them as before.
+            let untrusted = any_untrusted.then(|| self.untrusted_source(k, pool)).flatten();
+            if let Some(var) = untrusted {
+                self.hold(k, var, pool, at);
+                continue;
+            }
+            if self.held[k] {
+                self.release(k, pool);
+            }
+            self.step_task(k, pool, at, &mut task_end);
+        }
+    }
+
+    /// The worst input of task `k` that holds its readers (stale or bad), if any.
+    fn untrusted_source(&self, k: usize, pool: &Pool) -> Option<VarId> {
+        let vars = self.sources[k].iter().map(|&src| source_var(&self.snapshots, src));
+        vars.filter(|&v| pool.holds_readers(v)).max_by_key(|&v| pool.quality(v))
+    }
+
+    /// Hold task `k` on its untrusted input `var`: its outputs are no better than that input;
+    /// the first tick it is held, the loop goes to manual.
+    fn hold(&mut self, k: usize, var: VarId, pool: &mut Pool, at: TickAt) {
+        let quality = pool.quality(var);
+        for &out in &self.plan.tasks[k].outputs {
+            pool.set_held_by(out, quality);
+        }
+        if !self.held[k] {
+            self.held[k] = true;
+            tracing::warn!(
+                "instance '{}' (loop '{}') holds its outputs: input '{}' is {}",
+                self.plan.tasks[k].instance.name,
+                self.plan.name,
+                pool.get(var).name,
+                pool.quality(var).name()
+            );
+            self.go_to_manual(pool, at);
+        }
+    }
+
+    /// Task `k`'s inputs are good again: its outputs are no longer held.
+    fn release(&mut self, k: usize, pool: &mut Pool) {
+        self.held[k] = false;
+        for &out in &self.plan.tasks[k].outputs {
+            pool.set_held_by(out, Quality::Good);
+        }
+        tracing::info!(
+            "instance '{}' (loop '{}'): inputs good again",
+            self.plan.tasks[k].instance.name,
+            self.plan.name
+        );
+    }
+
+    /// Step task `k` and commit its outputs; a failed step faults the task and puts the loop in
+    /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
+    /// previous task's end), which moves to its own.
+    fn step_task(&mut self, k: usize, pool: &mut Pool, at: TickAt, task_end: &mut u64) {
+        let LoopRuntime { plan, sources, snapshots, scratch, faulted, task_exec_ns, mode, report, .. } = &mut *self;
+        let task = &mut plan.tasks[k];
+        let outs = &mut scratch[k];
+        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+            buf.copy_from_slice(pool.data(var));
+        }
+        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
+        let src = &sources[k];
+        let snaps = &*snapshots;
+        let view = &*pool;
+        let stepped = task.instance.step(tick, |i| input_data(view, snaps, src[i]), outs);
+        let result = stepped.and_then(|()| commit(task, outs, pool));
+        if at.time_tasks {
+            let now = clock::now_ns();
+            task_exec_ns[k] = now.saturating_sub(*task_end);
+            *task_end = now;
+        }
+        if let Err(message) = result {
+            tracing::error!(
+                "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
+                 loop '{}' goes to manual with outputs held",
+                task.instance.name,
+                plan.name,
+                plan.name,
+                time = at.time,
+                tick_no = at.tick,
+            );
+            report.faults.push(format!("{}: {message}", task.instance.name));
+            faulted[k] = Some(message);
+            self.go_to_manual(pool, at);
+        }
+    }
+
+    /// Put the loop in manual if it is in auto (a task is held or faulted): its mode variable
+    /// says so, and every task not faulted is told, at this tick.
+    fn go_to_manual(&mut self, pool: &mut Pool, at: TickAt) {
+        if self.mode != Mode::Auto {
+            return;
+        }
+        self.mode = Mode::Manual;
+        pool.set_scalar(self.plan.mode_var, 0.0);
+        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: Mode::Manual };
+        tell_mode(&mut self.plan, &self.sources, &self.snapshots, &mut self.scratch, &mut self.faulted, pool, tick);
+    }
+
+    /// End a tick: count it, and an overrun when it took a period or longer; returns its time
+    /// in ns.
+    fn end_tick(&mut self, pool: &mut Pool, started: u64) -> u64 {
+        self.next_tick += 1;
+        self.report.ticks += 1;
+        self.report.mode = self.mode;
+        let elapsed = clock::now_ns().saturating_sub(started);
+        self.report.exec.add(elapsed);
+        if elapsed >= self.period_ns {
+            self.report.overruns += 1;
+            pool.set_scalar(self.plan.overruns_var, self.report.overruns as f64);
+        }
+        elapsed
     }
 }
 

@@ -699,6 +699,9 @@ fn compatible(var: Shape, reader: Shape) -> bool {
     var == reader || (single(var) && single(reader))
 }
 
+/// Where an instance runs: its loop's index and its position among the loop's tasks.
+type Placement = Option<(usize, usize)>;
+
 /// Put instances into their loops in task order; check read-before-write within a loop.
 fn place_in_loops(
     config: &Config,
@@ -707,12 +710,20 @@ fn place_in_loops(
     pool: &mut Pool,
     r: &mut Reporter,
 ) -> (Vec<LoopPlan>, Vec<Instance>) {
+    let (placement, periods) = place_tasks(config, &prepared, r);
+    check_read_before_write(config, &prepared, &bindings, &placement, pool, r);
+    assemble_loops(config, prepared, bindings, &placement, periods, pool, r)
+}
+
+/// Loop index and task position of each prepared instance (`None`: in no loop), and each
+/// loop's period; an instance named twice, an unknown one or an empty loop is an error.
+fn place_tasks(config: &Config, prepared: &[Prepared], r: &mut Reporter) -> (Vec<Placement>, Vec<Option<Duration>>) {
     let index_of: HashMap<&str, usize> =
         prepared.iter().enumerate().map(|(i, p)| (p.section.name.get_ref().as_str(), i)).collect();
     let declared: HashMap<&str, &InstanceSection> =
         config.instances.iter().map(|i| (i.name.get_ref().as_str(), i)).collect();
     // loop index and task position of each prepared instance
-    let mut placement: Vec<Option<(usize, usize)>> = vec![None; prepared.len()];
+    let mut placement: Vec<Placement> = vec![None; prepared.len()];
     let mut periods = Vec::new();
     for (li, l) in config.loops.iter().enumerate() {
         periods.push(loop_period(l.period.get_ref()).map_err(|e| r.error(l.period.span(), e)).ok());
@@ -745,8 +756,18 @@ fn place_in_loops(
             r.error(l.tasks.span(), format!("loop '{}' has no tasks", l.name.get_ref()));
         }
     }
+    (placement, periods)
+}
 
-    // Read-before-write: a task reading what a later task (or itself) of its loop writes.
+/// Read-before-write: a task reading what a later task (or itself) of its loop writes.
+fn check_read_before_write(
+    config: &Config,
+    prepared: &[Prepared],
+    bindings: &[Vec<Binding>],
+    placement: &[Placement],
+    pool: &Pool,
+    r: &mut Reporter,
+) {
     let writer_at: HashMap<VarId, (usize, usize)> = prepared
         .iter()
         .enumerate()
@@ -796,8 +817,19 @@ fn place_in_loops(
             }
         }
     }
+}
 
-    // Assemble. Tasks keep config order inside each loop.
+/// Assemble the loops, tasks in config order inside each, with their `<loop>.mode` and
+/// `<loop>.overruns` variables; instances in no loop are idle.
+fn assemble_loops(
+    config: &Config,
+    prepared: Vec<Prepared>,
+    bindings: Vec<Vec<Binding>>,
+    placement: &[Placement],
+    periods: Vec<Option<Duration>>,
+    pool: &mut Pool,
+    r: &mut Reporter,
+) -> (Vec<LoopPlan>, Vec<Instance>) {
     let mut slots: Vec<Vec<(usize, Task)>> = (0..config.loops.len()).map(|_| Vec::new()).collect();
     let mut idle = Vec::new();
     for (pi, (p, inputs)) in prepared.into_iter().zip(bindings).enumerate() {
