@@ -193,7 +193,7 @@ const CLIP: f64 = 3.0;
 /// Up to five bands of λ of round width covering `l0..=l1`: (from, to, whether the last).
 fn bands(l0: f64, l1: f64) -> Vec<(f64, f64, bool)> {
     let raw = (l1 - l0) / 5.0;
-    if !(raw > 0.0) {
+    if raw.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return vec![(l0, l1, true)];
     }
     let magnitude = 10f64.powf(raw.log10().floor());

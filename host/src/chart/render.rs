@@ -88,7 +88,7 @@ fn clip(points: &[(f64, f64)], (x0, x1): Range, (y0, y1): Range) -> Vec<Vec<(f64
                 t1 = t1.min(q / p);
             }
         }
-        (t0 <= t1).then(|| ((ax + t0 * dx, ay + t0 * dy), (ax + t1 * dx, ay + t1 * dy)))
+        (t0 <= t1).then_some(((ax + t0 * dx, ay + t0 * dy), (ax + t1 * dx, ay + t1 * dy)))
     };
     let inside = |(x, y): (f64, f64)| (x0..=x1).contains(&x) && (y0..=y1).contains(&y);
     let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();

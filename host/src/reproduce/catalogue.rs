@@ -473,7 +473,7 @@ impl Row {
                 let (Some(signal), Some([from, to]), Some(measure)) = (s.signal, s.window, s.measure) else {
                     return Err("give `signal`, `window` and `measure` (or a computation's `value`)".into());
                 };
-                if !(from < to) {
+                if from.partial_cmp(&to) != Some(std::cmp::Ordering::Less) {
                     return Err(format!("window [{from}, {to}] is empty: [first sample, one past the last]"));
                 }
                 match (compute, &s.table) {
@@ -553,7 +553,7 @@ fn check_plot<'c>(
                         })
                         .collect::<Result<Vec<_>, String>>()?;
                     if let Some([lo, hi]) = p.y_range
-                        && !(lo < hi)
+                        && lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less)
                     {
                         return Err(format!("{what}: panel '{}': y_range [{lo}, {hi}] is empty", p.label));
                     }
