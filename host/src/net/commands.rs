@@ -7,7 +7,8 @@ use super::protocol::{
     Assignment, Command, HostInfo, LoopState, LoopTiming, PROTOCOL_VERSION, PortInfo, Reply, Request, TaskPorts,
     VariableInfo,
 };
-use crate::engine::{Engine, ParamChange};
+use crate::engine::Engine;
+use crate::plan::ParamChange;
 use crate::pool::Writer;
 use multicon_sdk::{Mode, Role};
 
@@ -96,7 +97,7 @@ fn host_info(engine: &Engine, keys: &KeySpace, host: &str) -> HostInfo {
     HostInfo { system: keys.system().into(), host: host.into(), paused: engine.is_paused(), loops, instances, tasks }
 }
 
-fn loop_timing(report: &crate::engine::LoopReport, realtime: bool) -> LoopTiming {
+fn loop_timing(report: &crate::report::LoopReport, realtime: bool) -> LoopTiming {
     let late = |q: f64| if realtime { report.lateness.quantile(q) } else { 0 };
     LoopTiming {
         ticks: report.ticks,
@@ -173,8 +174,8 @@ fn param_change(engine: &Engine, a: &Assignment) -> Result<ParamChange, String> 
     let shape = engine.pool.get(var).shape;
     let value = parse_value(&a.value).map_err(|e| format!("{}: {e}", a.param))?;
     // Whether the port takes NaN or infinity is the engine's to check, as for every set.
-    let numbers = crate::wiring::Numbers::Any;
-    let (_, data) = crate::wiring::value_for_port(&value, shape, numbers).map_err(|e| format!("{}: {e}", a.param))?;
+    let numbers = crate::values::Numbers::Any;
+    let (_, data) = crate::values::value_for_port(&value, shape, numbers).map_err(|e| format!("{}: {e}", a.param))?;
     Ok(ParamChange { instance: instance.into(), param: param.into(), data })
 }
 
