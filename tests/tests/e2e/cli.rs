@@ -36,7 +36,7 @@ fn the_default_job_runs_the_adaptive_mapc_loop_and_says_how_it_went() {
     for end in [210, 300] {
         assert!(mean_error(end).abs() < 0.03, "before sample {end}: mean error {}", mean_error(end));
     }
-    assert!(sp.iter().any(|&s| s == 37.0) && sp[299] == 36.0, "the schedule: 35, 37, 35, 36 degC");
+    assert!(sp.contains(&37.0) && sp[299] == 36.0, "the schedule: 35, 37, 35, 36 degC");
     // At steady state the valve is the operating point plus (sp - 35) / 0.76 %.
     assert!((valve[299] - (50.0 + 1.0 / 0.76)).abs() < 0.2, "valve = {}", valve[299]);
     // The summary: tracking, the predictor's error, and the estimate against the heater's.
