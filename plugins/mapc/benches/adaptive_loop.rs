@@ -406,11 +406,11 @@ fn side_by_side() {
     // The replay computes what the loop did, bit for bit; and its steps do not allocate.
     let mut lp = Loop::new(&job);
     let warm_up = 50;
-    for &s in &record[..warm_up] {
-        lp.step(&p, s);
-    }
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    for (k, &s) in record.iter().enumerate().skip(warm_up) {
+    let mut before = 0;
+    for (k, &s) in record.iter().enumerate() {
+        if k == warm_up {
+            before = ALLOCATIONS.load(Ordering::Relaxed);
+        }
         let u = lp.step(&p, s);
         assert_eq!(u.to_bits(), flows[k].u.to_bits(), "sample {k}: the replay's u differs from the loop's");
     }
