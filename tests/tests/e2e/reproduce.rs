@@ -379,13 +379,15 @@ fn a_figure_whose_config_runs_but_has_no_claims_yet_is_listed_as_such() {
     assert!(read(&out_dir.join("index.md")).contains("| Fig. 2.1 | — | — | — | runs, but no claims table yet"));
 }
 
-/// The thesis's text, where the workplace keeps it: `MULTICON_THESIS`, or `shared/` beside the
-/// checkout or one of its parents.
+/// The thesis's text, where the workplace keeps it: `MULTICON_THESIS`, `shared/` beside the
+/// checkout or one of its parents, or the workplace's `/work/shared` (a clone made elsewhere on
+/// the machine, as CI's is).
 fn thesis() -> String {
     let candidates: Vec<PathBuf> = std::env::var_os("MULTICON_THESIS")
         .map(PathBuf::from)
         .into_iter()
         .chain(workspace_root().ancestors().map(|d| d.join("shared/thesis-lau-1990.md")))
+        .chain([PathBuf::from("/work/shared/thesis-lau-1990.md")])
         .collect();
     let path = candidates.iter().find(|p| p.is_file()).unwrap_or_else(|| {
         panic!("the thesis's text is not in any of {candidates:?}: set MULTICON_THESIS to thesis-lau-1990.md")
