@@ -526,14 +526,32 @@ impl<'a> Params<'a> {
         Ok(self.get(name)?.flag())
     }
 
-    /// A non-negative whole number (an order, a delay in samples, a seed).
-    pub fn count(&self, name: &str) -> Result<usize, String> {
+    /// A non-negative whole number below 10^15 that sizes nothing (a seed, an identifier).
+    pub fn whole(&self, name: &str) -> Result<u64, String> {
         let v = self.get(name)?.scalar();
         if v >= 0.0 && v.fract() == 0.0 && v < 1e15 {
-            Ok(v as usize)
+            Ok(v as u64)
         } else {
             Err(format!("parameter '{name}' must be a whole number >= 0, got {v}"))
         }
+    }
+
+    /// A non-negative whole number that sizes what the instance allocates (an order, a delay in
+    /// samples, a horizon), at most [`MAX_PORT_VALUES`](crate::limits::MAX_PORT_VALUES).
+    pub fn count(&self, name: &str) -> Result<usize, String> {
+        let v = self.get(name)?.scalar();
+        if !(v >= 0.0 && v.fract() == 0.0 && v < 1e15) {
+            return Err(format!("parameter '{name}' must be a whole number >= 0, got {v}"));
+        }
+        // Counts size what an instance allocates (orders, delays, horizons, samples): a count
+        // beyond what one port may hold is refused here, before any plugin allocates from it.
+        let max = crate::limits::MAX_PORT_VALUES;
+        if v as usize > max {
+            return Err(format!(
+                "parameter '{name}' = {v} is more than a count may be ({max}, the most numbers a port holds)"
+            ));
+        }
+        Ok(v as usize)
     }
 
     /// A vector parameter's numbers; an error unless all are finite.

@@ -205,6 +205,18 @@ struct Config {
     process_gain: f64,
 }
 
+/// An experiment of `config`'s settings at `period`, its buffers sized for `max_duration`: refused
+/// when that is more samples than an instance may hold.
+fn new_experiment(config: &Config, kind: Kind, period: f64) -> Result<Experiment, String> {
+    let max = (config.max_duration / period).ceil();
+    if max.is_nan() || max > 1e7 {
+        return Err(format!("max_duration {} s is {max} samples at this period: too many", config.max_duration));
+    }
+    let samples = max as usize + config.quiet_samples + 1;
+    multicon_sdk::limits::check_values(&format!("an experiment of {samples} samples"), samples.saturating_mul(2))?;
+    Ok(Experiment::new(config.settings(kind, period), period))
+}
+
 impl Config {
     /// Everything that can be checked before an experiment starts.
     fn check(&self, kind: Option<Kind>) -> Result<(), String> {
@@ -495,7 +507,7 @@ impl Act for Autotune {
             code => {
                 let kind = kind(code)?;
                 config.check(Some(kind))?;
-                Some(Experiment::new(config.settings(kind, period), period))
+                Some(new_experiment(&config, kind, period)?)
             }
         };
         Ok(Autotune {
@@ -592,7 +604,7 @@ impl Act for Autotune {
         c.check(kind)?;
         self.config = c;
         if let Some(kind) = kind {
-            self.requested = Some(Experiment::new(c.settings(kind, self.period), self.period));
+            self.requested = Some(new_experiment(&c, kind, self.period)?);
         }
         Ok(())
     }
@@ -704,14 +716,7 @@ impl Autotune {
             return Err("an experiment is already running: stop it first (run = 0)".into());
         }
         self.config.check(Some(kind))?;
-        let max = (self.config.max_duration / self.period).ceil();
-        if max > 1e7 {
-            return Err(format!(
-                "max_duration {} s is {max} samples at this period: too many",
-                self.config.max_duration
-            ));
-        }
-        self.requested = Some(Experiment::new(self.config.settings(kind, self.period), self.period));
+        self.requested = Some(new_experiment(&self.config, kind, self.period)?);
         Ok(())
     }
 }

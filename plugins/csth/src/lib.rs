@@ -197,7 +197,7 @@ impl Act for Csth {
         let thermocouples =
             Thermocouples::new(gains, params.vector("dead_times")?, params.scalar("ambient_temperature")?)?;
         let model_period = params.period();
-        let seed = params.count("seed")? as u64;
+        let seed = params.whole("seed")?;
         let line =
             TankAndPipe::at_rest(Tank::identified(&nominal)?, nominal.temperature, thermocouples.longest_dead_time());
         let mut csth = Csth {

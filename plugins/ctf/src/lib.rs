@@ -161,7 +161,7 @@ impl Act for Ctf {
             dead_time,
             u0: params.scalar("u0")?,
             y0: params.scalar("y0")?,
-            noise: MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64, 0)
+            noise: MeasurementNoise::new(params.scalar("noise_std")?, params.whole("seed")?, 0)
                 .map_err(|e| format!("noise_std: {e}"))?,
             model_period,
             model_shape: Shape::transfer_function(1, 1),

@@ -103,6 +103,14 @@ impl Act for Gpc {
         if nb == 0 {
             return Err("nb must be at least 1".into());
         }
+        // The predictor keeps F_j and Γ_j for every j of the output horizon.
+        let outputs = law.horizon().outputs();
+        let per_j =
+            na.saturating_add(nb).saturating_add(delay).saturating_add(params.vector("t")?.len()).saturating_add(4);
+        multicon_sdk::limits::check_values(
+            &format!("the predictor over {outputs} outputs"),
+            outputs.saturating_mul(per_j).saturating_mul(2),
+        )?;
         let predictor = CarimaPredictor::new(na, nb, delay, params.vector("t")?, law.horizon())
             .map_err(|e| format!("T-filter: {e}"))?;
         let h = law.horizon();

@@ -207,6 +207,17 @@ impl Act for Kfp {
             n1: params.count("n1")?,
             n2: params.count("n2")?,
         };
+        // The covariance is N × N with N = n + delay + 1 (n the larger order), the horizon n2 long.
+        let states =
+            orders.na.max(orders.nb).max(orders.nc).saturating_add(orders.delay.max(orders.delay_v)).saturating_add(1);
+        multicon_sdk::limits::check_values(
+            &format!("{states} states' covariance"),
+            states.saturating_mul(states).saturating_mul(8),
+        )?;
+        multicon_sdk::limits::check_values(
+            &format!("n2 = {} samples of prediction", orders.n2),
+            orders.n2.saturating_mul(states),
+        )?;
         let settings = Settings {
             r1: positive("r1", params.scalar("r1")?)?,
             r2: positive("r2", params.scalar("r2")?)?,

@@ -226,6 +226,12 @@ impl Multistep {
     pub fn create(params: &Params<'_>) -> Result<Multistep, String> {
         let horizon = Horizon::new(whole(params, "n1")?, whole(params, "n2")?, whole(params, "nu")?)
             .map_err(|e| e.to_string())?;
+        // The law keeps matrices of the control horizon by the output horizon.
+        let (outputs, nu) = (horizon.outputs(), horizon.nu);
+        multicon_sdk::limits::check_values(
+            &format!("horizons of {outputs} outputs and {nu} moves"),
+            outputs.saturating_add(nu).saturating_mul(nu).saturating_mul(4).saturating_add(outputs.saturating_mul(8)),
+        )?;
         let (gamma_y, gamma_u) = (params.vector("gamma_y")?, params.vector("gamma_u")?);
         let law = MultistepLaw::new(horizon, gamma_y, gamma_u).map_err(|e| e.to_string())?;
         let (r_num, r_den) = (params.vector("r_num")?, params.vector("r_den")?);

@@ -296,6 +296,14 @@ impl Act for Rls {
         if structure.nb == 0 {
             return Err("nb must be at least 1: the model needs an input".into());
         }
+        // P is n × n for n = na + nb + nc parameters (a few copies); the histories span the delays.
+        let n = structure.na.saturating_add(structure.nb).saturating_add(structure.nc);
+        multicon_sdk::limits::check_values(
+            &format!("{n} parameters' covariance"),
+            n.saturating_mul(n).saturating_mul(8),
+        )?;
+        let span = structure.delay.max(structure.delay_v).saturating_add(n);
+        multicon_sdk::limits::check_values(&format!("a history of {span} samples"), span.saturating_mul(16))?;
         let theta0 = [
             initial(params, "a0", structure.na)?,
             initial(params, "b0", structure.nb)?,

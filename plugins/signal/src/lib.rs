@@ -75,7 +75,7 @@ impl Act for Signal {
         let prbs_amplitude = params.scalar("prbs_amplitude")?;
         let prbs_hold = params.count("prbs_hold")?.max(1) as u64;
         let prbs = if prbs_amplitude != 0.0 {
-            Some(Lfsr::new(params.count("prbs_order")? as u32, params.count("prbs_seed")? as u32)?)
+            Some(Lfsr::new(params.count("prbs_order")? as u32, params.whole("prbs_seed")? as u32)?)
         } else {
             None
         };

@@ -52,7 +52,7 @@ impl Act for Tf {
     fn create(params: &Params<'_>, _log: &Log<'_>) -> Result<Self, String> {
         let (num, den) = (params.vector("num")?.to_vec(), params.vector("den")?.to_vec());
         let filter = Filter::new(&num, &den, params.count("delay")?).map_err(|e| e.to_string())?;
-        let noise = MeasurementNoise::new(params.scalar("noise_std")?, params.count("seed")? as u64, 0)
+        let noise = MeasurementNoise::new(params.scalar("noise_std")?, params.whole("seed")?, 0)
             .map_err(|e| format!("noise_std: {e}"))?;
         Ok(Tf { model: ModelOutput::default(), filter, given: Coefficients::new(&num, &den), noise })
     }

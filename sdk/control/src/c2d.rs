@@ -32,6 +32,9 @@
 //! `α`), where `det(zI-Φ) = Π (z - e^{λ_i T})` over the continuous poles
 //! `λ_i`.
 
+/// The largest |a_i/a_0| × T a continuous model may have: exp(A T) beyond it is not finite.
+const MAX_SCALED_NORM: f64 = 1e100;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{ControlError, check_finite};
@@ -135,6 +138,17 @@ impl ContinuousTf {
         bv[0] = 1.0;
         let c: Vec<f64> = (1..=n).map(|i| b[i] - feedthrough * a[i]).collect();
 
+        // exp(A T) of a matrix this large over- or underflows in f64, and nalgebra's scaling
+        // loop never ends on an infinite norm: refuse the model first.
+        let scaled = am.iter().fold(0.0f64, |m, x| m.max(x.abs())) * ts;
+        if scaled.is_nan() || scaled > MAX_SCALED_NORM {
+            return Err(ControlError::InvalidParameter {
+                name: "den",
+                value: scaled,
+                reason: "the model's dynamics over one period are too fast to discretize (a coefficient of den, \
+                         relative to the first, times the period exceeds 1e100): check den and the period",
+            });
+        }
         let phi = (&am * ts).exp();
         let h0 = ts - frac;
         let (phi_h0, gamma0) = zoh_blocks(&am, &bv, h0);
