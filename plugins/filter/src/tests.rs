@@ -185,7 +185,8 @@ fn bad_parameters_are_refused_and_state_round_trips() {
 fn more_filters_than_an_instance_may_allocate_are_refused() {
     let many = Params::defaults(&FilterAct::INFO).with("n", Shape::scalar(), &[1e9]);
     let e = Harness::<FilterAct>::new(&many, 1.0).err().unwrap();
-    assert!(e.contains("n = 1000000000 filters needs") && e.contains("more than an instance may allocate"), "{e}");
+    // Refused as a count, before the bank is sized from it.
+    assert_eq!(e, "parameter 'n' = 1000000000 is more than a count may be (1048576, the most numbers a port holds)");
 }
 
 #[test]

@@ -258,7 +258,10 @@ fn a_delay_line_longer_than_an_instance_may_allocate_is_refused() {
     // 10^12 samples of max_delay would be an 8 TB delay line: refused before it is attempted.
     let huge = Params::defaults(&Smith::INFO).with("max_delay", Shape::scalar(), &[1e12]);
     let e = Harness::<Smith>::new(&huge, 2.0).err().unwrap();
-    assert!(e.contains("max_delay = 1000000000000 samples needs 8.0 TB, more than an instance may allocate"), "{e}");
+    assert!(e.contains("parameter 'max_delay' = 1000000000000 is more than a count may be (1048576"), "{e}");
+    // Within the counts, the delay line's own bound: 2^20 samples fit, and 2^20 + 1 is refused as a count.
+    let big = Params::defaults(&Smith::INFO).with("max_delay", Shape::scalar(), &[1048576.0]);
+    assert!(Harness::<Smith>::new(&big, 2.0).is_ok());
 }
 
 #[test]

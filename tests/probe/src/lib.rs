@@ -74,7 +74,7 @@ impl Act for Probe {
             n,
             gain: params.scalar("gain")?,
             fault,
-            fault_at: params.count("fault_at")? as u64,
+            fault_at: params.whole("fault_at")?,
             work: std::time::Duration::try_from_secs_f64(params.scalar("work_ms")? / 1e3)
                 .map_err(|e| format!("work_ms: {e}"))?,
             steps: 0,

@@ -418,8 +418,8 @@ fn a_delay_line_too_large_to_allocate_is_refused_at_the_instance() {
     // 10^12 samples: an 8 TB allocation that aborted the process.
     expect_error(
         &with_plant_params("params = { num = [0.0, 0.5], den = [1.0, -0.5], delay = 1e12 }"),
-        "plugin 'tf' refused instance 'plant': a delay of 1000000000000 samples (with 2 + 2 coefficients) needs 16.0 TB, \
-         more than an instance may allocate (64 MiB)",
+        "plugin 'tf' refused instance 'plant': parameter 'delay' = 1000000000000 is more than a count may be (1048576, \
+         the most numbers a port holds)",
     );
 }
 
