@@ -15,7 +15,7 @@ alias = { y = "sp" }
 [[instance]]
 name = "plant"
 plugin = "tf"
-params = { num = [0.0, 0.0820860], den = [1.0, -0.8919921] }
+params = { num = [0.0, 0.0820777], den = [1.0, -0.8920031] }
 alias = { u = { var = "u", delay = 1 }, y = "y" }
 
 [[instance]]
@@ -104,9 +104,9 @@ from = "400s"
         after.iter().copied().fold(f64::NEG_INFINITY, f64::max) - after.iter().copied().fold(f64::INFINITY, f64::min);
     assert_eq!(*spread, range);
 
-    // A transfer function: its DC gain, 0.082086 / (1 − 0.8919921) = 0.76.
+    // A transfer function: its DC gain, 0.082086 / (1 − 0.8920031) = 0.76.
     let Stats::Value { last, .. } = &report.summary[3].stats else { panic!() };
-    assert!((last[0] - 0.0820860 / (1.0 - 0.8919921)).abs() < 1e-12, "{last:?}");
+    assert!((last[0] - 0.0820777 / (1.0 - 0.8920031)).abs() < 1e-12, "{last:?}");
     assert!(report.summary[3].what.contains("DC gain"));
 
     // A signal: a difference with nothing subtracted.
