@@ -496,10 +496,10 @@ impl Engine {
     fn locate_param(&self, c: &ParamChange) -> Result<ParamTarget, String> {
         for (li, l) in self.loops.iter().enumerate() {
             for (k, task) in l.plan.tasks.iter().enumerate() {
-                if task.instance.name != c.instance {
+                if task.instance.name() != c.instance {
                     continue;
                 }
-                let lib = &task.instance.library;
+                let lib = task.instance.library();
                 let port = lib
                     .port_index(&c.param)
                     .filter(|&p| lib.ports[p].role == multicon_sdk::Role::Parameter)
@@ -694,7 +694,7 @@ impl Engine {
         let l = &self.loops[li];
         l.plan.tasks.iter().zip(&l.sources).find_map(|(task, sources)| {
             let var = sources.iter().map(|&src| source_var(&l.snapshots, src)).find(|&v| self.pool.holds_readers(v))?;
-            Some((task.instance.name.as_str(), var))
+            Some((task.instance.name(), var))
         })
     }
 
@@ -817,7 +817,7 @@ impl LoopRuntime {
             self.held[k] = true;
             tracing::warn!(
                 "instance '{}' (loop '{}') holds its outputs: input '{}' is {}",
-                self.plan.tasks[k].instance.name,
+                self.plan.tasks[k].instance.name(),
                 self.plan.name,
                 pool.get(var).name,
                 pool.quality(var).name()
@@ -834,7 +834,7 @@ impl LoopRuntime {
         }
         tracing::info!(
             "instance '{}' (loop '{}'): inputs good again",
-            self.plan.tasks[k].instance.name,
+            self.plan.tasks[k].instance.name(),
             self.plan.name
         );
     }
@@ -853,7 +853,7 @@ impl LoopRuntime {
         let src = &sources[k];
         let snaps = &*snapshots;
         let view = &*pool;
-        let stepped = task.instance.step(tick, |i| input_data(view, snaps, src[i]), outs);
+        let stepped = task.instance.step(tick, &|i| input_data(view, snaps, src[i]), outs);
         let result = stepped.and_then(|()| commit(task, outs, pool));
         if at.time_tasks {
             let now = clock::now_ns();
@@ -864,13 +864,13 @@ impl LoopRuntime {
             tracing::error!(
                 "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
                  loop '{}' goes to manual with outputs held",
-                task.instance.name,
+                task.instance.name(),
                 plan.name,
                 plan.name,
                 time = at.time,
                 tick_no = at.tick,
             );
-            report.faults.push(format!("{}: {message}", task.instance.name));
+            report.faults.push(format!("{}: {message}", task.instance.name()));
             faulted[k] = Some(message);
             self.go_to_manual(pool, at);
         }
@@ -916,7 +916,7 @@ fn loop_info(plan: &LoopPlan) -> LoopInfo {
         .tasks
         .iter()
         .map(|t| {
-            let lib = &t.instance.library;
+            let lib = t.instance.library();
             let (mut inputs, mut outputs) = (t.inputs.iter(), t.outputs.iter());
             let mut params = t.params.iter();
             let ports = lib
@@ -932,7 +932,7 @@ fn loop_info(plan: &LoopPlan) -> LoopInfo {
                 })
                 .collect();
             TaskInfo {
-                instance: t.instance.name.clone(),
+                instance: t.instance.name().to_string(),
                 plugin: lib.name.clone(),
                 plugin_version: lib.version.clone(),
                 ports,
@@ -973,7 +973,7 @@ fn commit(task: &Task, outs: &[Vec<f64>], pool: &mut Pool) -> Result<(), String>
         }
         return Ok(());
     }
-    let output_names = task.instance.library.ports.iter().filter(|p| p.role == multicon_sdk::Role::Output);
+    let output_names = task.instance.library().ports.iter().filter(|p| p.role == multicon_sdk::Role::Output);
     let (port, bad) = outs
         .iter()
         .zip(output_names)
@@ -1003,11 +1003,11 @@ fn tell_mode(
         }
         let src = &sources[k];
         let view = &*pool;
-        let result = task.instance.set_mode(tick, |i| input_data(view, snapshots, src[i]), outs);
+        let result = task.instance.set_mode(tick, &|i| input_data(view, snapshots, src[i]), outs);
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",
-                task.instance.name,
+                task.instance.name(),
                 tick.mode.name()
             );
             faulted[k] = Some(message);

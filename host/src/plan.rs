@@ -2,7 +2,7 @@
 //! instance with its ports resolved to pool variables; the scheduling a real-time run asks for;
 //! parameter changes as the schedule, operators and the autotuner hand them to the engine.
 
-use crate::ffi::plugin::Instance;
+use crate::act::Act;
 use crate::pool::VarId;
 use std::time::Duration;
 
@@ -16,7 +16,7 @@ pub struct Binding {
 
 /// An instance placed in a loop, with its ports resolved to pool variables.
 pub struct Task {
-    pub instance: Instance,
+    pub instance: Box<dyn Act>,
     /// One per input port, in port-table order.
     pub inputs: Vec<Binding>,
     /// One per output port, in port-table order.

@@ -102,7 +102,7 @@ fn parameter_change(key: &str, value: &toml::Value, built: &Built) -> Result<Opt
     let Some((instance, param)) = key.rsplit_once('.') else {
         return Err(format!("'{key}' is not INSTANCE.PARAMETER"));
     };
-    let Some(task) = loops.iter().flat_map(|l| &l.tasks).find(|t| t.instance.name == instance) else {
+    let Some(task) = loops.iter().flat_map(|l| &l.tasks).find(|t| t.instance.name() == instance) else {
         if failed.contains(instance) {
             return Ok(None);
         }
@@ -111,7 +111,7 @@ fn parameter_change(key: &str, value: &toml::Value, built: &Built) -> Result<Opt
         }
         return Err(format!("unknown instance '{instance}'"));
     };
-    let library = &task.instance.library;
+    let library = task.instance.library();
     let port = library.port_index(param).filter(|&p| library.ports[p].role == Role::Parameter).ok_or_else(|| {
         let names: Vec<&str> =
             library.ports.iter().filter(|p| p.role == Role::Parameter).map(|p| p.name.as_str()).collect();

@@ -53,7 +53,7 @@ struct Port<'a> {
 /// before anything is inferred. A port the plugin does not have is an error at its name.
 pub fn from_config(sections: &[InstanceSection], loops: &[LoopPlan], pool: &mut Pool, r: &mut Reporter) {
     for section in sections.iter().filter(|s| !s.units.is_empty()) {
-        let task = loops.iter().flat_map(|l| &l.tasks).find(|t| t.instance.name == *section.name.get_ref());
+        let task = loops.iter().flat_map(|l| &l.tasks).find(|t| t.instance.name() == *section.name.get_ref());
         // An instance in no loop is never stepped: its units name nothing recorded.
         let Some(task) = task else { continue };
         let ports = task_ports(task);
@@ -137,7 +137,7 @@ pub fn resolve(pool: &mut Pool, loops: &[LoopPlan]) {
 fn task_ports(task: &Task) -> Vec<(&str, Port<'_>)> {
     let (mut inputs, mut outputs, mut params) = (task.inputs.iter(), task.outputs.iter(), task.params.iter());
     task.instance
-        .library
+        .library()
         .ports
         .iter()
         .filter_map(|p| {

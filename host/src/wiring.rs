@@ -10,6 +10,7 @@
 //! ([`Numbers`]); a value, port or instance larger than the ABI's bounds
 //! (`multicon_sdk::limits`); a historian file that cannot be written.
 
+use crate::act::Act;
 use crate::config::{Config, HistorianSection, InstanceSection, SummarySection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry};
@@ -61,7 +62,7 @@ pub struct System {
     /// Process I/O devices on serial lines (`[[serial]]`); empty: none.
     pub serial: Vec<crate::io::settings::DeviceSettings>,
     /// Instances in no loop (created and checked, never stepped).
-    pub idle: Vec<Instance>,
+    pub idle: Vec<Box<dyn Act>>,
     /// `[run] priority` and `lock_memory`: scheduling of a real-time run.
     pub scheduling: Scheduling,
     /// `[[schedule]]` entries, in time order.
@@ -165,18 +166,18 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let summaries = plan_summaries(&config.summary, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
     let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
-    let idle_names: HashSet<&str> = idle.iter().map(|i| i.name.as_str()).collect();
+    let idle_names: HashSet<&str> = idle.iter().map(|i| i.name()).collect();
     let failed: HashSet<&str> = config
         .instances
         .iter()
         .map(|i| i.name.get_ref().as_str())
-        .filter(|n| !idle_names.contains(n) && !loops.iter().flat_map(|l| &l.tasks).any(|t| t.instance.name == *n))
+        .filter(|n| !idle_names.contains(n) && !loops.iter().flat_map(|l| &l.tasks).any(|t| t.instance.name() == *n))
         .collect();
     let built =
         crate::schedule::Built { loops: &loops, pool: &pool, idle: &idle_names, failed: &failed, source: &source };
     let schedule = crate::schedule::plan(&config.schedule, &built, &mut r);
     for i in &idle {
-        tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name);
+        tracing::warn!("instance '{}' is in no loop: it is created but never stepped", i.name());
     }
     crate::units::from_config(&config.instances, &loops, &mut pool, &mut r);
     r.finish(())?;
@@ -709,7 +710,7 @@ fn place_in_loops(
     bindings: Vec<Vec<Binding>>,
     pool: &mut Pool,
     r: &mut Reporter,
-) -> (Vec<LoopPlan>, Vec<Instance>) {
+) -> (Vec<LoopPlan>, Vec<Box<dyn Act>>) {
     let (placement, periods) = place_tasks(config, &prepared, r);
     check_read_before_write(config, &prepared, &bindings, &placement, pool, r);
     assemble_loops(config, prepared, bindings, &placement, periods, pool, r)
@@ -829,7 +830,7 @@ fn assemble_loops(
     periods: Vec<Option<Duration>>,
     pool: &mut Pool,
     r: &mut Reporter,
-) -> (Vec<LoopPlan>, Vec<Instance>) {
+) -> (Vec<LoopPlan>, Vec<Box<dyn Act>>) {
     let mut slots: Vec<Vec<(usize, Task)>> = (0..config.loops.len()).map(|_| Vec::new()).collect();
     let mut idle = Vec::new();
     for (pi, (p, inputs)) in prepared.into_iter().zip(bindings).enumerate() {
@@ -850,7 +851,7 @@ fn assemble_loops(
             .filter(|((_, port), _)| port.role == Role::Parameter)
             .map(|((i, _), n)| (i, pool.id(&n.var).unwrap_or(usize::MAX)))
             .collect();
-        let task = Task { instance: p.instance, inputs, outputs, params };
+        let task = Task { instance: Box::new(p.instance), inputs, outputs, params };
         match placement[pi] {
             Some((li, ti)) => slots[li].push((ti, task)),
             None => idle.push(task.instance),

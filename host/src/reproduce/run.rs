@@ -128,7 +128,7 @@ pub fn run_config(run: &str, config: &Path, plugin_path: &[PathBuf], csv: &Path)
 fn column_units(system: &System, variables: &[usize]) -> HashMap<String, String> {
     let mut read_as: HashMap<usize, &str> = HashMap::new();
     for task in system.loops.iter().flat_map(|l| &l.tasks) {
-        let inputs = task.instance.library.ports.iter().filter(|p| p.role == Role::Input);
+        let inputs = task.instance.library().ports.iter().filter(|p| p.role == Role::Input);
         for (binding, port) in task.inputs.iter().zip(inputs) {
             if !port.unit.is_empty() {
                 read_as.entry(binding.var).or_insert(&port.unit);

@@ -310,23 +310,23 @@ fn wire(system: &System, options: &PredictionOptions) -> Result<Vec<Wired>, Stri
     for (li, l) in system.loops.iter().enumerate() {
         for task in &l.tasks {
             let inst = &task.instance;
-            let named = options.predictors.contains(&inst.name);
-            if !(named || options.predictors.is_empty() && inst.library.name == "kfp") {
+            let named = options.predictors.iter().any(|p| p == inst.name());
+            if !(named || options.predictors.is_empty() && inst.library().name == "kfp") {
                 continue;
             }
-            if inst.library.name != "kfp" {
-                return Err(format!("'{}' is a {} instance, not a kfp predictor", inst.name, inst.library.name));
+            if inst.library().name != "kfp" {
+                return Err(format!("'{}' is a {} instance, not a kfp predictor", inst.name(), inst.library().name));
             }
-            let ports = &inst.library.ports;
+            let ports = &inst.library().ports;
             let index = |role: Role, port: &str| {
                 ports.iter().filter(|p| p.role == role).position(|p| p.name == port).ok_or_else(|| {
-                    format!("'{}': the kfp plugin has no {} '{port}' (another version?)", inst.name, role.name())
+                    format!("'{}': the kfp plugin has no {} '{port}' (another version?)", inst.name(), role.name())
                 })
             };
             let param = |port: &str| -> Result<f64, String> {
                 let k = ports.iter().position(|p| p.name == port && p.role == Role::Parameter);
                 let var = task.params.iter().find(|(i, _)| Some(*i) == k).map(|(_, v)| *v);
-                var.map(|v| system.pool.data(v)[0]).ok_or_else(|| format!("'{}': no parameter '{port}'", inst.name))
+                var.map(|v| system.pool.data(v)[0]).ok_or_else(|| format!("'{}': no parameter '{port}'", inst.name()))
             };
             let u = task.inputs[index(Role::Input, "u")?];
             let reference = match &options.reference {
@@ -334,7 +334,7 @@ fn wire(system: &System, options: &PredictionOptions) -> Result<Vec<Wired>, Stri
                 None => task.inputs[index(Role::Input, "y")?].var,
             };
             out.push(Wired {
-                name: inst.name.clone(),
+                name: inst.name().to_string(),
                 probe: Probe {
                     loop_index: li,
                     y_pred: task.outputs[index(Role::Output, "y_pred")?],

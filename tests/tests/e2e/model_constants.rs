@@ -85,13 +85,13 @@ fn plant_models(name: &str, text: &str, plugin: &str) -> Vec<(Model, f64)> {
     let mut outputs = Vec::new();
     for l in &system.loops {
         for t in &l.tasks {
-            let lib = &t.instance.library;
+            let lib = &t.instance.library();
             if lib.name != plugin {
                 continue;
             }
             let mut out_ports = lib.ports.iter().filter(|p| p.role == Role::Output);
             let k = out_ports.position(|p| p.name == "model").expect("a plant has a model output");
-            outputs.push((t.instance.name.clone(), l.name.clone(), t.outputs[k]));
+            outputs.push((t.instance.name().to_string(), l.name.clone(), t.outputs[k]));
         }
     }
     let periods: Vec<(String, f64)> = system.loops.iter().map(|l| (l.name.clone(), l.period.as_secs_f64())).collect();
@@ -163,7 +163,7 @@ fn typed_models(name: &str, text: &str) -> Vec<Typed> {
         let param = |key: &str| section.params.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v);
         let (Some(num), Some(den)) = (param("num"), param("den")) else { continue };
         let instance = section.name.get_ref().clone();
-        let Some(l) = system.loops.iter().find(|l| l.tasks.iter().any(|t| t.instance.name == instance)) else {
+        let Some(l) = system.loops.iter().find(|l| l.tasks.iter().any(|t| t.instance.name() == instance)) else {
             continue;
         };
         // The numbers as the host reads them.
