@@ -180,6 +180,18 @@ struct RunArgs {
     /// atomic set of kc, ki, kd); repeatable. Without it, proposals are only logged.
     #[arg(long, value_name = "TUNE=PID")]
     confirm_tuning: Vec<String>,
+    /// Write a snapshot of the whole run (every instance's state, the pool, the clock) every
+    /// this much run time and when the run ends, e.g. 600s; `--resume` continues from it.
+    #[arg(long, value_parser = parse_duration, value_name = "DURATION")]
+    snapshot_every: Option<Duration>,
+    /// Where snapshots go, periodic and operator's (default: the config's name with
+    /// `.snapshot`, in the working directory).
+    #[arg(long, value_name = "PATH")]
+    snapshot: Option<PathBuf>,
+    /// Continue a run of this config from a snapshot: from the snapshot's time on, a simulated
+    /// run computes what the uninterrupted run did, and its historians continue their files.
+    #[arg(long, value_name = "FILE")]
+    resume: Option<PathBuf>,
     #[command(flatten)]
     path: PluginPathArgs,
 }
@@ -315,10 +327,16 @@ fn run(args: RunArgs) -> ExitCode {
         system.loops.len(),
         system.pool.len()
     );
-    let mut engine = match Engine::new(system, args.csv.as_deref()) {
-        Ok(e) => e,
-        Err(e) => return fail(1, &format!("{e:#}")),
+    let snapshot_path = args.snapshot.clone().unwrap_or_else(|| default_snapshot_path(args.config.as_deref()));
+    let built = match &args.resume {
+        Some(file) => Engine::from_snapshot(system, args.csv.as_deref(), file).map_err(|e| (2, e)),
+        None => Engine::new(system, args.csv.as_deref()).map_err(|e| (1, e)),
     };
+    let mut engine = match built {
+        Ok(e) => e,
+        Err((code, e)) => return fail(code, &format!("{e:#}")),
+    };
+    engine.set_snapshots(crate::engine::SnapshotPolicy { path: snapshot_path, every: args.snapshot_every });
     if rerun.is_enabled() {
         match RerunRecorder::open(&rerun, &name) {
             Ok(recorder) => engine.add_observer(Box::new(recorder)),
@@ -352,6 +370,12 @@ fn run(args: RunArgs) -> ExitCode {
         link.close();
     }
     print_report(&name, &report, clock, started.elapsed());
+    if let Some((path, time)) = &report.snapshot {
+        let config =
+            args.config.as_ref().map_or(String::new(), |c| format!(" {}", shell_word(&c.display().to_string())));
+        let file = shell_word(&path.display().to_string());
+        say!("snapshot: {} (t = {time} s); continue with: multicon run{config} --resume {file}", path.display());
+    }
     if let Some(path) = &rerun.save {
         say!("rerun: {}", path.display());
     }
@@ -360,6 +384,13 @@ fn run(args: RunArgs) -> ExitCode {
     }
     let faulted = report.loops.iter().any(|l| !l.faults.is_empty());
     if faulted || !report.schedule_refused.is_empty() { ExitCode::from(3) } else { ExitCode::SUCCESS }
+}
+
+/// Where a run of `config` writes snapshots unless told: its name with `.snapshot`, here.
+fn default_snapshot_path(config: Option<&Path>) -> PathBuf {
+    let stem =
+        config.and_then(|c| c.file_stem()).map_or("multicon-default".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.snapshot"))
 }
 
 /// The summary's last line: the one command that opens the run in Rerun. A saved recording

@@ -11,7 +11,7 @@
 
 use crate::pool::{Pool, Quality, VarId, Writer, column_names};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 pub struct Historian {
@@ -21,8 +21,12 @@ pub struct Historian {
     /// Per variable: whether a quality column follows its values.
     with_quality: Vec<bool>,
     out: Option<BufWriter<File>>,
+    /// The header line, newline included.
+    header: String,
     line: String,
     pub rows: u64,
+    /// Bytes in the file: the header and every row written (where a resumed run continues).
+    pub bytes: u64,
 }
 
 /// The longest path the system opens (`PATH_MAX` on Linux, less its NUL).
@@ -88,22 +92,76 @@ impl Historian {
             std::fs::create_dir_all(dir)?;
         }
         let mut out = BufWriter::new(File::create(path)?);
-        let mut header = vec!["t".to_string()];
+        let mut h = Historian::unopened(path, loop_index, variables, pool);
+        out.write_all(h.header.as_bytes())?;
+        out.flush()?;
+        h.bytes = h.header.len() as u64;
+        h.out = Some(out);
+        Ok(h)
+    }
+
+    /// The historian with its header made and no file open.
+    fn unopened(path: &Path, loop_index: usize, variables: Vec<VarId>, pool: &Pool) -> Historian {
+        let mut fields = vec!["t".to_string()];
         let with_quality: Vec<bool> =
             variables.iter().map(|&id| matches!(pool.get(id).writer, Writer::Driver { .. })).collect();
         for (&id, &quality) in variables.iter().zip(&with_quality) {
             let var = pool.get(id);
-            header.extend(column_names(&var.name, var.shape));
+            fields.extend(column_names(&var.name, var.shape));
             if quality {
-                header.push(format!("{}.quality", var.name));
+                fields.push(format!("{}.quality", var.name));
             }
         }
-        writeln!(out, "{}", header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(","))?;
-        out.flush()?;
+        let header = fields.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
         // The longest row: every field a comma and the longest `{:?}` of an f64 (24 characters,
         // e.g. -2.2250738585072014e-308); sized here so that no row grows it on the control thread.
-        let line = String::with_capacity(header.len() * 25 + 1);
-        Ok(Historian { path: path.to_path_buf(), loop_index, variables, with_quality, out: Some(out), line, rows: 0 })
+        let line = String::with_capacity(fields.len() * 25 + 1);
+        Historian {
+            path: path.to_path_buf(),
+            loop_index,
+            variables,
+            with_quality,
+            out: None,
+            header,
+            line,
+            rows: 0,
+            bytes: 0,
+        }
+    }
+
+    /// Continue the file a snapshot left (a resumed run): it must start with this historian's
+    /// header and hold at least the `bytes` it had at the snapshot, after `rows` rows; what the
+    /// interrupted run wrote after the snapshot is cut, so the file reads as one run. A file
+    /// that is not there is created with its header (its rows start at the snapshot).
+    pub fn resume(
+        path: &Path,
+        loop_index: usize,
+        variables: Vec<VarId>,
+        pool: &Pool,
+        (rows, bytes): (u64, u64),
+    ) -> Result<Historian, String> {
+        if !path.exists() {
+            tracing::warn!("historian {}: not there; its rows start at the snapshot", path.display());
+            return Historian::create(path, loop_index, variables, pool).map_err(|e| e.to_string());
+        }
+        let mut h = Historian::unopened(path, loop_index, variables, pool);
+        let text = std::fs::read(path).map_err(|e| format!("cannot read it: {e}"))?;
+        if !text.starts_with(h.header.as_bytes()) {
+            return Err("its header is not this config's: another run wrote it".into());
+        }
+        if (text.len() as u64) < bytes || bytes < h.header.len() as u64 || text[bytes as usize - 1] != b'\n' {
+            return Err(format!(
+                "it holds {} bytes, and the snapshot's place in it ({bytes} bytes, after {rows} rows) is not a \
+                 row's end: it was changed since",
+                text.len()
+            ));
+        }
+        let file = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| format!("cannot open it: {e}"))?;
+        file.set_len(bytes).map_err(|e| format!("cannot cut it at the snapshot: {e}"))?;
+        let mut out = BufWriter::new(file);
+        out.seek(std::io::SeekFrom::End(0)).map_err(|e| e.to_string())?;
+        (h.out, h.rows, h.bytes) = (Some(out), rows, bytes);
+        Ok(h)
     }
 
     /// Append the row for time `t`. A write error is logged once and the historian stops; the
@@ -124,7 +182,10 @@ impl Historian {
         self.line.push('\n');
         let result = out.write_all(self.line.as_bytes()).and_then(|_| out.flush());
         match result {
-            Ok(()) => self.rows += 1,
+            Ok(()) => {
+                self.rows += 1;
+                self.bytes += self.line.len() as u64;
+            }
             Err(e) => {
                 tracing::error!(
                     "historian {}: write failed after {} rows, recording stops: {e}",

@@ -34,6 +34,7 @@
 pub mod act;
 pub mod analysis;
 pub mod autotune;
+pub mod bytes;
 pub mod chart;
 pub mod cli;
 pub mod config;

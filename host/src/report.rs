@@ -38,4 +38,6 @@ pub struct RunReport {
     pub fifo_priority: Option<u8>,
     /// The CPU wake-up latency limit held during the run (real time, `[run] cpu_dma_latency_us`).
     pub cpu_latency_us: Option<u32>,
+    /// The last snapshot written (`--snapshot-every`): its file and the run time it resumes at.
+    pub snapshot: Option<(std::path::PathBuf, f64)>,
 }

@@ -25,6 +25,7 @@
 //!
 //! `loop` names the loop whose ticks sample the entry (default: the first loop).
 
+use crate::bytes::{ByteReader, ByteWriter};
 use crate::pool::{Pool, VarId};
 use multicon_sdk::Kind;
 use std::fmt;
@@ -194,6 +195,54 @@ impl Summary {
                 }
             }
         }
+    }
+
+    /// What the entry has seen so far, for a snapshot ([`Summary::load`] continues from it).
+    pub fn save(&self, w: &mut ByteWriter) {
+        w.f64s(&self.past_b);
+        w.usize(self.head);
+        w.usize(self.seen);
+        w.u64(self.samples);
+        for v in [self.sum_abs, self.sum_squares, self.max_abs, self.last_difference] {
+            w.f64(v);
+        }
+        for v in [&self.first, &self.at_from, &self.last, &self.min, &self.max] {
+            w.f64s(v);
+        }
+        w.bool(self.started);
+        w.bool(self.in_window);
+    }
+
+    /// Continue from what [`Summary::save`] wrote for the same entry of the same config.
+    pub fn load(&mut self, r: &mut ByteReader) -> Result<(), String> {
+        let what = format!("summary '{}'", self.plan.label);
+        let sized = |v: Vec<f64>, like: &[f64]| {
+            if v.len() == like.len() {
+                Ok(v)
+            } else {
+                Err(format!("{what}: {} numbers where the entry keeps {}", v.len(), like.len()))
+            }
+        };
+        let past_b = sized(r.f64s(&what)?, &self.past_b)?;
+        let (head, seen) = (r.u64(&what)? as usize, r.u64(&what)? as usize);
+        if head >= past_b.len() {
+            return Err(format!("{what}: position {head} outside its {} values", past_b.len()));
+        }
+        let samples = r.u64(&what)?;
+        let sums = [r.f64(&what)?, r.f64(&what)?, r.f64(&what)?, r.f64(&what)?];
+        let mut values = Vec::new();
+        for like in [&self.first, &self.at_from, &self.last, &self.min, &self.max] {
+            values.push(sized(r.f64s(&what)?, like)?);
+        }
+        let (started, in_window) = (r.bool(&what)?, r.bool(&what)?);
+        (self.past_b, self.head, self.seen, self.samples) = (past_b, head, seen, samples);
+        [self.sum_abs, self.sum_squares, self.max_abs, self.last_difference] = sums;
+        let mut values = values.into_iter();
+        for v in [&mut self.first, &mut self.at_from, &mut self.last, &mut self.min, &mut self.max] {
+            *v = values.next().expect("five vectors");
+        }
+        (self.started, self.in_window) = (started, in_window);
+        Ok(())
     }
 
     pub fn report(&self) -> SummaryReport {

@@ -49,6 +49,23 @@ pub fn handle(engine: &mut Engine, payload: &[u8], keys: &KeySpace, host: &str) 
             engine.request_stop();
             done(Reply::done(format!("host '{host}' stops after the current tick")))
         }
+        Command::Snapshot { path } => {
+            let path = path.map(std::path::PathBuf::from).unwrap_or_else(|| engine.snapshot_path());
+            match engine.snapshot_to(&path) {
+                Ok(t) => done(Reply::done(format!(
+                    "host '{host}': snapshot at t = {} s in {} ({} bytes)",
+                    t.time,
+                    t.path.display(),
+                    t.bytes
+                ))),
+                Err(e) => refused(format!("no snapshot written: {e}")),
+            }
+        }
+        Command::Reload { instance, path } => match engine.reload(&instance, path.as_deref().map(std::path::Path::new))
+        {
+            Ok(message) => done(Reply::done(format!("host '{host}': {message}"))),
+            Err(e) => refused(format!("'{instance}' not reloaded, it runs on as before: {e}")),
+        },
     }
 }
 

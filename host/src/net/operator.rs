@@ -74,6 +74,25 @@ pub enum OperatorCommand {
         #[command(flatten)]
         target: Target,
     },
+    /// Write a snapshot of a host's run now (`multicon run --resume FILE` continues from it).
+    Snapshot {
+        /// Where, on the host's machine (default: the host's snapshot file, `--snapshot`).
+        #[arg(long, value_name = "PATH")]
+        path: Option<String>,
+        #[command(flatten)]
+        target: Target,
+    },
+    /// Replace a running instance with its rebuilt plugin, at a tick boundary, without stopping
+    /// its loop: the new instance takes over the old one's state. If the new plugin does not
+    /// load, create or take the state, the old instance runs on and the host says why.
+    Reload {
+        instance: String,
+        /// The rebuilt library, on the host's machine (default: the file the instance's plugin
+        /// was loaded from).
+        path: Option<String>,
+        #[command(flatten)]
+        target: Target,
+    },
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -160,6 +179,14 @@ fn execute(command: OperatorCommand) -> Result<(), String> {
         OperatorCommand::Pause { target } => Client::connect(&target)?.command_the_host(Command::Pause),
         OperatorCommand::Resume { target } => Client::connect(&target)?.command_the_host(Command::Resume),
         OperatorCommand::Quit { target } => Client::connect(&target)?.command_the_host(Command::Quit),
+        OperatorCommand::Snapshot { path, target } => {
+            Client::connect(&target)?.command_the_host(Command::Snapshot { path })
+        }
+        OperatorCommand::Reload { instance, path, target } => {
+            let client = Client::connect(&target)?;
+            let host = client.owner("instance", &[&instance], |h, name| h.instances.iter().any(|i| i == name))?;
+            client.command(&host, Command::Reload { instance, path })
+        }
     }
 }
 

@@ -35,6 +35,19 @@ pub enum Command {
     Resume,
     /// End the run after the current tick; historians are closed complete.
     Quit,
+    /// Write a snapshot of the run now, at this tick boundary (to the host's snapshot file, or
+    /// to `path` on the host's machine).
+    Snapshot {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        path: Option<String>,
+    },
+    /// Replace a running instance with its plugin rebuilt (the same file, or `path` on the
+    /// host's machine), at a tick boundary, carrying its state over.
+    Reload {
+        instance: String,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        path: Option<String>,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

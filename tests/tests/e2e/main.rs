@@ -23,6 +23,7 @@ mod multistep_scenarios;
 mod rac;
 mod reproduce;
 mod rerun;
+mod resume;
 mod scaffold;
 mod scenarios;
 mod serial_config;

@@ -9,6 +9,11 @@
 //! is NaN or infinite), its outputs keep their last good values, the task is not stepped again,
 //! and its loop goes to manual. Other loops go on.
 
+mod reload;
+mod snapshot;
+
+pub use snapshot::{Snapshot, SnapshotPolicy, Taken};
+
 use crate::ffi::plugin::Tick;
 use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
@@ -120,12 +125,28 @@ pub struct Engine {
     /// Whether and how often ticks time each task: the shortest interval observers asked for
     /// ([`Observer::task_timing`]), in ns of run time.
     task_timing_ns: Option<u128>,
+    /// Where and how often to write snapshots; the next periodic one's run time (ns); the ones
+    /// written.
+    snapshots: Option<SnapshotPolicy>,
+    next_snapshot_ns: u128,
+    snapshots_taken: Vec<Taken>,
+    /// Run time (ns) the run resumed at (0: from the start).
+    resumed_at_ns: u128,
 }
 
 impl Engine {
     /// Prepare a system to run; opens the historians' files (`csv_override` replaces the first
     /// historian's file, or records every variable of the first loop if there is none).
     pub fn new(system: System, csv_override: Option<&std::path::Path>) -> anyhow::Result<Engine> {
+        Engine::build(system, csv_override, None)
+    }
+
+    /// The engine of `system`; with a snapshot to resume, the historians continue its files.
+    fn build(
+        system: System,
+        csv_override: Option<&std::path::Path>,
+        resume: Option<&Snapshot>,
+    ) -> anyhow::Result<Engine> {
         let System {
             pool,
             loops: plans,
@@ -149,9 +170,12 @@ impl Engine {
             }
         }
         let mut historians = Vec::new();
-        for h in historian_plans {
-            let historian = Historian::create(&h.file, h.loop_index, h.variables, &pool)
-                .map_err(|e| anyhow::anyhow!("historian {}: {e}", h.file.display()))?;
+        for (index, h) in historian_plans.into_iter().enumerate() {
+            let historian = match resume {
+                Some(snapshot) => Engine::resume_historian(snapshot, index, h, &pool)?,
+                None => Historian::create(&h.file, h.loop_index, h.variables, &pool)
+                    .map_err(|e| anyhow::anyhow!("historian {}: {e}", h.file.display()))?,
+            };
             historians.push(historian);
         }
         let info = RunInfo {
@@ -177,6 +201,10 @@ impl Engine {
             schedule_refused: Vec::new(),
             scheduling,
             task_timing_ns: None,
+            snapshots: None,
+            next_snapshot_ns: 0,
+            snapshots_taken: Vec::new(),
+            resumed_at_ns: 0,
         })
     }
 
@@ -204,7 +232,12 @@ impl Engine {
         let progress =
             crate::progress::Progress::new(options.progress && options.clock == ClockKind::Simulated, options.until);
         let until_ns = options.until.map(|d| d.as_nanos());
-        let start_ns = clock::now_ns();
+        // Run time 0 on the monotonic clock: a resumed run continues at the snapshot's time.
+        let start_ns = clock::now_ns().saturating_sub(self.resumed_at_ns.min(u64::MAX as u128) as u64);
+        if let Some(every) = self.snapshots.as_ref().and_then(|p| p.every) {
+            let every = every.as_nanos().max(1);
+            self.next_snapshot_ns = (self.resumed_at_ns / every + 1) * every;
+        }
         let mut time = 0.0;
         let mut stopped = false;
         self.info.simulated = options.clock == ClockKind::Simulated;
@@ -248,6 +281,7 @@ impl Engine {
                 }
             }
             time = due_ns as f64 / 1e9;
+            self.snapshot_if_due(due_ns);
             self.apply_schedule(due_ns);
             for d in drivers.iter_mut() {
                 d.before_tick(self, li, time);
@@ -259,6 +293,7 @@ impl Engine {
             progress.update(time);
         }
         progress.finish();
+        self.snapshot_at_end();
         let fifo_priority = scheduled_before.and(self.scheduling.priority);
         if let Some(before) = scheduled_before {
             realtime::restore(before);
@@ -272,6 +307,7 @@ impl Engine {
             schedule_refused: self.schedule_refused.clone(),
             fifo_priority,
             cpu_latency_us: latency_limit.as_ref().and(self.scheduling.cpu_dma_latency_us),
+            snapshot: self.snapshots_taken.last().map(|t| (t.path.clone(), t.time)),
         };
         drop(latency_limit);
         for o in &mut self.observers {
