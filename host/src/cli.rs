@@ -1,5 +1,6 @@
 //! The `multicon` command: `run`, `check`, `plugins`, and the operator commands to running
-//! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`: see `net::operator`),
+//! hosts (`ls`, `get`, `watch`, `set`, `mode`, `pause`, `resume`, `quit`, `snapshot`, `reload`: see
+//! `net::operator`),
 //! `emulate csth`, a process I/O device on a serial line (see `io::command`), `reproduce`, the
 //! thesis's figures and claims as a report (see `reproduce::command`), `study prediction` (see
 //! `study::prediction`), the operator's `console` (see `console`), `autotune` on a running host
@@ -74,7 +75,8 @@ enum Command {
         #[command(flatten)]
         path: PluginPathArgs,
     },
-    /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit.
+    /// Operator commands to running hosts over Zenoh: ls, get, watch, set, mode, pause, resume, quit,
+    /// snapshot, reload.
     #[command(flatten)]
     Operator(crate::net::operator::OperatorCommand),
     /// PID auto-tuning on a running host: start an `autotune` instance's experiment, watch it,

@@ -47,6 +47,7 @@ pub struct Taken {
 }
 
 /// A snapshot read back and checked for damage (not yet against a config).
+#[derive(Debug)]
 pub struct Snapshot {
     config_name: String,
     config_hash: u64,
@@ -59,6 +60,7 @@ pub struct Snapshot {
     summaries: Vec<Vec<u8>>,
 }
 
+#[derive(Debug)]
 struct SavedLoop {
     name: String,
     period_ns: u64,
@@ -70,6 +72,7 @@ struct SavedLoop {
     tasks: Vec<SavedTask>,
 }
 
+#[derive(Debug)]
 struct SavedTask {
     instance: String,
     plugin: String,

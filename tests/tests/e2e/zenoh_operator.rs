@@ -1,5 +1,5 @@
 //! The operator's commands against a running host over Zenoh: ls, get, watch, set (checked and
-//! atomic), mode, pause, resume, quit, and clear errors when a command is refused or no host
+//! atomic), mode, pause, resume, quit, snapshot, reload, and clear errors when a command is refused or no host
 //! answers. The host's main loop ticks every 8 s: replies must not wait for ticks.
 
 use multicon_tests::Csv;
@@ -223,6 +223,34 @@ fn set_is_checked_and_atomic_and_mode_pause_resume_quit_act_on_the_host() {
     assert!(content.ends_with('\n'), "the historian's last row is complete");
     let rows = Csv::parse(&content).rows.len();
     assert!(host.stdout().contains(&format!("historian: op.csv ({rows} rows)")), "{}", host.stdout());
+}
+
+#[test]
+fn snapshot_and_reload_act_on_the_running_host_between_ticks() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut host, at) = start(dir.path());
+    let snapshot = dir.path().join("op.snapshot");
+    let out = ok(&["snapshot", "--path", snapshot.to_str().unwrap()], &at);
+    assert!(out.contains("host 'ophost': snapshot at t = ") && out.contains("op.snapshot"), "{out}");
+    let taken = multicon::engine::Snapshot::read(&snapshot).unwrap_or_else(|e| panic!("{e}"));
+    assert!(taken.time() > 0.0, "taken at a tick boundary of the running host");
+    let err = refused(&["snapshot", "--path", "/proc/no/such/dir/op.snapshot"], &at);
+    assert!(err.contains("no snapshot written"), "{err}");
+
+    let out = ok(&["reload", "pi"], &at);
+    assert!(out.contains("instance 'pi' (loop 'main') reloaded at t = ") && out.contains("s: plugin pid"), "{out}");
+    let broken = dir.path().join("broken.so");
+    std::fs::write(&broken, "a text file").unwrap();
+    let err = refused(&["reload", "pi", broken.to_str().unwrap()], &at);
+    assert!(err.contains("'pi' not reloaded, it runs on as before: the new plugin does not load"), "{err}");
+    let err = refused(&["reload", "nobody"], &at);
+    assert!(err.contains("nobody"), "{err}");
+    // The host runs on: its fast loop still ticks.
+    let before = value(&at, "clock");
+    wait_until(Duration::from_secs(5), "ticks after the reloads", || value(&at, "clock") != before);
+    assert!(host.is_running());
+    ok(&["quit"], &at);
+    assert!(host.wait(Duration::from_secs(10)).success(), "{}", host.stderr());
 }
 
 #[test]
