@@ -117,7 +117,7 @@ impl Pool {
 
     /// Overwrite a variable's value (same length: shapes are fixed).
     pub fn set(&mut self, id: VarId, data: &[f64]) {
-        self.vars[id].data.copy_from_slice(data);
+        copy_values(&mut self.vars[id].data, data);
     }
 
     pub fn quality(&self, id: VarId) -> Quality {
@@ -187,6 +187,16 @@ impl Pool {
 
     pub fn is_empty(&self) -> bool {
         self.vars.is_empty()
+    }
+}
+
+/// Copy a variable's values (same length): most are scalars, and a store is cheaper than the
+/// call to memmove `copy_from_slice` makes, many times a tick.
+#[inline]
+pub fn copy_values(to: &mut [f64], from: &[f64]) {
+    match (to, from) {
+        ([to], [from]) => *to = *from,
+        (to, from) => to.copy_from_slice(from),
     }
 }
 

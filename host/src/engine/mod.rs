@@ -95,6 +95,10 @@ struct LoopRuntime {
     /// Values of delayed inputs' variables at the start of the tick.
     snapshots: Vec<(VarId, Vec<f64>)>,
     /// Per task, per output: buffers the plugin writes before they are committed to the pool.
+    /// Between steps they hold the outputs' values in the pool (the plugin finds its outputs
+    /// pre-filled, as the ABI promises, without a copy per step): a commit copies them there;
+    /// whatever else changes the pool's outputs or the buffers (a failed step, `set_mode`, a
+    /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_scratch`]).
     scratch: Vec<Vec<Vec<f64>>>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
@@ -794,7 +798,7 @@ impl LoopRuntime {
     /// are timed (observers asked for task times, at most once per `task_timing_ns`).
     fn begin_tick(&mut self, pool: &Pool, task_timing_ns: Option<u128>) -> TickAt {
         for (var, buf) in self.snapshots.iter_mut() {
-            buf.copy_from_slice(pool.data(*var));
+            crate::pool::copy_values(buf, pool.data(*var));
         }
         let tick = self.next_tick;
         let due_ns = tick as u128 * self.period_ns as u128;
@@ -882,9 +886,6 @@ impl LoopRuntime {
         let LoopRuntime { plan, sources, snapshots, scratch, faulted, task_exec_ns, mode, report, .. } = &mut *self;
         let task = &mut plan.tasks[k];
         let outs = &mut scratch[k];
-        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-            buf.copy_from_slice(pool.data(var));
-        }
         let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
         let src = &sources[k];
         let snaps = &*snapshots;
@@ -909,6 +910,15 @@ impl LoopRuntime {
             report.faults.push(format!("{}: {message}", task.instance.name()));
             faulted[k] = Some(message);
             self.go_to_manual(pool, at);
+        }
+    }
+
+    /// Make every task's output buffers the pool's values again (see `scratch`).
+    fn sync_scratch(&mut self, pool: &Pool) {
+        for (outs, task) in self.scratch.iter_mut().zip(&self.plan.tasks) {
+            for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+                buf.copy_from_slice(pool.data(var));
+            }
         }
     }
 
@@ -1040,6 +1050,10 @@ fn tell_mode(
         let src = &sources[k];
         let view = &*pool;
         let result = task.instance.set_mode(tick, &|i| input_data(view, snapshots, src[i]), outs);
+        // What set_mode may have written is not an output: the buffers hold the pool's again.
+        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+            buf.copy_from_slice(pool.data(var));
+        }
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",

@@ -57,8 +57,12 @@ impl Engine {
             buf.copy_from_slice(self.pool.data(var));
         }
         let (src, snaps, pool) = (&l.sources[k], &l.snapshots, &self.pool);
-        new.set_mode(tick, &|i| input_data(pool, snaps, src[i]), outs)
-            .map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
+        let told = new.set_mode(tick, &|i| input_data(pool, snaps, src[i]), outs);
+        // The output buffers hold the pool's values between steps, whatever set_mode wrote.
+        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
+            buf.copy_from_slice(pool.data(var));
+        }
+        told.map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
         let message = format!(
             "instance '{name}' (loop '{}') reloaded at t = {time} s: plugin {} {} → {} {} from {}",
             l.plan.name,

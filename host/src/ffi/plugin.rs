@@ -487,6 +487,10 @@ impl Instance {
                  MC_MAX_INSTANCE_BYTES)"
             )));
         }
+        let empty = std::ptr::null();
+        instance.raw_inputs = inputs.iter().map(|s| McValue { shape: s.to_raw(), data: empty, len: 0 }).collect();
+        instance.raw_outputs =
+            outputs.iter().map(|s| McValueMut { shape: s.to_raw(), data: std::ptr::null_mut(), len: 0 }).collect();
         instance.input_shapes = inputs;
         instance.output_shapes = outputs;
         Ok(instance)
@@ -617,14 +621,13 @@ impl Instance {
         input: impl Fn(usize) -> &'a [f64],
         outputs: &mut [Vec<f64>],
     ) -> McStepContext {
-        self.raw_inputs.clear();
-        for (i, shape) in self.input_shapes.iter().enumerate() {
+        // The shapes were set at creation; only where the data is changes from call to call.
+        for (i, raw) in self.raw_inputs.iter_mut().enumerate() {
             let data = input(i);
-            self.raw_inputs.push(McValue { shape: shape.to_raw(), data: data.as_ptr(), len: data.len() });
+            (raw.data, raw.len) = (data.as_ptr(), data.len());
         }
-        self.raw_outputs.clear();
-        for (shape, data) in self.output_shapes.iter().zip(outputs.iter_mut()) {
-            self.raw_outputs.push(McValueMut { shape: shape.to_raw(), data: data.as_mut_ptr(), len: data.len() });
+        for (raw, data) in self.raw_outputs.iter_mut().zip(outputs.iter_mut()) {
+            (raw.data, raw.len) = (data.as_mut_ptr(), data.len());
         }
         McStepContext {
             size: std::mem::size_of::<McStepContext>() as u32,
@@ -635,7 +638,7 @@ impl Instance {
             inputs: self.raw_inputs.as_ptr(),
             n_inputs: self.raw_inputs.len(),
             outputs: self.raw_outputs.as_ptr(),
-            n_outputs: self.raw_outputs.len(),
+            n_outputs: self.raw_outputs.len().min(outputs.len()),
             host: &*self.host,
         }
     }
