@@ -47,7 +47,11 @@ impl Sample {
         self.task_exec_ns.extend_from_slice(event.task_exec_ns);
         self.values.clear();
         for &var in copied {
-            self.values.extend_from_slice(pool.data(var));
+            // Most are scalars: a push, not a call to memmove.
+            match pool.data(var) {
+                [x] => self.values.push(*x),
+                data => self.values.extend_from_slice(data),
+            }
         }
     }
 }
