@@ -97,6 +97,10 @@ enum Command {
     /// Run a config several times on simulated time with parameters varied, and tabulate.
     #[command(subcommand)]
     Study(StudyCommand),
+    /// The child process of an isolated instance, driven over its standard input and output
+    /// by the host that started it (`crate::isolate`); not for people.
+    #[command(hide = true)]
+    Worker,
 }
 
 #[derive(Subcommand, Debug)]
@@ -246,6 +250,7 @@ pub fn main() -> ExitCode {
         Command::Reproduce(args) => crate::reproduce::command::run(args),
         Command::Study(StudyCommand::Prediction(args)) => study_prediction(args),
         Command::New(command) => crate::scaffold::command::run(command),
+        Command::Worker => crate::isolate::worker::run(),
     }
 }
 

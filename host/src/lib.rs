@@ -4,7 +4,9 @@
 //! Layers, bottom up: config → plan → engine → drivers and observers → CLI. A module imports
 //! only from its own layer and the ones below; a type two layers use lives in the lower one.
 //! - Foundations: [`ffi`], the only unsafe code: plugin libraries ([`ffi::plugin`]) and the OS
-//!   clock; [`act`]: what the engine steps, an instance wherever it runs; [`pool`]: named variables of any shape, and what records them ([`historian`],
+//!   clock; [`act`]: what the engine steps, an instance wherever it runs; [`isolate`]: an
+//!   instance in a child process (`multicon worker`), restarted when it dies; [`pool`]: named
+//!   variables of any shape, and what records them ([`historian`],
 //!   [`summary`]); [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
 //!   thread to a worker thread), [`output`] (what the CLI prints, ending quietly on a closed
 //!   pipe), [`chart`] (line charts as PNG).
@@ -46,6 +48,7 @@ pub mod ffi;
 pub mod handoff;
 pub mod historian;
 pub mod io;
+pub mod isolate;
 pub mod locus;
 pub mod net;
 pub mod observe;

@@ -160,3 +160,39 @@ fn an_autotune_relay_experiment_steps_without_allocating() {
     let state = engine.pool.data(engine.pool.id("tune.state").unwrap())[0];
     assert_eq!(state, 2.0, "the relay was running in the counted ticks");
 }
+
+#[test]
+fn an_isolated_instance_steps_without_allocating_in_the_parent() {
+    use multicon::act::Act;
+    use multicon::ffi::plugin::{PluginRegistry, Tick, default_search_path};
+    use multicon::isolate::{IsolatedInstance, Isolation};
+    use multicon_sdk::{Mode, Shape};
+    let lib = PluginRegistry::new(default_search_path()).get("tf", Path::new(".")).unwrap();
+    let params = [
+        (Shape::vector(3), vec![0.0, 0.2, 0.1]),
+        (Shape::vector(3), vec![1.0, -1.2, 0.35]),
+        (Shape::scalar(), vec![1.0]),
+        (Shape::scalar(), vec![0.1]),
+        (Shape::scalar(), vec![7.0]),
+    ];
+    // Checkpoints every third step: both kinds of answer are counted.
+    let mut isolation = Isolation::new(std::time::Duration::from_secs(5), 3);
+    isolation.worker_exe = Some(env!("CARGO_BIN_EXE_multicon").into());
+    let mut tf = IsolatedInstance::create(lib, "tf", &params, 1.0, &isolation).unwrap();
+    let mut outputs: Vec<Vec<f64>> = tf.output_shapes().iter().map(|s| vec![0.0; s.len()]).collect();
+    let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
+    let mut step = |outputs: &mut [Vec<f64>]| {
+        let u = [tick.tick as f64];
+        tf.step(tick, &|_| &u[..], outputs).unwrap();
+        tick.tick += 1;
+    };
+    for _ in 0..WARM_UP {
+        step(&mut outputs);
+    }
+    let info = allocation_counter::measure(|| {
+        for _ in 0..COUNTED {
+            step(&mut outputs);
+        }
+    });
+    assert_eq!((info.count_total, info.bytes_total), (0, 0), "{COUNTED} isolated steps allocated in the parent");
+}

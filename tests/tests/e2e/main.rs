@@ -17,6 +17,7 @@ mod engine_control;
 mod estimation;
 mod faults;
 mod fuzz;
+mod isolate;
 mod mkfp;
 mod model_constants;
 mod multistep_scenarios;

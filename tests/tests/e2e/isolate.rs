@@ -1,0 +1,360 @@
+//! Isolated instances: real worker processes (the `multicon` binary in its worker mode) running
+//! the `tf` plugin and a C plugin compiled here that crashes, aborts, exits, spins or fails on
+//! command (tests/plugins/crash.c). What a crash costs is an error naming it, a restart from
+//! the checkpoint, and no process left behind.
+
+use multicon::act::Act;
+use multicon::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
+use multicon::isolate::{Backoff, IsolatedInstance, Isolation};
+use multicon_sdk::{Mode, Shape};
+use multicon_tests::{build_c_plugin, multicon_bin, workspace_root};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Long enough that a loaded machine never misses it by accident; the spin test's is shorter.
+const DEADLINE: Duration = Duration::from_secs(5);
+const MS: Duration = Duration::from_millis(1);
+
+/// The crash plugin's ports, as crash.c numbers them.
+const PORT_GAIN: usize = 3;
+const PORT_FAIL: usize = 4;
+const FAIL_SEGFAULT: f64 = 1.0;
+const FAIL_ABORT: f64 = 2.0;
+const FAIL_SPIN: f64 = 3.0;
+const FAIL_EXIT: f64 = 4.0;
+const FAIL_PRINT: f64 = 5.0;
+const FAIL_ERROR: f64 = 6.0;
+
+fn crash_library(dir: &Path) -> Arc<PluginLibrary> {
+    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
+    let path = build_c_plugin(&code, "crash", dir, &[]);
+    Arc::new(PluginLibrary::load(&path).unwrap_or_else(|e| panic!("{e}")))
+}
+
+fn crash_params(gain: f64, fail: f64) -> Vec<(Shape, Vec<f64>)> {
+    vec![(Shape::scalar(), vec![gain]), (Shape::scalar(), vec![fail])]
+}
+
+/// Checkpoints every `checkpoint` steps, restarts 1 ms after a death (the tests count restarts,
+/// not wait for them), workers from the `multicon` binary cargo built.
+fn isolation(deadline: Duration, checkpoint: u64) -> Isolation {
+    let mut isolation = Isolation::new(deadline, checkpoint);
+    isolation.backoff = Backoff { first: MS, max: MS, healthy_steps: 1000 };
+    isolation.worker_exe = Some(multicon_bin());
+    isolation
+}
+
+fn crash_instance(dir: &Path, checkpoint: u64) -> IsolatedInstance {
+    let isolation = isolation(DEADLINE, checkpoint);
+    IsolatedInstance::create(crash_library(dir), "c1", &crash_params(2.0, 0.0), 0.01, &isolation)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn tick(k: u64) -> Tick {
+    Tick { time: k as f64 * 0.01, period: 0.01, tick: k, mode: Mode::Auto }
+}
+
+/// One step of the crash plugin with input `u`: (y, count).
+fn step(act: &mut dyn Act, k: u64, u: f64) -> Result<(f64, f64), String> {
+    let mut outputs = vec![vec![0.0], vec![0.0]];
+    let input = [u];
+    act.step(tick(k), &|_| &input[..], &mut outputs)?;
+    Ok((outputs[0][0], outputs[1][0]))
+}
+
+/// The step count a crash state holds.
+fn count_in(state: &[u8]) -> u64 {
+    u64::from_ne_bytes(state.try_into().expect("8 bytes of state"))
+}
+
+/// Process `pid` is not a child of this one, not even a zombie: it was reaped.
+fn assert_reaped(pid: u32) {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return; // gone
+    };
+    // pid (comm) state ppid ...: the fields after the last ')'.
+    let fields: Vec<&str> = stat[stat.rfind(')').unwrap() + 1..].split_whitespace().collect();
+    assert_ne!(fields[1].parse::<u32>().unwrap(), std::process::id(), "worker {pid} is still ours: {stat}");
+}
+
+/// The error of a call made while the process is down or starting again (not a new failure).
+fn waiting(e: &str) -> bool {
+    e.starts_with("the isolated process is down (it ") || e.starts_with("the isolated process is restarting (")
+}
+
+/// Step until a step fails other than by waiting for a restart; the error.
+fn step_until_it_fails(act: &mut dyn Act, k: u64) -> String {
+    let start = Instant::now();
+    loop {
+        match step(act, k, 1.0) {
+            Ok(out) => panic!("step {k} succeeded: {out:?}"),
+            Err(e) if waiting(&e) => {}
+            Err(e) => return e,
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "no failure within a minute");
+        std::thread::sleep(MS);
+    }
+}
+
+/// Call `f` until it stops saying the process is restarting; its result.
+fn after_restart<T>(mut f: impl FnMut() -> Result<T, String>) -> Result<T, String> {
+    let start = Instant::now();
+    loop {
+        match f() {
+            Err(e) if waiting(&e) => {
+                assert!(start.elapsed() < Duration::from_secs(60), "not restarted within a minute: {e}");
+                std::thread::sleep(MS);
+            }
+            other => return other,
+        }
+    }
+}
+
+#[test]
+fn an_isolated_tf_gives_the_in_process_outputs_bit_for_bit() {
+    let lib = PluginRegistry::new(default_search_path()).get("tf", Path::new(".")).unwrap_or_else(|e| panic!("{e}"));
+    // Second order, two samples of delay, seeded output noise: every part of its state matters.
+    let params = vec![
+        (Shape::vector(3), vec![0.0, 0.2, 0.1]),
+        (Shape::vector(3), vec![1.0, -1.2, 0.35]),
+        (Shape::scalar(), vec![2.0]),
+        (Shape::scalar(), vec![0.1]),
+        (Shape::scalar(), vec![42.0]),
+    ];
+    let mut local = Instance::create(lib.clone(), "tf", &params, 0.5).unwrap();
+    let mut isolated = IsolatedInstance::create(lib, "tf", &params, 0.5, &isolation(DEADLINE, 7)).unwrap();
+    assert_eq!(Act::output_shapes(&isolated), Act::output_shapes(&local), "the model's open shape, as created");
+    let mut outs = [
+        Act::output_shapes(&local).iter().map(|s| vec![0.0; s.len()]).collect::<Vec<_>>(),
+        Act::output_shapes(&local).iter().map(|s| vec![0.0; s.len()]).collect::<Vec<_>>(),
+    ];
+    let num = [0.0, 0.3, -0.05];
+    for k in 0..3000u64 {
+        let u = [(k as f64 * 0.37).sin() * 10.0 + if k % 97 == 0 { 1e-300 } else { 0.0 }];
+        let mode = if (1000..1200).contains(&k) { Mode::Manual } else { Mode::Auto };
+        let t = Tick { time: k as f64 * 0.5, period: 0.5, tick: k, mode };
+        let acts: [&mut dyn Act; 2] = [&mut local, &mut isolated];
+        for (act, out) in acts.into_iter().zip(outs.iter_mut()) {
+            if k == 1000 || k == 1200 {
+                act.set_mode(t, &|_| &u[..], out).unwrap();
+            }
+            if k == 2000 {
+                act.set_param(3, Shape::vector(3), &num).unwrap();
+            }
+            act.step(t, &|_| &u[..], out).unwrap();
+        }
+        let bits = |o: &[Vec<f64>]| o.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&outs[1]), bits(&outs[0]), "step {k}");
+    }
+    assert_eq!(isolated.save_state().unwrap(), local.save_state().unwrap());
+    assert!(outs[0][0][0] != 0.0, "the filter ran");
+    assert_eq!(isolated.restarts(), 0);
+}
+
+#[test]
+fn a_segfault_an_abort_and_an_exit_are_errors_that_name_them() {
+    let dir = tempfile::tempdir().unwrap();
+    for (fail, ending) in
+        [(FAIL_SEGFAULT, "died of SIGSEGV"), (FAIL_ABORT, "died of SIGABRT"), (FAIL_EXIT, "exited with status 7")]
+    {
+        let mut c = crash_instance(dir.path(), 1);
+        assert_eq!(step(&mut c, 0, 1.5).unwrap(), (3.0, 1.0));
+        let pid = c.pid().unwrap();
+        c.set_param(PORT_FAIL, Shape::scalar(), &[fail]).unwrap();
+        let err = step(&mut c, 1, 1.0).unwrap_err();
+        assert!(err.starts_with(&format!("the isolated process {ending}; restarting in")), "fail = {fail}: {err}");
+        assert_eq!(c.pid(), None, "no process until the restart");
+        assert_reaped(pid);
+    }
+}
+
+#[test]
+fn a_step_that_spins_is_killed_at_the_deadline_and_reaped() {
+    let dir = tempfile::tempdir().unwrap();
+    let deadline = Duration::from_millis(200);
+    let mut c = IsolatedInstance::create(
+        crash_library(dir.path()),
+        "spinner",
+        &crash_params(1.0, 0.0),
+        0.2,
+        &isolation(deadline, 1),
+    )
+    .unwrap();
+    step(&mut c, 0, 1.0).unwrap();
+    let pid = c.pid().unwrap();
+    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_SPIN]).unwrap();
+    let start = Instant::now();
+    let err = step(&mut c, 1, 1.0).unwrap_err();
+    let took = start.elapsed();
+    assert!(err.starts_with("the isolated process did not answer within 200 ms; killed"), "{err}");
+    assert!(took >= deadline, "it waited the deadline: {took:?}");
+    assert!(took < Duration::from_secs(5), "it did not wait much longer than the deadline: {took:?}");
+    assert_reaped(pid);
+    // The new process replays the change to 3 and would spin again: the call that starts it
+    // changes it back.
+    after_restart(|| c.set_param(PORT_FAIL, Shape::scalar(), &[0.0])).unwrap();
+    assert_eq!(step(&mut c, 1, 1.0).unwrap(), (1.0, 2.0), "on from the checkpoint of step 0");
+    assert_eq!(c.restarts(), 1);
+}
+
+#[test]
+fn after_a_death_it_restarts_from_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 10);
+    for k in 0..25 {
+        assert_eq!(step(&mut c, k, 1.0).unwrap().1, (k + 1) as f64);
+    }
+    // Killed from outside between steps: the checkpoint is the one of step 20.
+    let pid = c.pid().unwrap();
+    let killed = Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap();
+    assert!(killed.success());
+    let err = step_until_it_fails(&mut c, 25);
+    assert!(err.starts_with("the isolated process died of SIGKILL; restarting in"), "{err}");
+    assert_reaped(pid);
+    let (y, count) = after_restart(|| step(&mut c, 25, 4.0)).unwrap();
+    assert_eq!((y, count), (8.0, 21.0), "gain 2 and the count of the checkpoint, stepped once");
+    assert_eq!(c.restarts(), 1);
+    assert_ne!(c.pid(), Some(pid));
+    assert_eq!(step(&mut c, 26, 1.0).unwrap().1, 22.0);
+}
+
+#[test]
+fn a_hundred_crashes_in_a_row_are_a_hundred_restarts() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 1);
+    for k in 0..5 {
+        step(&mut c, k, 1.0).unwrap();
+    }
+    // The change is checkpointed with the state: every new process replays it, and crashes.
+    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_SEGFAULT]).unwrap();
+    let mut pids = vec![c.pid().unwrap()];
+    for crash in 0..100 {
+        let err = step_until_it_fails(&mut c, 5);
+        assert!(err.contains("died of SIGSEGV"), "crash {crash}: {err}");
+        assert_eq!(c.restarts(), crash, "crash {crash}");
+        let pid = after_restart(|| c.set_param(PORT_GAIN, Shape::scalar(), &[2.0]).map(|()| c.pid().unwrap()));
+        pids.push(pid.unwrap());
+    }
+    assert_eq!(c.restarts(), 100);
+    c.set_param(PORT_FAIL, Shape::scalar(), &[0.0]).unwrap();
+    assert_eq!(step(&mut c, 5, 1.5).unwrap(), (3.0, 6.0), "the count of step 5 goes on");
+    assert_eq!(c.restarts(), 100);
+    for pid in &pids[..100] {
+        assert_reaped(*pid);
+    }
+    let distinct: std::collections::HashSet<_> = pids.iter().collect();
+    assert_eq!(distinct.len(), 101, "a process per start");
+}
+
+#[test]
+fn the_state_round_trips_through_the_worker() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 0);
+    for k in 0..7 {
+        step(&mut c, k, 1.0).unwrap();
+    }
+    let state = c.save_state().unwrap();
+    assert_eq!(count_in(&state), 7);
+    for k in 7..10 {
+        step(&mut c, k, 1.0).unwrap();
+    }
+    c.load_state(&state).unwrap();
+    assert_eq!(step(&mut c, 10, 1.0).unwrap().1, 8.0);
+    let err = c.load_state(&[1, 2, 3]).unwrap_err();
+    assert_eq!(err, "the state of crash is its 8-byte step count");
+    // The loaded state is the checkpoint: a restart goes on from it.
+    c.load_state(&20u64.to_ne_bytes()).unwrap();
+    let pid = c.pid().unwrap();
+    Command::new("kill").args(["-TERM", &pid.to_string()]).status().unwrap();
+    assert!(step_until_it_fails(&mut c, 11).contains("died of SIGTERM"));
+    assert_eq!(after_restart(|| step(&mut c, 11, 1.0)).unwrap().1, 21.0);
+}
+
+#[test]
+fn a_plugin_error_or_print_is_no_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 1);
+    let pid = c.pid();
+    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_ERROR]).unwrap();
+    assert_eq!(step(&mut c, 0, 1.0).unwrap_err(), "asked to fail (fail = 6)");
+    // What it prints goes to standard error, not into the protocol.
+    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_PRINT]).unwrap();
+    assert_eq!(step(&mut c, 1, 1.0).unwrap(), (2.0, 1.0));
+    let refused = c.set_param(PORT_FAIL, Shape::scalar(), &[9.0]).unwrap_err();
+    assert_eq!(refused, "fail must be a whole number from 0 to 6");
+    let mut outputs = vec![vec![0.0], vec![0.0]];
+    c.set_mode(Tick { mode: Mode::Manual, ..tick(2) }, &|_| &[5.0][..], &mut outputs).unwrap();
+    assert_eq!(outputs, [[10.0], [1.0]], "set_mode writes the outputs through the worker");
+    assert_eq!((c.pid(), c.restarts()), (pid, 0), "the same process throughout");
+}
+
+#[test]
+fn a_refused_instance_is_refused_as_in_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = crash_library(dir.path());
+    let params = crash_params(1.0, 9.0);
+    let local = Instance::create(lib.clone(), "c", &params, 0.01).err().unwrap();
+    let isolated = IsolatedInstance::create(lib, "c", &params, 0.01, &isolation(DEADLINE, 1)).err().unwrap();
+    assert_eq!(isolated, local);
+    assert!(matches!(isolated, CreateError::Refused(_)));
+}
+
+#[test]
+fn dropping_the_instance_ends_its_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 1);
+    step(&mut c, 0, 1.0).unwrap();
+    let pid = c.pid().unwrap();
+    drop(c);
+    assert_reaped(pid);
+}
+
+/// A worker whose parent is gone (its end of the requests pipe closed) ends even while its
+/// plugin spins and nobody kills it.
+#[test]
+fn a_worker_stuck_in_its_plugin_ends_when_its_parent_goes() {
+    use multicon::isolate::protocol::{self as p};
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let lib = crash_library(dir.path());
+    let mut worker =
+        Command::new(multicon_bin()).arg("worker").stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
+    let mut requests = worker.stdin.take().unwrap();
+    let mut frame = Vec::new();
+    p::encode_init(&mut frame, (&lib.path, "orphan", 0.01), &crash_params(1.0, FAIL_SPIN), None, &[]);
+    requests.write_all(&frame).unwrap();
+    // Its answer to INIT says it is ready (one request at a time); the step never answers.
+    let mut answers = worker.stdout.take().unwrap();
+    let mut header = [0u8; 5];
+    std::io::Read::read_exact(&mut answers, &mut header).unwrap();
+    assert_eq!(header[4], p::OK, "INIT answered");
+    let mut rest = vec![0; u32::from_le_bytes(header[..4].try_into().unwrap()) as usize - 1];
+    std::io::Read::read_exact(&mut answers, &mut rest).unwrap();
+    p::begin(&mut frame, p::STEP);
+    p::put_tick(&mut frame, tick(0));
+    p::put_u8(&mut frame, 0);
+    p::put_u32(&mut frame, 1);
+    p::put_values(&mut frame, &[1.0]);
+    p::put_u32(&mut frame, 2);
+    p::put_values(&mut frame, &[0.0]);
+    p::put_values(&mut frame, &[0.0]);
+    p::finish(&mut frame);
+    requests.write_all(&frame).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(worker.try_wait().unwrap().is_none(), "spinning in its step");
+    drop(requests);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = worker.try_wait().unwrap() {
+            break status;
+        }
+        if start.elapsed() > Duration::from_secs(30) {
+            worker.kill().unwrap();
+            panic!("the orphaned worker still runs after 30 s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(status.success(), "{status:?}");
+}
