@@ -6,7 +6,8 @@
  * The parameter `fail`, settable on line, decides what the next step does:
  *   0 steps normally; 1 dereferences a null pointer (SIGSEGV); 2 calls abort() (SIGABRT);
  *   3 spins forever; 4 exits the process with status 7; 5 prints to standard output and steps
- *   normally; 6 refuses the step with an error (the process lives on).
+ *   normally; 6 refuses the step with an error (the process lives on); 7 steps normally but
+ *   refuses to save its state.
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -16,7 +17,7 @@
 #include "multicon.h"
 
 enum { PORT_U, PORT_Y, PORT_COUNT, PORT_GAIN, PORT_FAIL, N_PORTS };
-enum { FAIL_NONE, FAIL_SEGFAULT, FAIL_ABORT, FAIL_SPIN, FAIL_EXIT, FAIL_PRINT, FAIL_ERROR, N_FAILS };
+enum { FAIL_NONE, FAIL_SEGFAULT, FAIL_ABORT, FAIL_SPIN, FAIL_EXIT, FAIL_PRINT, FAIL_ERROR, FAIL_NO_SAVE, N_FAILS };
 
 typedef struct {
     double gain;
@@ -44,7 +45,7 @@ static void set_error(McErrorBuf err, const char *message) {
 /* `fail` must be one of the commands. */
 static int read_fail(double value, int *fail, McErrorBuf err) {
     if (!(value >= 0 && value < N_FAILS) || value != (int)value) {
-        set_error(err, "fail must be a whole number from 0 to 6");
+        set_error(err, "fail must be a whole number from 0 to 7");
         return MC_ERR;
     }
     *fail = (int)value;
@@ -137,8 +138,11 @@ static int32_t crash_set_param(void *instance, uint32_t port, const McValue *val
 }
 
 static int32_t crash_save_state(void *instance, uint8_t *buf, size_t cap, size_t *out_len, McErrorBuf err) {
-    (void)err;
     const Crash *self = instance;
+    if (self->fail == FAIL_NO_SAVE) {
+        set_error(err, "asked not to save (fail = 7)");
+        return MC_ERR;
+    }
     *out_len = sizeof self->count;
     if (cap < sizeof self->count) {
         return MC_ERR_BUFFER_TOO_SMALL;

@@ -153,10 +153,10 @@ impl IsolatedInstance {
             Ok(Ok(shapes)) => shapes,
             Ok(Err((kind, message))) => {
                 worker.kill();
-                return Err(if kind == ErrorKind::TooLarge {
-                    CreateError::TooLarge(message)
-                } else {
-                    CreateError::Refused(message)
+                return Err(match kind {
+                    ErrorKind::Refused => CreateError::Refused(message),
+                    ErrorKind::TooLarge => CreateError::TooLarge(message),
+                    ErrorKind::Worker => refused(format!("refused: {message}")),
                 });
             }
             Err(m) => {

@@ -26,6 +26,7 @@ const FAIL_SPIN: f64 = 3.0;
 const FAIL_EXIT: f64 = 4.0;
 const FAIL_PRINT: f64 = 5.0;
 const FAIL_ERROR: f64 = 6.0;
+const FAIL_NO_SAVE: f64 = 7.0;
 
 fn crash_library(dir: &Path) -> Arc<PluginLibrary> {
     let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
@@ -272,6 +273,34 @@ fn the_state_round_trips_through_the_worker() {
     assert_eq!(after_restart(|| step(&mut c, 11, 1.0)).unwrap().1, 21.0);
 }
 
+/// Kill the worker from outside and step until the new one answers: its outputs.
+fn kill_and_restart(c: &mut IsolatedInstance, k: u64, u: f64) -> (f64, f64) {
+    let pid = c.pid().unwrap();
+    Command::new("kill").args(["-TERM", &pid.to_string()]).status().unwrap();
+    assert!(step_until_it_fails(c, k).contains("died of SIGTERM"));
+    after_restart(|| step(c, k, u)).unwrap()
+}
+
+#[test]
+fn changes_not_checkpointed_are_replayed_and_checkpointed_ones_are_created_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = crash_instance(dir.path(), 0);
+    for k in 0..3 {
+        step(&mut c, k, 1.0).unwrap();
+    }
+    // Saving fails from now on: both changes wait, in order, to be replayed on a new instance.
+    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_NO_SAVE]).unwrap();
+    c.set_param(PORT_GAIN, Shape::scalar(), &[5.0]).unwrap();
+    assert_eq!(step(&mut c, 3, 1.0).unwrap(), (5.0, 4.0));
+    assert_eq!(kill_and_restart(&mut c, 4, 1.0), (5.0, 1.0), "gain 5 replayed on a fresh instance");
+    assert!(c.save_state().unwrap_err().contains("asked not to save"), "fail = 7 replayed too");
+    // Saved with the change: the checkpoint has gain 5, fail 0 and the count.
+    c.set_param(PORT_FAIL, Shape::scalar(), &[0.0]).unwrap();
+    step(&mut c, 5, 1.0).unwrap();
+    assert_eq!(kill_and_restart(&mut c, 6, 2.0), (10.0, 2.0), "created with gain 5, from the count of the change");
+    assert_eq!(c.restarts(), 2);
+}
+
 #[test]
 fn a_plugin_error_or_print_is_no_crash() {
     let dir = tempfile::tempdir().unwrap();
@@ -283,7 +312,7 @@ fn a_plugin_error_or_print_is_no_crash() {
     c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_PRINT]).unwrap();
     assert_eq!(step(&mut c, 1, 1.0).unwrap(), (2.0, 1.0));
     let refused = c.set_param(PORT_FAIL, Shape::scalar(), &[9.0]).unwrap_err();
-    assert_eq!(refused, "fail must be a whole number from 0 to 6");
+    assert_eq!(refused, "fail must be a whole number from 0 to 7");
     let mut outputs = vec![vec![0.0], vec![0.0]];
     c.set_mode(Tick { mode: Mode::Manual, ..tick(2) }, &|_| &[5.0][..], &mut outputs).unwrap();
     assert_eq!(outputs, [[10.0], [1.0]], "set_mode writes the outputs through the worker");
