@@ -5,7 +5,8 @@
 //! back on the step's answer). Side by side in one run: (2) - (1) is the round trip, (3) - (2)
 //! what checkpointing every step adds.
 //!
-//! `cargo bench -p multicon --bench isolated_step`
+//! `cargo bench -p multicon --bench isolated_step`; prefixed with `taskset -c 0`, the bench and
+//! its workers share one CPU (the cheaper wake-ups `crate::isolate`'s doc reports).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::act::Act;

@@ -16,16 +16,23 @@
 //! A step is one small frame each way (the tick, the inputs and the outputs' current values;
 //! then the outputs). Its cost is the two wake-ups of a round trip, so what matters is the
 //! cheapest wake-up, not bandwidth. Measured on the 2-core VM this was written on, with other
-//! builds keeping both cores busy, a 128-byte round trip between two processes took 4.3 to 8 µs
-//! on average over a pipe pair (with the load), 7.7 to 9.5 µs over a Unix socketpair. Shared
+//! builds keeping its cores busy, a 128-byte round trip between two processes took 4.3 to 12.3
+//! µs on average over a pipe pair (with the load), 7.7 to 14.7 µs over a Unix socketpair, the
+//! pipes always the faster. Shared
 //! memory would still need a futex to wake the child between periods (the same wake-up),
 //! unless the child spins, which on two loaded cores starves the very process it waits for
 //! (measured: a parent spinning 20 µs before it slept made round trips hundreds of µs long).
 //! Pipes also give the failure signals for free: end of file when the child dies, `EPIPE` on
-//! writing to it, and `poll` with a time-out for the deadline. `benches/isolated_step.rs`
-//! measured an isolated `tf` step at 8.3 µs (8.7 µs with a checkpoint every step) against
-//! 70 ns in process, when the bare pipe round trip took 8.0 µs: the protocol adds little to
-//! the wake-ups.
+//! writing to it, and `poll` with a time-out for the deadline.
+//!
+//! What a step costs is mostly where the two processes run. `benches/isolated_step.rs`
+//! measured an isolated `tf` step at 8.3 µs in one run and 14 µs in another (8.7 and 12.7 µs
+//! with a checkpoint every step) against 62-70 ns in process, when the bare pipe round trip
+//! took 8.0 and 12.3 µs under the same loads: the protocol adds about a microsecond to the
+//! wake-ups, and a wake-up on the other CPU of this VM is the expensive part. With both
+//! processes on one CPU (`taskset -c 0`, which the worker inherits from the thread that starts
+//! it) the isolated step took 5.4 µs (6.4 µs with a checkpoint every step), the bare round
+//! trip 4.0 µs. A host that pins its control thread gets that by starting its workers from it.
 //!
 //! # Checkpoints
 //!
