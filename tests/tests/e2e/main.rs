@@ -18,6 +18,7 @@ mod estimation;
 mod faults;
 mod fuzz;
 mod hot_swap;
+mod isolate;
 mod mkfp;
 mod model_constants;
 mod multistep_scenarios;
