@@ -36,6 +36,12 @@ pub trait Act: Send {
     fn restarts(&self) -> u64 {
         0
     }
+    /// Between ticks, a faulted instance's chance to come back: an isolated one starts its
+    /// process again once its back-off has passed, without waiting for it. True when it can be
+    /// called again (a switch of its loop to auto then resumes it).
+    fn revive(&mut self) -> bool {
+        true
+    }
 }
 
 impl Act for Instance {

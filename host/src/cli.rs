@@ -483,6 +483,9 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
         for f in &l.faults {
             say!("  fault: {f}");
         }
+        for (instance, n) in &l.restarts {
+            say!("  restarts: isolated instance '{instance}' started again {n} time(s)");
+        }
     }
     if !report.summary.is_empty() {
         println!("summary:");

@@ -124,6 +124,22 @@ pub struct InstanceSection {
     /// plant: `units = { u = "%", y = "degC" }`); see `units`.
     #[serde(default)]
     pub units: BTreeMap<Spanned<String>, Spanned<String>>,
+    /// Run the instance in a child process of its own (`multicon worker`): a crash or a hang of
+    /// its plugin costs it a restart, not the host its life.
+    #[serde(default)]
+    pub isolate: Option<Spanned<bool>>,
+    /// An isolated instance's deadline per call: a duration string or seconds (default: its
+    /// loop's period, at least 10 ms).
+    #[serde(default)]
+    pub deadline: Option<Spanned<toml::Value>>,
+    /// An isolated instance's state is kept every this many steps (default 1: every step), so
+    /// a restart goes on from there.
+    #[serde(default)]
+    pub checkpoint: Option<Spanned<i64>>,
+    /// An isolated instance's restarts: `{ first = "10ms", max = "5s" }`, the wait after a
+    /// death, doubling while it keeps dying up to `max`.
+    #[serde(default)]
+    pub backoff: Option<Spanned<toml::Value>>,
 }
 
 #[derive(Debug, Deserialize)]

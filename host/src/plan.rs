@@ -3,6 +3,7 @@
 //! parameter changes as the schedule, operators and the autotuner hand them to the engine.
 
 use crate::act::Act;
+use crate::isolate::Isolation;
 use crate::pool::VarId;
 use std::time::Duration;
 
@@ -23,6 +24,11 @@ pub struct Task {
     pub outputs: Vec<VarId>,
     /// Parameter port index → its variable.
     pub params: Vec<(usize, VarId)>,
+    /// An isolated instance's `<instance>.restarts`: how many times its process was started
+    /// again (`None` in process).
+    pub restarts: Option<VarId>,
+    /// How the instance is isolated (`isolate = true`); `None`: in process.
+    pub isolation: Option<Isolation>,
 }
 
 /// A loop: its tasks in config order, stepped every `period`.

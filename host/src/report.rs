@@ -19,6 +19,8 @@ pub struct LoopReport {
     pub lateness: Stats,
     /// `instance: message` of every task that faulted.
     pub faults: Vec<String>,
+    /// Isolated instances whose process was started again, and how many times.
+    pub restarts: Vec<(String, u64)>,
 }
 
 /// What a run came to: each loop's report, the time reached, the historians' rows.

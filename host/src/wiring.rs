@@ -14,6 +14,7 @@ use crate::act::Act;
 use crate::config::{Config, HistorianSection, InstanceSection, SummarySection};
 use crate::diag::{Diagnostics, Reporter, Source};
 use crate::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry};
+use crate::isolate::{Backoff, IsolatedInstance, Isolation};
 use crate::plan::{Binding, LoopPlan, Scheduling, Task};
 use crate::pool::{Pool, Quality, VarId, Variable, Writer};
 use crate::values::{
@@ -91,13 +92,18 @@ impl System {
 pub struct BuildOptions {
     /// Searched after the config's own `plugin_path`.
     pub plugin_path: Vec<PathBuf>,
+    /// The `multicon` executable isolated instances run in (`None`: `MULTICON_WORKER_EXE`, else
+    /// the running executable).
+    pub worker_exe: Option<PathBuf>,
 }
 
 /// A port resolved for one instance, before it is placed in a loop.
 struct Prepared<'c> {
     section: &'c InstanceSection,
     library: Arc<PluginLibrary>,
-    instance: Instance,
+    instance: Box<dyn Act>,
+    /// How it runs in a child process of its own (`isolate = true`); `None`: in process.
+    isolation: Option<Isolation>,
     /// One value per parameter port, as the instance was created with.
     params: Vec<(Shape, Vec<f64>)>,
     /// Per port: the variable name and, for inputs, delay and where the alias was written.
@@ -146,7 +152,7 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
         let built = if duplicates.contains(&i) {
             None
         } else {
-            prepare_instance(section, period, config_dir, &mut registry, &mut r)
+            prepare_instance(section, period, config_dir, options.worker_exe.as_deref(), &mut registry, &mut r)
         };
         match built {
             Some(p) => prepared.push(p),
@@ -211,7 +217,7 @@ pub fn load(config: Option<&Path>, plugin_path: &[PathBuf]) -> Result<System, St
         }
         None => (Source::new(crate::DEFAULT_CONFIG_NAME, crate::DEFAULT_CONFIG), PathBuf::from(".")),
     };
-    let options = BuildOptions { plugin_path: plugin_path.to_vec() };
+    let options = BuildOptions { plugin_path: plugin_path.to_vec(), worker_exe: None };
     build(source, &dir, &options).map_err(|d| d.to_string())
 }
 
@@ -346,6 +352,7 @@ fn prepare_instance<'c>(
     section: &'c InstanceSection,
     period: f64,
     config_dir: &Path,
+    worker_exe: Option<&Path>,
     registry: &mut PluginRegistry,
     r: &mut Reporter,
 ) -> Option<Prepared<'c>> {
@@ -413,7 +420,13 @@ fn prepare_instance<'c>(
         return None;
     }
 
-    let instance = Instance::create(library.clone(), name, &params, period)
+    let isolation = isolation(section, period, worker_exe, r)?;
+    let created: Result<Box<dyn Act>, CreateError> = match &isolation {
+        None => Instance::create(library.clone(), name, &params, period).map(|i| Box::new(i) as Box<dyn Act>),
+        Some(isolation) => IsolatedInstance::create(library.clone(), name, &params, period, isolation)
+            .map(|i| Box::new(i) as Box<dyn Act>),
+    };
+    let instance = created
         .map_err(|e| {
             let lib = &library.name;
             let message = match e {
@@ -435,8 +448,86 @@ fn prepare_instance<'c>(
             })
         })
         .collect();
-    Some(Prepared { section, library, instance, params, names })
+    Some(Prepared { section, library, instance, params, names, isolation })
 }
+
+/// How `section` asks its instance to be isolated: `None` in process. A deadline or checkpoint
+/// without `isolate = true` is an error (it would be silently ignored).
+fn isolation(
+    section: &InstanceSection,
+    period: f64,
+    worker_exe: Option<&Path>,
+    r: &mut Reporter,
+) -> Option<Option<Isolation>> {
+    let isolated = section.isolate.as_ref().is_some_and(|i| *i.get_ref());
+    if !isolated {
+        let stray = [
+            section.deadline.as_ref().map(|d| d.span()),
+            section.checkpoint.as_ref().map(|c| c.span()),
+            section.backoff.as_ref().map(|b| b.span()),
+        ];
+        if let Some(span) = stray.into_iter().flatten().next() {
+            r.error(span, "deadline, checkpoint and backoff are for an isolated instance: add isolate = true");
+            return None;
+        }
+        return Some(None);
+    }
+    let deadline = match &section.deadline {
+        Some(d) => {
+            let deadline = duration_value(d, "deadline", r)?;
+            if deadline < MIN_DEADLINE {
+                r.error(d.span(), format!("deadline: {deadline:?} is shorter than {MIN_DEADLINE:?}"));
+                return None;
+            }
+            deadline
+        }
+        None => Duration::from_secs_f64(period.max(0.0)).max(MIN_DEADLINE),
+    };
+    let checkpoint = match &section.checkpoint {
+        Some(c) if *c.get_ref() >= 1 => *c.get_ref() as u64,
+        Some(c) => {
+            r.error(c.span(), format!("checkpoint: {} is not a number of steps (1 or more)", c.get_ref()));
+            return None;
+        }
+        None => 1,
+    };
+    let mut isolation = Isolation::new(deadline, checkpoint);
+    isolation.worker_exe = worker_exe.map(Path::to_path_buf);
+    if let Some(backoff) = &section.backoff {
+        isolation.backoff = restart_backoff(backoff, r)?;
+    }
+    Some(Some(isolation))
+}
+
+/// `backoff = { first = "10ms", max = "5s" }`: either may be left out (the defaults), `max` not
+/// below `first`.
+fn restart_backoff(value: &Spanned<toml::Value>, r: &mut Reporter) -> Option<Backoff> {
+    let mut backoff = Backoff::default();
+    let Some(table) = value.get_ref().as_table() else {
+        r.error(value.span(), "backoff: expected a table like { first = \"10ms\", max = \"5s\" }");
+        return None;
+    };
+    for (key, v) in table {
+        let d = values::duration(v, &format!("backoff.{key}")).map_err(|e| r.error(value.span(), e)).ok()?;
+        match key.as_str() {
+            "first" => backoff.first = d,
+            "max" => backoff.max = d,
+            other => {
+                r.error(value.span(), format!("backoff: unknown key '{other}' (keys: first, max)"));
+                return None;
+            }
+        }
+    }
+    if backoff.max < backoff.first {
+        r.error(value.span(), format!("backoff: max ({:?}) is below first ({:?})", backoff.max, backoff.first));
+        return None;
+    }
+    Some(backoff)
+}
+
+/// The shortest deadline an isolated instance may have: below it, a busy machine's scheduling
+/// alone would kill healthy processes.
+const MIN_DEADLINE: Duration = Duration::from_millis(10);
 
 fn unknown_port(library: &PluginLibrary, port: &str, role: Option<Role>) -> String {
     let candidates: Vec<&str> =
@@ -851,7 +942,23 @@ fn assemble_loops(
             .filter(|((_, port), _)| port.role == Role::Parameter)
             .map(|((i, _), n)| (i, pool.id(&n.var).unwrap_or(usize::MAX)))
             .collect();
-        let task = Task { instance: Box::new(p.instance), inputs, outputs, params };
+        let restarts = p.isolation.is_some().then(|| {
+            let name = format!("{}.restarts", p.instance.name());
+            let var = Variable {
+                name: name.clone(),
+                shape: Shape::scalar(),
+                data: vec![0.0],
+                unit: String::new(),
+                description: "times the instance's isolated process was started again".into(),
+                writer: Writer::Host,
+            };
+            pool.add(var).unwrap_or_else(|existing| {
+                let writer = pool.get(existing).writer.describe();
+                r.error(p.section.name.span(), format!("'{name}' is already written by {writer}"));
+                usize::MAX
+            })
+        });
+        let task = Task { instance: p.instance, inputs, outputs, params, restarts, isolation: p.isolation };
         match placement[pi] {
             Some((li, ti)) => slots[li].push((ti, task)),
             None => idle.push(task.instance),

@@ -55,7 +55,9 @@ pub fn build_gain_plugin(dir: &Path) -> PathBuf {
 /// Build a system from config text, as if it were the file `dir/test.toml`.
 pub fn build(config: &str, dir: &Path) -> Result<System, Diagnostics> {
     let source = Source::new(dir.join("test.toml").display().to_string(), config);
-    wiring::build(source, dir, &BuildOptions { plugin_path: vec![dir.to_path_buf()] })
+    // Isolated instances run in the `multicon` binary cargo built (the test binary is no worker).
+    let options = BuildOptions { plugin_path: vec![dir.to_path_buf()], worker_exe: Some(built_multicon()) };
+    wiring::build(source, dir, &options)
 }
 
 /// Build and run a system on simulated time until `until`.
@@ -154,11 +156,17 @@ pub fn assert_real_time_ticks(csv: &Csv, period: f64, overruns: &str) -> Vec<u64
     ticks
 }
 
-/// The `multicon` binary that `cargo test` built next to the test programs.
-pub fn multicon_bin() -> PathBuf {
+/// Where `cargo test` builds the `multicon` binary, next to the test programs (it may not be
+/// there: see [`multicon_bin`]).
+pub fn built_multicon() -> PathBuf {
     let exe = std::env::current_exe().expect("test exe");
     let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
-    let bin = dir.join(format!("multicon{}", std::env::consts::EXE_SUFFIX));
+    dir.join(format!("multicon{}", std::env::consts::EXE_SUFFIX))
+}
+
+/// The `multicon` binary that `cargo test` built next to the test programs.
+pub fn multicon_bin() -> PathBuf {
+    let bin = built_multicon();
     assert!(
         bin.is_file(),
         "{} is missing: run the tests with `cargo test --workspace`, which builds it",

@@ -725,6 +725,9 @@ impl Engine {
         let tick = Tick { time, period: l.plan.period.as_secs_f64(), tick: l.next_tick, mode };
         let LoopRuntime { plan, sources, snapshots, scratch, faulted, .. } = l;
         tell_mode(plan, sources, snapshots, scratch, faulted, &mut self.pool, tick);
+        for k in 0..l.plan.tasks.len() {
+            l.count_restarts(k, &mut self.pool);
+        }
         Ok(())
     }
 
@@ -776,6 +779,7 @@ impl LoopRuntime {
             exec: Stats::default(),
             lateness: Stats::default(),
             faults: Vec::new(),
+            restarts: Vec::new(),
         };
         LoopRuntime {
             faulted: vec![None; plan.tasks.len()],
@@ -821,6 +825,10 @@ impl LoopRuntime {
         let mut task_end = started;
         for k in 0..self.plan.tasks.len() {
             if self.faulted[k].is_some() {
+                if self.plan.tasks[k].restarts.is_some() {
+                    self.plan.tasks[k].instance.revive();
+                    self.count_restarts(k, pool);
+                }
                 continue;
             }
             // A stale or bad input (not declared `hold_readers = false`) holds the task (its
@@ -910,6 +918,21 @@ impl LoopRuntime {
             report.faults.push(format!("{}: {message}", task.instance.name()));
             faulted[k] = Some(message);
             self.go_to_manual(pool, at);
+        }
+    }
+
+    /// An isolated task's restarts, into its `<instance>.restarts` and the loop's report.
+    fn count_restarts(&mut self, k: usize, pool: &mut Pool) {
+        let task = &self.plan.tasks[k];
+        let (Some(var), n) = (task.restarts, task.instance.restarts()) else { return };
+        if pool.data(var)[0] == n as f64 {
+            return;
+        }
+        pool.set_scalar(var, n as f64);
+        let name = task.instance.name();
+        match self.report.restarts.iter_mut().find(|(i, _)| i == name) {
+            Some((_, count)) => *count = n,
+            None => self.report.restarts.push((name.to_string(), n)),
         }
     }
 

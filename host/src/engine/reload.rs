@@ -17,6 +17,7 @@
 use super::{Engine, input_data};
 use crate::act::Act;
 use crate::ffi::plugin::{Instance, PluginLibrary, Tick};
+use crate::isolate::IsolatedInstance;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -92,9 +93,15 @@ impl Engine {
         let task = &l.plan.tasks[k];
         let params: Vec<_> =
             task.params.iter().map(|&(_, var)| (self.pool.get(var).shape, self.pool.data(var).to_vec())).collect();
-        let instance = Instance::create(library, task.instance.name(), &params, l.plan.period.as_secs_f64())
-            .map_err(|e| format!("the new plugin did not create the instance: {e}"))?;
-        Ok(Box::new(instance))
+        let (name, period) = (task.instance.name(), l.plan.period.as_secs_f64());
+        let created: Result<Box<dyn Act>, _> = match &task.isolation {
+            None => Instance::create(library, name, &params, period).map(|i| Box::new(i) as Box<dyn Act>),
+            // An isolated instance's new plugin runs in a new process of its own.
+            Some(isolation) => {
+                IsolatedInstance::create(library, name, &params, period, isolation).map(|i| Box::new(i) as Box<dyn Act>)
+            }
+        };
+        created.map_err(|e| format!("the new plugin did not create the instance: {e}"))
     }
 
     /// Where snapshots go: `--snapshot`'s file, or `multicon.snapshot` here.

@@ -466,6 +466,13 @@ impl Act for IsolatedInstance {
     fn restarts(&self) -> u64 {
         self.restarts
     }
+
+    fn revive(&mut self) -> bool {
+        // A millisecond at most: the control thread does not wait for a process to start; a
+        // later call finds it ready.
+        let _ = self.ready(Instant::now() + Duration::from_millis(1).min(self.deadline));
+        matches!(self.process, Process::Running(_))
+    }
 }
 
 impl Drop for IsolatedInstance {

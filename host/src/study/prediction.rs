@@ -294,7 +294,7 @@ pub fn run(config: &Path, options: &PredictionOptions) -> Result<PredictionStudy
 }
 
 fn build(name: &str, text: &str, dir: &Path, options: &PredictionOptions) -> Result<System, String> {
-    let build_options = BuildOptions { plugin_path: options.plugin_path.clone() };
+    let build_options = BuildOptions { plugin_path: options.plugin_path.clone(), worker_exe: None };
     let mut system = wiring::build(Source::new(name, text), dir, &build_options).map_err(|d| d.to_string())?;
     // A study records nothing and talks to nothing.
     system.historians.clear();

@@ -7,7 +7,7 @@ use multicon::act::Act;
 use multicon::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
 use multicon::isolate::{Backoff, IsolatedInstance, Isolation};
 use multicon_sdk::{Mode, Shape};
-use multicon_tests::{build_c_plugin, multicon_bin, workspace_root};
+use multicon_tests::{Csv, build, build_c_plugin, multicon_bin, workspace_root};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -386,4 +386,223 @@ fn a_worker_stuck_in_its_plugin_ends_when_its_parent_goes() {
         std::thread::sleep(Duration::from_millis(10));
     };
     assert!(status.success(), "{status:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Through the config and the engine: `isolate = true` on an [[instance]].
+
+/// A 1 s loop with a historian (the host's other work) and a 1 s loop with the crash plugin,
+/// isolated, whose deadline (5 s) is far longer than the other loop's period: a host that
+/// waited for it on a death would overrun.
+fn guarded_config(backoff: &str) -> String {
+    format!(
+        r#"
+[run]
+clock = "sim"
+[[instance]]
+name = "ramp"
+plugin = "signal"
+params = {{ ramp_rate = 1.0 }}
+alias = {{ y = "clock" }}
+[[instance]]
+name = "crash"
+plugin = "crash"
+isolate = true
+deadline = "5s"
+checkpoint = 1
+backoff = {backoff}
+params = {{ gain = 2.0 }}
+alias = {{ u = "clock", y = "y", count = "count" }}
+[[loop]]
+name = "other"
+period = "1s"
+tasks = ["ramp"]
+[[loop]]
+name = "guarded"
+period = "1s"
+tasks = ["crash"]
+[[historian]]
+file = "other.csv"
+loop = "other"
+[[historian]]
+file = "guarded.csv"
+loop = "guarded"
+variables = ["y", "count", "crash.restarts", "guarded.mode"]
+"#
+    )
+}
+
+fn guarded_engine(dir: &Path, backoff: &str) -> multicon::engine::Engine {
+    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
+    build_c_plugin(&code, "crash", dir, &[]);
+    let mut path = vec![dir.to_path_buf()];
+    path.extend(multicon::ffi::plugin::default_search_path());
+    let source = multicon::diag::Source::new(dir.join("guarded.toml").display().to_string(), guarded_config(backoff));
+    let options = multicon::wiring::BuildOptions { plugin_path: path, worker_exe: Some(multicon_bin()) };
+    let mut system = multicon::wiring::build(source, dir, &options).unwrap_or_else(|e| panic!("{e}"));
+    for h in &mut system.historians {
+        h.file = dir.join(h.file.file_name().unwrap());
+    }
+    multicon::engine::Engine::new(system, None).unwrap()
+}
+
+fn set_fail(engine: &mut multicon::engine::Engine, fail: f64) -> Result<(), String> {
+    let change = multicon::plan::ParamChange { instance: "crash".into(), param: "fail".into(), data: vec![fail] };
+    engine.set_params(&[change])
+}
+
+#[test]
+fn a_host_survives_a_hundred_crashes_of_an_isolated_instance_its_other_loop_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut engine = guarded_engine(dir.path(), r#"{ first = "1ms", max = "4ms" }"#);
+    let (other, guarded) = (engine.loop_index("other").unwrap(), engine.loop_index("guarded").unwrap());
+    let var = |e: &multicon::engine::Engine, name: &str| e.pool.data(e.pool.id(name).unwrap())[0];
+    let (mut crashes, mut recovered, mut healthy, mut ticks) = (0u64, 0u64, 0u64, 0u64);
+    let mut counts_at_crash = Vec::new();
+    while recovered < 100 || healthy < 3 {
+        ticks += 1;
+        assert!(ticks < 2_000_000, "stuck after {crashes} crashes");
+        let (li, _) = engine.step_next().unwrap();
+        if li != guarded {
+            continue;
+        }
+        match engine.loop_mode(guarded) {
+            Mode::Auto => {
+                healthy += 1;
+                if healthy == 3 && crashes < 100 {
+                    counts_at_crash.push(var(&engine, "count"));
+                    set_fail(&mut engine, FAIL_SEGFAULT).unwrap();
+                    crashes += 1;
+                }
+            }
+            // Down: the loop holds its outputs in manual until its process is back, then the
+            // operator (this test) stops the crashes and returns it to auto.
+            Mode::Manual if var(&engine, "crash.restarts") as u64 == crashes => {
+                set_fail(&mut engine, 0.0).unwrap();
+                engine.set_loop_mode(guarded, Mode::Auto).unwrap();
+                (healthy, recovered) = (0, recovered + 1);
+            }
+            Mode::Manual => {}
+        }
+    }
+    let report = engine.run(&multicon::engine::RunOptions::simulated(Duration::ZERO));
+    let (o, g) = (&report.loops[other], &report.loops[guarded]);
+    assert_eq!(g.restarts, [("crash".to_string(), 100)], "{g:?}");
+    assert_eq!(g.faults.len(), 100, "each crash is a fault of the guarded loop");
+    assert!(g.faults[0].contains("died of SIGSEGV"), "{:?}", g.faults[0]);
+    assert_eq!(o.faults.len() + o.overruns as usize, 0, "the other loop: no fault, no overrun: {o:?}");
+    let rows = Csv::read(&dir.path().join("other.csv")).rows;
+    assert_eq!(rows.len() as u64, o.ticks, "a historian row for every tick of the other loop");
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row[1], k as f64, "the other loop's ramp at tick {k}");
+    }
+    let guarded_rows = Csv::read(&dir.path().join("guarded.csv"));
+    assert_eq!(guarded_rows.column("crash.restarts").last(), Some(&100.0), "the restarts are recorded");
+    // Each restart goes on from the checkpoint of the step before the crash: the count never
+    // goes back further than that.
+    let count = guarded_rows.column("count");
+    assert!(count.windows(2).all(|w| w[1] >= w[0]), "the step count never goes back");
+    assert!(count.last().unwrap() > counts_at_crash.last().unwrap());
+}
+
+#[test]
+fn isolate_settings_are_checked_where_they_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
+    build_c_plugin(&code, "crash", dir.path(), &[]);
+    let config = |extra: &str| {
+        format!(
+            "[[instance]]\nname = \"c\"\nplugin = \"crash\"\n{extra}\n[[loop]]\nname = \"l\"\nperiod = \"1s\"\ntasks = [\"c\"]\n"
+        )
+    };
+    for (extra, line, message) in [
+        ("deadline = \"1s\"", 4, "add isolate = true"),
+        ("isolate = true\ndeadline = \"1ms\"", 5, "shorter than 10ms"),
+        ("isolate = true\ncheckpoint = 0", 5, "checkpoint: 0 is not a number of steps"),
+        ("isolate = true\nbackoff = { first = \"1s\", max = \"10ms\" }", 5, "max (10ms) is below first (1s)"),
+        ("isolate = true\nbackoff = { often = \"1s\" }", 5, "unknown key 'often'"),
+    ] {
+        let err = build(&config(extra), dir.path()).err().unwrap_or_else(|| panic!("{extra}: accepted")).to_string();
+        assert!(err.contains(&format!("test.toml:{line}:")) && err.contains(message), "{extra}:\n{err}");
+    }
+}
+
+/// `multicon run` in real time: an isolated instance told to spin is killed at its deadline, its
+/// loop goes to manual with outputs held and, once its process is back, a scheduled switch to
+/// auto resumes it; the run's summary says what happened, and the other loop's historian has a
+/// row for every tick it ran. (The switch comes 1.5 s after the hang: time for the worker to
+/// start again on a busy machine.)
+#[test]
+fn a_hanging_isolated_instance_is_killed_at_its_deadline_in_a_real_time_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
+    build_c_plugin(&code, "crash", dir.path(), &[]);
+    let config = r#"
+[system]
+plugin_path = ["."]
+[run]
+clock = "realtime"
+duration = "2500ms"
+[[instance]]
+name = "ramp"
+plugin = "signal"
+params = { ramp_rate = 1.0 }
+alias = { y = "clock" }
+[[instance]]
+name = "crash"
+plugin = "crash"
+isolate = true
+deadline = "30ms"
+backoff = { first = "20ms", max = "20ms" }
+alias = { u = "clock", y = "y", count = "count" }
+[[loop]]
+name = "other"
+period = "10ms"
+tasks = ["ramp"]
+[[loop]]
+name = "guarded"
+period = "50ms"
+tasks = ["crash"]
+[[historian]]
+file = "other.csv"
+loop = "other"
+[[historian]]
+file = "guarded.csv"
+loop = "guarded"
+variables = ["y", "crash.restarts", "guarded.mode"]
+[[schedule]]
+at = "300ms"
+set = { "crash.fail" = 3 }
+[[schedule]]
+at = "1800ms"
+set = { "crash.fail" = 0 }
+mode = { guarded = "auto" }
+"#;
+    std::fs::write(dir.path().join("hang.toml"), config).unwrap();
+    let out = Command::new(multicon_bin()).args(["run", "hang.toml"]).current_dir(dir.path()).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(3), "a task faulted: exit code 3\n{stdout}\n{stderr}");
+    assert!(stdout.contains("fault: crash: the isolated process did not answer within 30 ms; killed"), "{stdout}");
+    assert!(stdout.contains("restarts: isolated instance 'crash' started again 1 time(s)"), "{stdout}");
+    let guarded = Csv::read(&dir.path().join("guarded.csv"));
+    let (mode, restarts, y) = (guarded.column("guarded.mode"), guarded.column("crash.restarts"), guarded.column("y"));
+    let t = guarded.column("t");
+    let manual: Vec<usize> = (0..t.len()).filter(|&k| mode[k] == 0.0).collect();
+    assert!(!manual.is_empty(), "the loop went to manual");
+    let (first, last) = (manual[0], *manual.last().unwrap());
+    assert!(
+        t[first] >= 0.3 && t[last] < 1.8,
+        "manual from the hang to the scheduled auto: {} to {}",
+        t[first],
+        t[last]
+    );
+    assert!(manual.iter().all(|&k| y[k] == y[first]), "outputs held while in manual");
+    assert_eq!(restarts.last(), Some(&1.0));
+    assert!(y.last().unwrap() > &y[first], "stepping again after the switch to auto");
+    // The other loop: a row for every tick it ran (ticks it missed while the deadline ran out
+    // are counted as overruns, not lost rows).
+    let other = Csv::read(&dir.path().join("other.csv"));
+    let line = stdout.lines().find(|l| l.starts_with("other ")).unwrap_or_else(|| panic!("{stdout}"));
+    let ticks: usize = line.split_whitespace().nth(2).unwrap().parse().unwrap();
+    assert_eq!(other.rows.len(), ticks, "{line}");
 }
