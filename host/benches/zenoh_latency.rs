@@ -215,7 +215,8 @@ impl Host {
             .unwrap_or_else(|e| panic!("{e}"));
         let settings = system.zenoh.clone().expect("a [zenoh] section");
         let engine = Engine::new(system, None).unwrap();
-        let link = Link::open(&settings, &engine).unwrap();
+        let mut engine = engine;
+        let link = Link::open(&settings, &mut engine).unwrap();
         Host { engine, link }
     }
 

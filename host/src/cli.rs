@@ -354,7 +354,7 @@ fn run(args: RunArgs) -> ExitCode {
     tracing::info!("running '{name}' ({summary}) on {clock_name} time");
     let started = Instant::now();
     let options = RunOptions { clock, until, stop, progress: true };
-    let mut link = match zenoh.as_ref().map(|z| crate::net::link::Link::open(z, &engine)).transpose() {
+    let mut link = match zenoh.as_ref().map(|z| crate::net::link::Link::open(z, &mut engine)).transpose() {
         Ok(link) => link,
         Err(e) => return fail(1, &format!("zenoh: {e}")),
     };

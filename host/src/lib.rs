@@ -8,8 +8,9 @@
 //!   instance in a child process (`multicon worker`), restarted when it dies; [`pool`]: named
 //!   variables of any shape, and what records them ([`historian`],
 //!   [`summary`]); [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
-//!   thread to a worker thread), [`output`] (what the CLI prints, ending quietly on a closed
-//!   pipe), [`chart`] (line charts as PNG).
+//!   thread to a worker thread), [`bytes`] (the binary format snapshots are written in),
+//!   [`output`] (what the CLI prints, ending quietly on a closed pipe), [`chart`] (line charts
+//!   as PNG).
 //! - Config: [`config`], [`diag`], [`duration`]: the config as written, with places for errors;
 //!   [`values`]: its values made port values and durations; the `settings` of [`recorder`] and
 //!   [`net`]: their sections, checked.
@@ -18,8 +19,10 @@
 //!   units the wiring implies), [`schedule`] (the `[[schedule]]` entries) and
 //!   [`io::settings`] (the `[[serial]]` devices, checked against the loops, with the line,
 //!   register and scaling types of [`io`]'s lower modules).
-//! - Engine: [`engine`] runs loops, handles faults, feeds the historians and the [`observe`]rs,
-//!   and applies the schedule; [`report`]: what a run came to.
+//! - Engine: [`engine`] runs loops, handles faults, applies the schedule, writes and resumes
+//!   snapshots and swaps instances for rebuilt plugins; [`observe`]: the one way everything
+//!   that watches a run is told of it (the historians, the summaries, the Rerun recorder, the
+//!   Zenoh link's publishing are all [`observe::Observer`]s); [`report`]: what a run came to.
 //! - Drivers and observers, and what runs the engine: [`recorder`] (a run streamed to Rerun,
 //!   off the control path); [`net`] (the pool over Zenoh: keys, wire format, the link driver,
 //!   operator commands); [`io`] (process I/O over serial lines, Modbus RTU: the driver, and the

@@ -1,10 +1,12 @@
-//! Watching a run from outside the control path: the engine calls every [`Observer`] once at
-//! the start and after every tick of every loop. Recorders (the historian's siblings: Rerun
-//! streaming, network publishing) implement this; an observer must return quickly and never
-//! block, since it runs between ticks.
+//! Watching a run: the engine calls every [`Observer`] once at the start, after every tick of
+//! every loop, and at the end. Everything that watches a run is one: the historians and the
+//! `[[summary]]` entries (below), the Rerun recorder, the Zenoh link's publisher. An observer
+//! must return quickly and never block, since it runs between ticks.
 
+use crate::historian::Historian;
 use crate::pool::{Pool, VarId};
 use crate::report::RunReport;
+use crate::summary::Summary;
 use multicon_sdk::{Mode, Role};
 use std::time::Duration;
 
@@ -36,6 +38,24 @@ pub struct RunInfo {
     pub loops: Vec<LoopInfo>,
     /// True on the simulated clock.
     pub simulated: bool,
+}
+
+/// A historian writes its row after each tick of its loop.
+impl Observer for Historian {
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
+        if event.loop_index == self.loop_index {
+            self.record(event.time, pool);
+        }
+    }
+}
+
+/// A summary entry adds each tick of its loop to its statistics.
+impl Observer for Summary {
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
+        if event.loop_index == self.plan.loop_index {
+            self.record(event.time, pool);
+        }
+    }
 }
 
 /// One finished tick of one loop.

@@ -43,7 +43,7 @@ fn allocations_per_counted_ticks_of(config_file: &str, zenoh: bool, edit: impl F
     let mut recorder = RerunRecorder::open(&settings, "no_alloc").unwrap();
     recorder.on_start(engine.info(), &engine.pool);
     engine.add_observer(Box::new(recorder));
-    let mut link = system_zenoh.map(|z| Link::open(&z, &engine).unwrap());
+    let mut link = system_zenoh.map(|z| Link::open(&z, &mut engine).unwrap());
     // As Engine::run_with drives them: the link before and after each tick.
     let mut tick = |engine: &mut Engine| {
         let (li, t) = engine.step_next().unwrap();

@@ -657,18 +657,15 @@ impl Engine {
         let at = l.begin_tick(pool, self.task_timing_ns);
         l.step_tasks(pool, at, started);
         let elapsed = l.end_tick(pool, started);
-        for h in self.historians.iter_mut().filter(|h| h.loop_index == li) {
-            h.record(at.time, pool);
-        }
-        for s in self.summaries.iter_mut().filter(|s| s.plan.loop_index == li) {
-            s.record(at.time, pool);
-        }
-        if !self.observers.is_empty() {
+        if !(self.historians.is_empty() && self.summaries.is_empty() && self.observers.is_empty()) {
             self.notify_observers(li, at, elapsed);
         }
     }
 
-    /// Tell the observers about the tick of loop `li` just run, which took `elapsed_ns`.
+    /// Tell everything that watches the run about the tick of loop `li` just run, which took
+    /// `elapsed_ns`, the one way they are all told ([`Observer::on_tick`]): the run's own
+    /// historians and summaries first (the engine keeps them by type: the report and snapshots
+    /// read them), then the observers added (the Rerun recorder, the Zenoh link's publisher).
     fn notify_observers(&mut self, li: usize, at: TickAt, elapsed_ns: u64) {
         // Another clock read: only real time has a wall-clock timeline.
         let wall_ns = if self.info.simulated {
@@ -688,6 +685,12 @@ impl Engine {
             lateness_ns: l.lateness_ns,
             overruns: l.report.overruns,
         };
+        for h in &mut self.historians {
+            h.on_tick(&event, &self.pool);
+        }
+        for s in &mut self.summaries {
+            s.on_tick(&event, &self.pool);
+        }
         for o in &mut self.observers {
             o.on_tick(&event, &self.pool);
         }

@@ -1,7 +1,8 @@
-//! The link: a [`Driver`] that shares the pool over Zenoh.
+//! The link: a [`Driver`] that shares the pool over Zenoh, and its publishing [`Observer`].
 //!
 //! - After each tick of a loop, every variable the loop writes (its tasks' outputs and
-//!   parameters, its mode and overrun count) is published on its key. Within the process the
+//!   parameters, its mode and overrun count) is published on its key, by the observer the link
+//!   adds to the engine (the one way everything watches a run). Within the process the
 //!   loop's fast path is unchanged: later tasks of a tick read the pool directly.
 //! - Variables declared in `[variables]` (the ones no local instance writes) are subscribed;
 //!   received values enter the pool between ticks through [`Engine::write_variable`]. One
@@ -24,10 +25,12 @@ use super::publisher::PublisherThread;
 use super::settings::ZenohSettings;
 use super::wire;
 use crate::engine::{Driver, Engine};
-use crate::observe::LoopInfo;
-use crate::pool::{Quality, VarId, Writer};
+use crate::observe::{LoopInfo, Observer, TickEvent};
+use crate::pool::{Pool, Quality, VarId, Writer};
 use multicon_sdk::{Mode, Role};
+use std::cell::RefCell;
 use std::collections::BTreeSet;
+use std::rc::Rc;
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::key_expr::KeyExpr;
@@ -49,17 +52,13 @@ struct Remote {
 pub struct Link {
     session: zenoh::Session,
     settings: ZenohSettings,
-    /// Per loop: the variables its ticks write, in the order of their publishers.
-    published: Vec<Vec<VarId>>,
-    /// Puts each tick's values on the network; `None` once closed.
-    publisher: Option<PublisherThread>,
-    periods: Vec<f64>,
+    /// What the link and its publishing observer share.
+    shared: Rc<Shared>,
     remote: Vec<Remote>,
     /// Per loop: indices into `remote` of the variables its tasks read.
     remote_inputs: Vec<Vec<usize>>,
-    /// Per variable: its key, and when it was last written with the writer's period.
+    /// Per variable: its key.
     keys: Vec<KeyExpr<'static>>,
-    written: Vec<(i64, f64)>,
     values: Queryable<FifoChannelHandler<Query>>,
     commands: Queryable<FifoChannelHandler<Query>>,
     command_key: String,
@@ -71,9 +70,53 @@ pub struct Link {
     scratch: Vec<f64>,
 }
 
+/// What the link (answering `get`s, closing) and its [`Publishing`] observer share, both on the
+/// control thread.
+struct Shared {
+    /// Puts each tick's values on the network; `None` once closed.
+    publisher: RefCell<Option<PublisherThread>>,
+    /// Per variable: when it was last published, with its writer's period.
+    written: RefCell<Vec<(i64, f64)>>,
+}
+
+/// The link's part in watching the run: after each tick, what the loop writes goes onto its
+/// keys, through the publisher thread. An [`Observer`], as the historians and the recorder are;
+/// [`Link::open`] adds it to the engine.
+struct Publishing {
+    /// Per loop: the variables its ticks write, in the order of their publishers.
+    published: Vec<Vec<VarId>>,
+    periods: Vec<f64>,
+    shared: Rc<Shared>,
+}
+
+impl Observer for Publishing {
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
+        let li = event.loop_index;
+        let now = now_ns();
+        let period = self.periods[li];
+        let vars = &self.published[li];
+        let Some(publisher) = &*self.shared.publisher.borrow() else { return };
+        publisher.push(|batch| {
+            batch.loop_index = li;
+            batch.bytes.clear();
+            batch.ends.clear();
+            for &var in vars {
+                let v = pool.get(var);
+                wire::append(v.shape, &v.data, pool.reported_quality(var), now, period, &mut batch.bytes);
+                batch.ends.push(batch.bytes.len());
+            }
+        });
+        let mut written = self.shared.written.borrow_mut();
+        for &var in vars {
+            written[var] = (now, period);
+        }
+    }
+}
+
 impl Link {
-    /// Open the Zenoh session and declare every publisher, subscriber and queryable.
-    pub fn open(settings: &ZenohSettings, engine: &Engine) -> Result<Link, String> {
+    /// Open the Zenoh session and declare every publisher, subscriber and queryable; the
+    /// engine gets the link's publishing observer.
+    pub fn open(settings: &ZenohSettings, engine: &mut Engine) -> Result<Link, String> {
         let pool = &engine.pool;
         let bad: Vec<String> = pool.iter().filter_map(|(_, v)| keys::check_variable(&v.name).err()).collect();
         if !bad.is_empty() {
@@ -110,16 +153,19 @@ impl Link {
             published.iter().map(Vec::len).sum::<usize>(),
             remote.len()
         );
+        let shared = Rc::new(Shared {
+            publisher: RefCell::new(Some(PublisherThread::start(publishers, batch_bytes, batch_values))),
+            written: RefCell::new(vec![(now_ns(), 0.0); pool.len()]),
+        });
+        let publishing = Publishing { published, periods: periods.clone(), shared: shared.clone() };
+        engine.add_observer(Box::new(publishing));
         Ok(Link {
             session,
             settings: settings.clone(),
-            publisher: Some(PublisherThread::start(publishers, batch_bytes, batch_values)),
-            published,
-            periods,
+            shared,
             remote,
             remote_inputs,
             keys,
-            written: vec![(now_ns(), 0.0); pool.len()],
             values,
             commands,
             command_key,
@@ -183,7 +229,7 @@ impl Link {
         }
         let remote = &mut self.remote[r];
         remote.last = Some((value.time_ns, value.period));
-        self.written[remote.var] = (value.time_ns, value.period);
+        self.shared.written.borrow_mut()[remote.var] = (value.time_ns, value.period);
         true
     }
 
@@ -222,27 +268,6 @@ impl Link {
         self.remote_inputs[li].iter().all(|&r| !engine.pool.holds_readers(self.remote[r].var))
     }
 
-    /// Publish what loop `li` writes.
-    fn publish(&mut self, engine: &Engine, li: usize) {
-        let now = now_ns();
-        let period = self.periods[li];
-        let (vars, pool) = (&self.published[li], &engine.pool);
-        let Some(publisher) = &self.publisher else { return };
-        publisher.push(|batch| {
-            batch.loop_index = li;
-            batch.bytes.clear();
-            batch.ends.clear();
-            for &var in vars {
-                let v = pool.get(var);
-                wire::append(v.shape, &v.data, pool.reported_quality(var), now, period, &mut batch.bytes);
-                batch.ends.push(batch.bytes.len());
-            }
-        });
-        for &var in vars {
-            self.written[var] = (now, period);
-        }
-    }
-
     /// Answer pending `get` queries and operator commands.
     fn serve(&mut self, engine: &mut Engine) {
         while let Ok(Some(query)) = self.values.try_recv() {
@@ -251,7 +276,7 @@ impl Link {
                     continue;
                 }
                 let v = engine.pool.get(id);
-                let (time, period) = self.written[id];
+                let (time, period) = self.shared.written.borrow()[id];
                 wire::encode(v.shape, &v.data, engine.pool.reported_quality(id), time, period, &mut self.buf);
                 if let Err(e) = query.reply(key.clone(), self.buf.as_slice()).wait() {
                     tracing::warn!("{key}: reply to a get not sent: {e}");
@@ -278,8 +303,8 @@ impl Link {
     }
 
     /// Close the session, sending what is still queued (the reply to a `quit`).
-    pub fn close(mut self) {
-        if let Some(dropped) = self.publisher.take().map(PublisherThread::finish)
+    pub fn close(self) {
+        if let Some(dropped) = self.shared.publisher.take().map(PublisherThread::finish)
             && dropped > 0
         {
             tracing::warn!("zenoh: {dropped} tick(s) not published: the network could not keep up");
@@ -316,7 +341,6 @@ impl Driver for Link {
                 engine.info().loops[li].name
             );
         }
-        self.publish(engine, li);
         self.serve(engine);
     }
 
