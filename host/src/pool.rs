@@ -191,7 +191,8 @@ impl Pool {
 }
 
 /// Copy a variable's values (same length): most are scalars, and a store is cheaper than the
-/// call to memmove `copy_from_slice` makes, many times a tick.
+/// call to memmove `copy_from_slice` makes, many times a tick. (Longer values go through
+/// memmove: LLVM folds copies of any length, even of fixed small ones, into that call.)
 #[inline]
 pub fn copy_values(to: &mut [f64], from: &[f64]) {
     match (to, from) {
