@@ -18,8 +18,6 @@ const DEADLINE: Duration = Duration::from_secs(5);
 const MS: Duration = Duration::from_millis(1);
 
 /// The crash plugin's ports, as crash.c numbers them.
-const PORT_GAIN: usize = 3;
-const PORT_FAIL: usize = 4;
 const FAIL_SEGFAULT: f64 = 1.0;
 const FAIL_ABORT: f64 = 2.0;
 const FAIL_SPIN: f64 = 3.0;
@@ -32,6 +30,11 @@ fn crash_library(dir: &Path) -> Arc<PluginLibrary> {
     let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
     let path = build_c_plugin(&code, "crash", dir, &[]);
     Arc::new(PluginLibrary::load(&path).unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// A port's index in the plugin's table, by name (what `set_param` takes).
+fn port(act: &dyn Act, name: &str) -> usize {
+    act.library().port_index(name).unwrap_or_else(|| panic!("the crash plugin has no port '{name}'"))
 }
 
 fn crash_params(gain: f64, fail: f64) -> Vec<(Shape, Vec<f64>)> {
@@ -163,7 +166,7 @@ fn a_segfault_an_abort_and_an_exit_are_errors_that_name_them() {
         let mut c = crash_instance(dir.path(), 1);
         assert_eq!(step(&mut c, 0, 1.5).unwrap(), (3.0, 1.0));
         let pid = c.pid().unwrap();
-        c.set_param(PORT_FAIL, Shape::scalar(), &[fail]).unwrap();
+        c.set_param(port(&c, "fail"), Shape::scalar(), &[fail]).unwrap();
         let err = step(&mut c, 1, 1.0).unwrap_err();
         assert!(err.starts_with(&format!("the isolated process {ending}; restarting in")), "fail = {fail}: {err}");
         assert_eq!(c.pid(), None, "no process until the restart");
@@ -185,7 +188,7 @@ fn a_step_that_spins_is_killed_at_the_deadline_and_reaped() {
     .unwrap();
     step(&mut c, 0, 1.0).unwrap();
     let pid = c.pid().unwrap();
-    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_SPIN]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[FAIL_SPIN]).unwrap();
     let start = Instant::now();
     let err = step(&mut c, 1, 1.0).unwrap_err();
     let took = start.elapsed();
@@ -195,7 +198,7 @@ fn a_step_that_spins_is_killed_at_the_deadline_and_reaped() {
     assert_reaped(pid);
     // The new process replays the change to 3 and would spin again: the call that starts it
     // changes it back.
-    after_restart(|| c.set_param(PORT_FAIL, Shape::scalar(), &[0.0])).unwrap();
+    after_restart(|| c.set_param(port(&c, "fail"), Shape::scalar(), &[0.0])).unwrap();
     assert_eq!(step(&mut c, 1, 1.0).unwrap(), (1.0, 2.0), "on from the checkpoint of step 0");
     assert_eq!(c.restarts(), 1);
 }
@@ -229,17 +232,17 @@ fn a_hundred_crashes_in_a_row_are_a_hundred_restarts() {
         step(&mut c, k, 1.0).unwrap();
     }
     // The change is checkpointed with the state: every new process replays it, and crashes.
-    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_SEGFAULT]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[FAIL_SEGFAULT]).unwrap();
     let mut pids = vec![c.pid().unwrap()];
     for crash in 0..100 {
         let err = step_until_it_fails(&mut c, 5);
         assert!(err.contains("died of SIGSEGV"), "crash {crash}: {err}");
         assert_eq!(c.restarts(), crash, "crash {crash}");
-        let pid = after_restart(|| c.set_param(PORT_GAIN, Shape::scalar(), &[2.0]).map(|()| c.pid().unwrap()));
+        let pid = after_restart(|| c.set_param(port(&c, "gain"), Shape::scalar(), &[2.0]).map(|()| c.pid().unwrap()));
         pids.push(pid.unwrap());
     }
     assert_eq!(c.restarts(), 100);
-    c.set_param(PORT_FAIL, Shape::scalar(), &[0.0]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[0.0]).unwrap();
     assert_eq!(step(&mut c, 5, 1.5).unwrap(), (3.0, 6.0), "the count of step 5 goes on");
     assert_eq!(c.restarts(), 100);
     for pid in &pids[..100] {
@@ -289,13 +292,13 @@ fn changes_not_checkpointed_are_replayed_and_checkpointed_ones_are_created_with(
         step(&mut c, k, 1.0).unwrap();
     }
     // Saving fails from now on: both changes wait, in order, to be replayed on a new instance.
-    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_NO_SAVE]).unwrap();
-    c.set_param(PORT_GAIN, Shape::scalar(), &[5.0]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[FAIL_NO_SAVE]).unwrap();
+    c.set_param(port(&c, "gain"), Shape::scalar(), &[5.0]).unwrap();
     assert_eq!(step(&mut c, 3, 1.0).unwrap(), (5.0, 4.0));
     assert_eq!(kill_and_restart(&mut c, 4, 1.0), (5.0, 1.0), "gain 5 replayed on a fresh instance");
     assert!(c.save_state().unwrap_err().contains("asked not to save"), "fail = 7 replayed too");
     // Saved with the change: the checkpoint has gain 5, fail 0 and the count.
-    c.set_param(PORT_FAIL, Shape::scalar(), &[0.0]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[0.0]).unwrap();
     step(&mut c, 5, 1.0).unwrap();
     assert_eq!(kill_and_restart(&mut c, 6, 2.0), (10.0, 2.0), "created with gain 5, from the count of the change");
     assert_eq!(c.restarts(), 2);
@@ -306,12 +309,12 @@ fn a_plugin_error_or_print_is_no_crash() {
     let dir = tempfile::tempdir().unwrap();
     let mut c = crash_instance(dir.path(), 1);
     let pid = c.pid();
-    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_ERROR]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[FAIL_ERROR]).unwrap();
     assert_eq!(step(&mut c, 0, 1.0).unwrap_err(), "asked to fail (fail = 6)");
     // What it prints goes to standard error, not into the protocol.
-    c.set_param(PORT_FAIL, Shape::scalar(), &[FAIL_PRINT]).unwrap();
+    c.set_param(port(&c, "fail"), Shape::scalar(), &[FAIL_PRINT]).unwrap();
     assert_eq!(step(&mut c, 1, 1.0).unwrap(), (2.0, 1.0));
-    let refused = c.set_param(PORT_FAIL, Shape::scalar(), &[9.0]).unwrap_err();
+    let refused = c.set_param(port(&c, "fail"), Shape::scalar(), &[9.0]).unwrap_err();
     assert_eq!(refused, "fail must be a whole number from 0 to 7");
     let mut outputs = vec![vec![0.0], vec![0.0]];
     c.set_mode(Tick { mode: Mode::Manual, ..tick(2) }, &|_| &[5.0][..], &mut outputs).unwrap();
