@@ -25,7 +25,7 @@ use multicon::pool::{Pool, VarId};
 use multicon::recorder::RerunRecorder;
 use multicon::recorder::paths::Layout;
 use multicon::recorder::sample::Sample;
-use multicon::recorder::settings::{RerunSettings, WhenFull};
+use multicon::settings::rerun::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
 use std::hint::black_box;
 use std::path::Path;

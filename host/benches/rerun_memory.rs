@@ -10,7 +10,7 @@ use multicon::engine::Engine;
 use multicon::observe::Observer;
 use multicon::recorder::RerunRecorder;
 use multicon::recorder::segments::segment_path;
-use multicon::recorder::settings::RerunSettings;
+use multicon::settings::rerun::RerunSettings;
 use multicon::wiring::{BuildOptions, build};
 use std::path::Path;
 use std::time::Instant;

@@ -13,8 +13,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use multicon::io::client::Client;
 use multicon::io::emulator::{self, EmulatorOptions, Endpoint};
-use multicon::io::modbus::Table;
-use multicon::io::serial::LineSettings;
+use multicon::modbus::line::LineSettings;
+use multicon::modbus::protocol::Table;
 use serialport::{DataBits, Parity, StopBits};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

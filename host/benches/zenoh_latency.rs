@@ -24,7 +24,7 @@ use multicon::diag::Source;
 use multicon::engine::{Driver, Engine};
 use multicon::ffi::clock::now_ns;
 use multicon::net::link::Link;
-use multicon::net::settings::{SessionMode, session_config};
+use multicon::settings::zenoh::{SessionMode, session_config};
 use multicon::wiring::{BuildOptions, build};
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;

@@ -10,15 +10,14 @@
 //!   [`summary`]); [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
 //!   thread to a worker thread), [`bytes`] (the binary format snapshots are written in),
 //!   [`output`] (what the CLI prints, ending quietly on a closed pipe), [`chart`] (line charts
-//!   as PNG).
+//!   as PNG), [`modbus`] (Modbus RTU frames, register plans, scaling, the serial line: what
+//!   process I/O is made of, running nothing).
 //! - Config: [`config`], [`diag`], [`duration`]: the config as written, with places for errors;
-//!   [`values`]: its values made port values and durations; the `settings` of [`recorder`] and
-//!   [`net`]: their sections, checked.
+//!   [`values`]: its values made port values and durations; [`settings`]: the sections of what
+//!   runs beside the loops, checked (`[rerun]`, `[zenoh]` and its key space, `[[serial]]`).
 //! - Plan: [`plan`]: the loops, tasks and bindings a run is made of; [`wiring`]: config →
 //!   checked [`wiring::System`] (instances created, aliases resolved), with [`units`] (the
-//!   units the wiring implies), [`schedule`] (the `[[schedule]]` entries) and
-//!   [`io::settings`] (the `[[serial]]` devices, checked against the loops, with the line,
-//!   register and scaling types of [`io`]'s lower modules).
+//!   units the wiring implies) and [`schedule`] (the `[[schedule]]` entries).
 //! - Engine: [`engine`] runs loops, handles faults, applies the schedule, writes and resumes
 //!   snapshots and swaps instances for rebuilt plugins; [`observe`]: the one way everything
 //!   that watches a run is told of it (the historians, the summaries, the Rerun recorder, the
@@ -54,6 +53,7 @@ pub mod historian;
 pub mod io;
 pub mod isolate;
 pub mod locus;
+pub mod modbus;
 pub mod net;
 pub mod observe;
 pub mod output;
@@ -65,6 +65,7 @@ pub mod report;
 pub mod reproduce;
 pub mod scaffold;
 pub mod schedule;
+pub mod settings;
 pub mod stats;
 pub mod study;
 pub mod summary;

@@ -57,11 +57,11 @@ pub struct System {
     /// Where `run.duration` is written, for errors about the run's length.
     pub duration_span: Option<Range<usize>>,
     /// What to stream to Rerun (`[rerun]`); nothing unless it names a sink.
-    pub rerun: crate::recorder::settings::RerunSettings,
+    pub rerun: crate::settings::rerun::RerunSettings,
     /// The pool over Zenoh (`[zenoh]`); `None` without the section: no network.
-    pub zenoh: Option<crate::net::settings::ZenohSettings>,
+    pub zenoh: Option<crate::settings::zenoh::ZenohSettings>,
     /// Process I/O devices on serial lines (`[[serial]]`); empty: none.
-    pub serial: Vec<crate::io::settings::DeviceSettings>,
+    pub serial: Vec<crate::settings::serial::DeviceSettings>,
     /// Instances in no loop (created and checked, never stepped).
     pub idle: Vec<Box<dyn Act>>,
     /// `[run] priority` and `lock_memory`: scheduling of a real-time run.
@@ -137,9 +137,9 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let clock = run_clock(&config, &mut r);
     let run_duration = config.run.duration.as_ref().and_then(|d| duration_value(d, "run.duration", &mut r));
     let scheduling = scheduling(&config, &mut r);
-    let rerun = crate::recorder::settings::from_config(&config.rerun, &mut r);
+    let rerun = crate::settings::rerun::from_config(&config.rerun, &mut r);
     let zenoh =
-        config.zenoh.as_ref().and_then(|z| crate::net::settings::from_config(z, config.system.name.as_ref(), &mut r));
+        config.zenoh.as_ref().and_then(|z| crate::settings::zenoh::from_config(z, config.system.name.as_ref(), &mut r));
 
     let duplicates = check_unique_names(&config, &mut r);
     let periods = task_periods(&config);
@@ -164,14 +164,14 @@ pub fn build(source: Source, config_dir: &Path, options: &BuildOptions) -> Resul
     let mut pool = Pool::default();
     register_writers(&prepared, &mut pool, &mut r);
     register_declared(&config, zenoh.is_some(), &mut pool, &mut r);
-    crate::io::settings::declare_variables(&config.serial, &mut pool, &mut r);
+    crate::settings::serial::declare_variables(&config.serial, &mut pool, &mut r);
     let bindings = bind_inputs(&prepared, &mut pool, &maybe_written, &mut r);
 
     let loops_and_idle = place_in_loops(&config, prepared, bindings, &mut pool, &mut r);
     let historians = plan_historians(&config.historians, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let summaries = plan_summaries(&config.summary, &loops_and_idle.0, &pool, &maybe_written, &mut r);
     let (loops, idle) = loops_and_idle;
-    let serial = crate::io::settings::from_config(&config.serial, &pool, &loops, &mut r);
+    let serial = crate::settings::serial::from_config(&config.serial, &pool, &loops, &mut r);
     let idle_names: HashSet<&str> = idle.iter().map(|i| i.name()).collect();
     let failed: HashSet<&str> = config
         .instances

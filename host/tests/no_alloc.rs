@@ -9,7 +9,7 @@ use multicon::engine::{Driver, Engine};
 use multicon::net::link::Link;
 use multicon::observe::Observer;
 use multicon::recorder::RerunRecorder;
-use multicon::recorder::settings::{RerunSettings, WhenFull};
+use multicon::settings::rerun::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
 use std::path::Path;
 

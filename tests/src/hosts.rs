@@ -19,8 +19,8 @@ pub fn endpoint(port: u16) -> String {
 
 /// A Zenoh client session to a host listening at `at`, as the operator commands open.
 pub fn client_session(at: &str) -> zenoh::Session {
-    let mode = multicon::net::settings::SessionMode::Client;
-    let config = multicon::net::settings::session_config(mode, &[], &[at.to_string()]).unwrap();
+    let mode = multicon::settings::zenoh::SessionMode::Client;
+    let config = multicon::settings::zenoh::session_config(mode, &[], &[at.to_string()]).unwrap();
     zenoh::open(config).wait().expect("a client session to the host")
 }
 

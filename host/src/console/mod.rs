@@ -43,7 +43,7 @@ const IDLE_REDRAW: Duration = Duration::from_secs(1);
 pub fn run(args: ConsoleArgs) -> ExitCode {
     let endpoint = args.target.connect.join(", ");
     for e in &args.target.connect {
-        if let Err(e) = crate::net::settings::check_endpoint(e) {
+        if let Err(e) = crate::settings::zenoh::check_endpoint(e) {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }

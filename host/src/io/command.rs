@@ -1,7 +1,7 @@
 //! `multicon emulate csth`: the command line of the device emulator (see [`super::emulator`]).
 
 use super::emulator::{self, EmulatorOptions, Endpoint};
-use super::serial::{self, LineSettings};
+use crate::modbus::line::{self as serial, LineSettings};
 use clap::{Args, Subcommand};
 use std::io::BufRead;
 use std::path::PathBuf;

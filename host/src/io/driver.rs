@@ -18,11 +18,11 @@
 
 use super::backoff::Backoff;
 use super::client::Client;
-use super::modbus::Fault;
-use super::plan::{ReadSpan, WriteSpan};
-use super::settings::{DeviceSettings, Resume};
 use crate::engine::{Driver, Engine};
+use crate::modbus::plan::{ReadSpan, WriteSpan};
+use crate::modbus::protocol::Fault;
 use crate::pool::Quality;
+use crate::settings::serial::{DeviceSettings, Resume};
 use multicon_sdk::Mode;
 use std::time::Instant;
 

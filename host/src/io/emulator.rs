@@ -19,8 +19,8 @@
 use super::faults::{self, Command, FaultKind, Injector};
 use super::plant::{self, CsthPlant, Held};
 use super::pty::PtyLink;
-use super::serial::{self, LineSettings, ReadError};
 use super::slave::{Slave, Unanswered};
+use crate::modbus::line::{self as serial, LineSettings, ReadError};
 use serialport::TTYPort;
 use std::io::Write;
 use std::path::PathBuf;

@@ -1,13 +1,12 @@
 //! Process I/O over serial lines (thesis section 5.5.2: the Opto-22 on an RS-422 line, served
 //! by the `opto_drv` task), here as Modbus RTU. See docs/serial.md.
 //!
-//! The host's side, bottom up:
-//! - [`scaling`]: raw counts ↔ engineering units, output limits.
-//! - [`modbus`]: one request's frame and its reply's meaning (via `rmodbus`), [`modbus::Fault`].
-//! - [`serial`]: opening a port, reading one frame by a deadline.
-//! - [`client`]: one transaction on a port, within a time-out.
-//! - [`plan`]: which requests a cycle makes; [`backoff`]: when to reopen a lost port.
-//! - [`settings`]: the `[[serial]]` sections, checked; [`driver`]: the engine [`crate::engine::Driver`].
+//! What runs devices; the Modbus frames, register plans, scaling and the serial line they use
+//! are below, in [`crate::modbus`], and the `[[serial]]` sections, checked, in
+//! [`crate::settings::serial`].
+//!
+//! The host's side: [`client`] (one transaction on a port, within a time-out), [`backoff`]
+//! (when to reopen a lost port), [`driver`] (the engine [`crate::engine::Driver`]).
 //!
 //! The emulated device's side (`multicon emulate csth`): [`slave`] (the Modbus slave's
 //! framing), [`plant`] (the csth model and the register map), [`faults`] (injected on
@@ -20,11 +19,6 @@ pub mod command;
 pub mod driver;
 pub mod emulator;
 pub mod faults;
-pub mod modbus;
-pub mod plan;
 pub mod plant;
 pub mod pty;
-pub mod scaling;
-pub mod serial;
-pub mod settings;
 pub mod slave;

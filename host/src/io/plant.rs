@@ -8,8 +8,8 @@
 //! a test that also links another plugin crate would then fail to link. Through the ABI the
 //! emulator runs the very shared library a simulation runs, with the same parameters.
 
-use super::scaling::Scale;
 use crate::ffi::plugin::{Instance, PluginRegistry, Tick, default_search_path, env_search_path};
+use crate::modbus::scaling::Scale;
 use multicon_sdk::{Mode, Role};
 use std::path::{Path, PathBuf};
 

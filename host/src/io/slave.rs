@@ -79,7 +79,7 @@ impl Slave {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::modbus::{Fault, Table, Transaction};
+    use crate::modbus::protocol::{Fault, Table, Transaction};
 
     #[test]
     fn reads_and_writes_round_trip_between_master_and_slave() {

@@ -2,7 +2,6 @@
 //! thread between ticks (the link calls it from its driver hooks), so every change is seen
 //! whole by the next tick.
 
-use super::keys::KeySpace;
 use super::protocol::{
     Assignment, Command, HostInfo, LoopState, LoopTiming, PROTOCOL_VERSION, PortInfo, Reply, Request, TaskPorts,
     VariableInfo,
@@ -10,6 +9,7 @@ use super::protocol::{
 use crate::engine::Engine;
 use crate::plan::ParamChange;
 use crate::pool::Writer;
+use crate::settings::keys::KeySpace;
 use multicon_sdk::{Mode, Role};
 
 /// What a command did that the link must know.

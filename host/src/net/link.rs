@@ -20,13 +20,13 @@
 //! non-finite number is logged with its key and dropped; the variable keeps its last value and
 //! goes stale if nothing good follows.
 
-use super::keys;
 use super::publisher::PublisherThread;
-use super::settings::ZenohSettings;
 use super::wire;
 use crate::engine::{Driver, Engine};
 use crate::observe::{LoopInfo, Observer, TickEvent};
 use crate::pool::{Pool, Quality, VarId, Writer};
+use crate::settings::keys;
+use crate::settings::zenoh::ZenohSettings;
 use multicon_sdk::{Mode, Role};
 use std::cell::RefCell;
 use std::collections::BTreeSet;

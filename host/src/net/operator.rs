@@ -4,12 +4,12 @@
 //! Exit codes: 0 done; 1 the host refused the command (its reason is printed; nothing changed),
 //! no host answered in time, or none could be reached.
 
-use super::keys::{self, KeySpace};
 use super::protocol::{Assignment, Command, HostInfo, PROTOCOL_VERSION, Reply, Request, VariableInfo};
-use super::settings::{DEFAULT_ENDPOINT, SessionMode, check_endpoint, session_config};
 use super::wire;
 use crate::duration::parse_duration;
 use crate::output::say;
+use crate::settings::keys::{self, KeySpace};
+use crate::settings::zenoh::{DEFAULT_ENDPOINT, SessionMode, check_endpoint, session_config};
 use clap::{Args, Subcommand, ValueEnum};
 use std::collections::BTreeMap;
 use std::process::ExitCode;

@@ -5,7 +5,7 @@
 //! The control path only copies the loop's variables into a preallocated [`sample::Sample`]
 //! and hands it over ([`crate::handoff`]); a recorder thread ([`worker`]) makes the Rerun calls. When
 //! the queue is full a real-time run drops the sample and counts it (`/run/recorder/dropped`);
-//! a simulated run waits, so its recording has every tick (see [`settings::WhenFull`]).
+//! a simulated run waits, so its recording has every tick (see [`crate::settings::rerun::WhenFull`]).
 //!
 //! Entity paths: [`paths`]. Timelines: [`worker`]. Default layout: [`blueprint`]. The file,
 //! in segments that each end in a footer, so memory stays bounded: [`segments`].
@@ -18,23 +18,22 @@ pub mod paths;
 pub mod plot;
 pub mod sample;
 pub mod segments;
-pub mod settings;
 pub mod worker;
 
 use crate::handoff;
 use crate::observe::{Observer, RunInfo, TickEvent};
 use crate::pool::{Pool, VarId};
 use crate::report::RunReport;
+use crate::settings::rerun::RerunSettings;
 use anyhow::Context;
 use re_sdk::log::ChunkBatcherConfig;
 use re_sdk::sink::{GrpcSink, LogSink};
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
 use sample::Sample;
 use segments::{SegmentedFileSink, Segments};
-use settings::RerunSettings;
 use std::thread::JoinHandle;
 
-pub use settings::WhenFull;
+pub use crate::handoff::WhenFull;
 
 /// Bytes of logged data the Rerun SDK lets wait between the recorder thread and the sinks
 /// before `send_columns` blocks (the SDK's default is 100 MiB). A recorder that gets ahead of

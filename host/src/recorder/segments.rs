@@ -21,7 +21,7 @@
 //! nothing waits in a queue of its own, so the SDK's bounded in-flight bytes are the only
 //! backlog (see [`super::MAX_BYTES_IN_FLIGHT`]), and what a killed process had sent is on disk.
 //!
-//! [`RerunSettings::segment_chunks`]: super::settings::RerunSettings::segment_chunks
+//! [`RerunSettings::segment_chunks`]: crate::settings::rerun::RerunSettings::segment_chunks
 
 use re_sdk::external::re_log_encoding::{CrateVersion, EncodeError, Encoder, EncodingOptions};
 use re_sdk::external::re_log_types::{LogMsg, StoreKind};

@@ -1,10 +1,10 @@
 //! `[[serial]]` sections: what a good one gives the system, and each mistake reported at its
 //! place before anything runs (no port is opened to check a config).
 
-use multicon::io::modbus::Table;
-use multicon::io::serial::{self, LineSettings};
-use multicon::io::settings::Resume;
+use multicon::modbus::line::{self as serial, LineSettings};
+use multicon::modbus::protocol::Table;
 use multicon::pool::Writer;
+use multicon::settings::serial::Resume;
 use multicon_tests::{build, multicon_bin};
 use std::time::Duration;
 

@@ -1,7 +1,7 @@
 //! Which requests one cycle makes: registers next to each other in one table are read (or
 //! written) by one request, so a cycle costs as few round trips as the register map allows.
 
-use super::modbus::Table;
+use super::protocol::Table;
 
 /// Most registers one read may ask for (Modbus: 125), and one write may carry (123).
 const MAX_READ: usize = 125;

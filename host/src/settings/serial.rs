@@ -5,12 +5,12 @@
 //! [`from_config`] once the loops are known (which loops a device serves follows from which
 //! tasks read its inputs or write its outputs).
 
-use super::modbus::Table;
-use super::plan;
-use super::scaling::{Limits, Scale};
-use super::serial::{self, LineSettings};
 use crate::config::{SerialInputSection, SerialOutputSection, SerialSection};
 use crate::diag::Reporter;
+use crate::modbus::line::{self as serial, LineSettings};
+use crate::modbus::plan;
+use crate::modbus::protocol::Table;
+use crate::modbus::scaling::{Limits, Scale};
 use crate::plan::LoopPlan;
 use crate::pool::{Pool, VarId, Variable, Writer};
 use multicon_sdk::{Kind, Shape};
@@ -174,9 +174,9 @@ impl DeviceSettings {
         plan::writes(&registers)
     }
 
-    /// The longest one faulty read-and-write cycle takes (see `client`).
+    /// The longest one faulty read-and-write cycle takes (see [`crate::modbus::timing`]).
     pub fn worst_case_cycle(&self) -> Duration {
-        super::client::worst_case_cycle(&self.line, self.timeout, &self.read_spans(), &self.write_spans())
+        crate::modbus::timing::worst_case_cycle(&self.line, self.timeout, &self.read_spans(), &self.write_spans())
     }
 }
 
