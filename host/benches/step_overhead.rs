@@ -6,9 +6,10 @@
 //! for step times (a clock read per task). Compare them side by side: the ratios are what
 //! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
-//! `cargo bench -p multicon --bench step_overhead`
+//! `cargo bench -p multicon --bench step_overhead`; its last line is the figure that matters,
+//! measured in alternating rounds: what the engine adds to a step, as a multiple of the ABI call.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
 use multicon::engine::Engine;
 use multicon::ffi::plugin::{Instance, PluginRegistry, Tick, default_search_path};
@@ -43,7 +44,8 @@ fn direct(c: &mut Criterion) {
     });
 }
 
-fn through_abi(c: &mut Criterion) {
+/// A `tf` instance through the C ABI, with its output buffers.
+fn abi_instance() -> (Instance, Vec<Vec<f64>>) {
     let mut registry = PluginRegistry::new(default_search_path());
     let lib = registry.get("tf", Path::new(".")).expect("libmulticon_act_tf.so next to the bench");
     let params = vec![
@@ -53,8 +55,12 @@ fn through_abi(c: &mut Criterion) {
         (Shape::scalar(), vec![0.0]),
         (Shape::scalar(), vec![0.0]),
     ];
-    let mut instance = Instance::create(Arc::clone(&lib), "bench", &params, 1.0).unwrap();
-    let mut outputs = vec![vec![0.0], vec![0.0; 7]];
+    let instance = Instance::create(Arc::clone(&lib), "bench", &params, 1.0).unwrap();
+    (instance, vec![vec![0.0], vec![0.0; 7]])
+}
+
+fn through_abi(c: &mut Criterion) {
+    let (mut instance, mut outputs) = abi_instance();
     let input = [1.0];
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     c.bench_function("tf step, through the C ABI", |b| {
@@ -105,5 +111,50 @@ fn in_engine(c: &mut Criterion) {
     });
 }
 
+/// The figure the bench is for, measured side by side: rounds alternating a tick of the chain
+/// (10 steps in the engine) with 10 steps through the ABI, each round timing 20 000 of each;
+/// the median over the rounds of (engine per step − ABI per step) / ABI per step. Alternating
+/// within one run cancels most of what a shared machine's load does to both.
+fn engine_over_abi() {
+    const ROUNDS: usize = 15;
+    const N: u32 = 20_000;
+    let mut engine = chain();
+    let (mut instance, mut outputs) = abi_instance();
+    let input = [1.0];
+    let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
+    let mut ratios = Vec::new();
+    let mut added = Vec::new();
+    for _ in 0..ROUNDS {
+        let start = std::time::Instant::now();
+        for _ in 0..N {
+            black_box(engine.step_next());
+        }
+        let per_engine_step = start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64;
+        let start = std::time::Instant::now();
+        for _ in 0..N * CHAIN as u32 {
+            instance.step(tick, |_| &input[..], &mut outputs).unwrap();
+            tick.tick += 1;
+            black_box(outputs[0][0]);
+        }
+        let per_abi_step = start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64;
+        added.push((per_engine_step - per_abi_step) * 1e9);
+        ratios.push((per_engine_step - per_abi_step) / per_abi_step);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "engine over the ABI, {ROUNDS} alternating rounds: the engine adds {:.1} ns to a step, {:.2} times the ABI call (median)",
+        median(&mut added),
+        median(&mut ratios)
+    );
+}
+
 criterion_group!(benches, direct, through_abi, in_engine);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    engine_over_abi();
+    Criterion::default().configure_from_args().final_summary();
+}
