@@ -609,3 +609,33 @@ mode = { guarded = "auto" }
     let ticks: usize = line.split_whitespace().nth(2).unwrap().parse().unwrap();
     assert_eq!(other.rows.len(), ticks, "{line}");
 }
+
+/// configs/isolated_pi.toml computes, with its PI in a worker process, what the same config
+/// computes with the PI in process, bit for bit: the historian files are equal byte for byte.
+#[test]
+fn the_shipped_isolated_config_computes_what_the_in_process_one_does() {
+    let text = std::fs::read_to_string(workspace_root().join("configs/isolated_pi.toml")).unwrap();
+    let in_process: String = text
+        .lines()
+        .filter(|l| !["isolate", "deadline", "checkpoint", "backoff"].iter().any(|k| l.starts_with(k)))
+        .map(|l| l.replace(", \"pi.restarts\"", "") + "\n")
+        .collect();
+    assert_ne!(in_process, text);
+    let run = |config: &str, name: &str| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut system = build(config, dir.path()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let until = system.duration.unwrap();
+        system.historians[0].file = dir.path().join("run.csv");
+        let mut engine = multicon::engine::Engine::new(system, None).unwrap();
+        let report = engine.run(&multicon::engine::RunOptions::simulated(until));
+        assert!(report.loops[0].faults.is_empty() && report.loops[0].restarts.is_empty(), "{name}: {report:?}");
+        Csv::read(&dir.path().join("run.csv"))
+    };
+    let (isolated, plain) = (run(&text, "isolated"), run(&in_process, "in process"));
+    assert_eq!(isolated.rows.len(), 150);
+    for column in ["sp", "y", "valve", "main.mode"] {
+        let (a, b) = (isolated.column(column), plain.column(column));
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "{column} differs");
+    }
+    assert!(isolated.column("pi.restarts").iter().all(|&r| r == 0.0));
+}
