@@ -57,23 +57,38 @@ pub fn channel<T>(buffers: Vec<T>, when_full: WhenFull) -> (Producer<T>, Consume
 impl<T> Producer<T> {
     /// Fill a free buffer with `fill` and send it; false when it was dropped.
     pub fn push(&self, fill: impl FnOnce(&mut T)) -> bool {
+        let Some(mut b) = self.take() else { return false };
+        fill(&mut b);
+        self.send(b)
+    }
+
+    /// A free buffer to fill over a while, then [`Producer::send`]; `None` (counted as a drop)
+    /// when there is none, as the policy says.
+    pub fn take(&self) -> Option<T> {
         let buffer = match self.when_full {
             // Empty: no free buffer; disconnected: the worker is gone. Either way, dropped.
             WhenFull::Drop => self.free.try_recv().ok(),
             WhenFull::Wait => self.free.recv().ok(),
         };
-        let Some(mut b) = buffer else {
+        if buffer.is_none() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
-            return false;
-        };
-        fill(&mut b);
-        // Never blocks: at most as many buffers exist as the channel holds. Fails only when the
-        // worker is gone.
-        if self.filled.send(b).is_err() {
+        }
+        buffer
+    }
+
+    /// Send a buffer [`Producer::take`] gave; false (counted) when the worker is gone.
+    pub fn send(&self, buffer: T) -> bool {
+        // Never blocks: at most as many buffers exist as the channel holds.
+        if self.filled.send(buffer).is_err() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
             return false;
         }
         true
+    }
+
+    /// Count `n` hand-offs dropped by the caller.
+    pub fn count_dropped(&self, n: u64) {
+        self.dropped.fetch_add(n, Ordering::Relaxed);
     }
 
     pub fn dropped(&self) -> u64 {

@@ -3,7 +3,12 @@
 //! running viewer.
 //!
 //! The control path only copies the loop's variables into a preallocated [`sample::Sample`]
-//! and hands it over ([`crate::handoff`]); a recorder thread ([`worker`]) makes the Rerun calls. When
+//! of a [`sample::Batch`] and hands the batch over when it is full ([`crate::handoff`]); a
+//! recorder thread ([`worker`]) makes the Rerun calls. A batch holds as many ticks as the
+//! fastest loop runs in [`BATCH_LATENCY`] (at most [`BATCH_TICKS`]), so what a live viewer shows
+//! lags the run by no more than that, and a tick costs the control path its copy and a share of
+//! one hand-off. (While every loop is paused, the ticks of a partly filled batch wait for the next
+//! tick or the end of the run.) When
 //! the queue is full a real-time run drops the sample and counts it (`/run/recorder/dropped`);
 //! a simulated run waits, so its recording has every tick (see [`crate::settings::rerun::WhenFull`]).
 //!
@@ -29,7 +34,7 @@ use anyhow::Context;
 use re_sdk::log::ChunkBatcherConfig;
 use re_sdk::sink::{GrpcSink, LogSink};
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
-use sample::Sample;
+use sample::Batch;
 use segments::{SegmentedFileSink, Segments};
 use std::thread::JoinHandle;
 
@@ -51,11 +56,45 @@ pub struct RerunRecorder {
     running: Option<Running>,
 }
 
+/// The most a live viewer lags a real-time run for batching (see the module's text).
+pub const BATCH_LATENCY: std::time::Duration = std::time::Duration::from_millis(50);
+/// The most ticks a batch holds.
+pub const BATCH_TICKS: usize = 32;
+
 struct Running {
-    producer: handoff::Producer<Sample>,
+    producer: handoff::Producer<Batch>,
+    /// The batch being filled; `None` until a tick takes a free one.
+    filling: Option<Batch>,
     /// Per loop, the variables a sample copies.
     copied: Vec<Vec<VarId>>,
     thread: JoinHandle<()>,
+}
+
+impl Running {
+    /// Hand over the batch being filled, if it holds anything.
+    fn hand_over(&mut self) {
+        if let Some(batch) = self.filling.take()
+            && !batch.is_empty()
+        {
+            let ticks = batch.samples().len() as u64;
+            if !self.producer.send(batch) {
+                self.producer.count_dropped(ticks - 1);
+            }
+        }
+    }
+}
+
+/// Ticks per batch: as many as the fastest loop runs in [`BATCH_LATENCY`], within
+/// [`BATCH_TICKS`] and the queue's length; a simulated run, watched by no one in real time, fills
+/// whole batches.
+fn batch_ticks(info: &RunInfo, queue: usize) -> usize {
+    let fastest = info.loops.iter().map(|l| l.period).min().unwrap_or(BATCH_LATENCY);
+    let ticks = if info.simulated {
+        BATCH_TICKS
+    } else {
+        (BATCH_LATENCY.as_nanos() / fastest.as_nanos().max(1)).clamp(1, BATCH_TICKS as u128) as usize
+    };
+    ticks.min(queue.max(1))
 }
 
 impl RerunRecorder {
@@ -99,6 +138,9 @@ impl RerunRecorder {
 
     /// End the recorder thread after it has logged what is queued, and flush.
     fn stop(&mut self) {
+        if let Some(running) = &mut self.running {
+            running.hand_over();
+        }
         if let Some(Running { producer, thread, .. }) = self.running.take() {
             drop(producer);
             if thread.join().is_err() {
@@ -126,7 +168,9 @@ impl Observer for RerunRecorder {
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         let when_full = self.settings.when_full_for(info.simulated);
-        let buffers = (0..self.settings.queue.max(1)).map(|_| Sample::with_capacity(values, tasks)).collect();
+        let ticks = batch_ticks(info, self.settings.queue);
+        let batches = (self.settings.queue.max(1) / ticks).max(1);
+        let buffers = (0..batches).map(|_| Batch::with_capacity(ticks, values, tasks)).collect();
         let (producer, consumer) = handoff::channel(buffers, when_full);
         let copied = layout.loops.iter().map(|l| l.copied.clone()).collect();
         // The run's description (config, entities, blueprint) is logged by the recorder thread
@@ -136,15 +180,21 @@ impl Observer for RerunRecorder {
             .name("rerun-recorder".into())
             .spawn(move || worker.run(consumer))
             .expect("cannot start the recorder thread");
-        self.running = Some(Running { producer, copied, thread });
+        self.running = Some(Running { producer, filling: None, copied, thread });
     }
 
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
-        let Some(running) = &self.running else {
+        let Some(running) = &mut self.running else {
             return;
         };
-        let copied = &running.copied[event.loop_index];
-        running.producer.push(|s| s.fill(event, pool, copied));
+        if running.filling.is_none() {
+            // None free: this tick is dropped (and counted); the next tries again.
+            running.filling = running.producer.take();
+        }
+        let Some(batch) = &mut running.filling else { return };
+        if batch.fill_next(event, pool, &running.copied[event.loop_index]) {
+            running.hand_over();
+        }
     }
 
     fn on_finish(&mut self, _report: &RunReport) {

@@ -1,4 +1,4 @@
-//! What the control thread hands the recorder thread after each tick of a loop.
+//! What the control thread hands the recorder thread: a [`Batch`] of ticks' [`Sample`]s.
 
 use crate::observe::TickEvent;
 use crate::pool::{Pool, VarId};
@@ -53,5 +53,42 @@ impl Sample {
                 data => self.values.extend_from_slice(data),
             }
         }
+    }
+}
+
+/// Ticks handed over together: one hand-off (and the cache traffic of the queue's indices
+/// between the two CPUs) for several ticks instead of one each.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    samples: Vec<Sample>,
+    len: usize,
+}
+
+impl Batch {
+    /// Room for `ticks` samples of `values` values and `tasks` step times: filling it does not
+    /// allocate.
+    pub fn with_capacity(ticks: usize, values: usize, tasks: usize) -> Batch {
+        Batch { samples: (0..ticks.max(1)).map(|_| Sample::with_capacity(values, tasks)).collect(), len: 0 }
+    }
+
+    /// Add one tick (see [`Sample::fill`]); true when the batch is then full.
+    pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId]) -> bool {
+        self.samples[self.len].fill(event, pool, copied);
+        self.len += 1;
+        self.len == self.samples.len()
+    }
+
+    /// The ticks filled, oldest first.
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples[..self.len]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Empty again, keeping every sample's room (the recorder thread, before recycling it).
+    pub fn clear(&mut self) {
+        self.len = 0;
     }
 }

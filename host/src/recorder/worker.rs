@@ -15,7 +15,7 @@ use super::frequency::{TfAnalysis, analyse};
 use super::metadata::{self, numbers};
 use super::paths::{self, Layout, LoopLayout, TfSeries};
 use super::plot::{self, Drawing};
-use super::sample::Sample;
+use super::sample::{Batch, Sample};
 use super::segments::Segments;
 use crate::handoff::Consumer;
 use crate::observe::RunInfo;
@@ -125,7 +125,7 @@ impl Worker {
     /// send, a system call on the control thread for each tick (1-2 µs, most of what recording
     /// used to cost a tick). Polled, a send is a few atomic operations; the samples that came
     /// during a [`POLL`] are logged together.
-    pub fn run(mut self, consumer: Consumer<Sample>) {
+    pub fn run(mut self, consumer: Consumer<Batch>) {
         // The run's description is the preamble every segment of the file begins with: it
         // reaches the file before anything else is logged.
         let described = metadata::log_run(&self.rec, &self.info)
@@ -144,9 +144,12 @@ impl Worker {
         self.note(self.rec.log(paths::DROPPED, &Scalars::single(0.0)));
         loop {
             match consumer.filled.try_recv() {
-                Ok(sample) => {
-                    self.log_sample(&sample, consumer.dropped());
-                    consumer.recycle(sample);
+                Ok(mut batch) => {
+                    for sample in batch.samples() {
+                        self.log_sample(sample, consumer.dropped());
+                    }
+                    batch.clear();
+                    consumer.recycle(batch);
                     if self.unsent >= FLUSH_ROWS || self.sent_at.elapsed() >= FLUSH_AFTER {
                         self.send_columns();
                     }
