@@ -9,9 +9,9 @@
 //! 0 good, 1 stale, 2 bad, as it was when the row was written. Other variables have no quality
 //! column, so files of runs without devices keep their columns.
 
-use crate::pool::{Pool, Quality, VarId, Writer, column_names};
+use crate::pool::{Pool, VarId, Writer, column_names};
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{BufWriter, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 pub struct Historian {
@@ -145,18 +145,30 @@ impl Historian {
             return Historian::create(path, loop_index, variables, pool).map_err(|e| e.to_string());
         }
         let mut h = Historian::unopened(path, loop_index, variables, pool);
-        let text = std::fs::read(path).map_err(|e| format!("cannot read it: {e}"))?;
-        if !text.starts_with(h.header.as_bytes()) {
+        // Only the header and the byte before the snapshot's place are read: the file may be
+        // long.
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .map_err(|e| format!("cannot open it: {e}"))?;
+        let len = file.metadata().map_err(|e| format!("cannot read it: {e}"))?.len();
+        let mut header = vec![0; h.header.len().min(len as usize)];
+        file.read_exact(&mut header).map_err(|e| format!("cannot read it: {e}"))?;
+        if header != h.header.as_bytes() {
             return Err("its header is not this config's: another run wrote it".into());
         }
-        if (text.len() as u64) < bytes || bytes < h.header.len() as u64 || text[bytes as usize - 1] != b'\n' {
+        let mut last = [0u8];
+        let row_end = bytes >= h.header.len() as u64
+            && len >= bytes
+            && file.seek(std::io::SeekFrom::Start(bytes - 1)).and_then(|_| file.read_exact(&mut last)).is_ok()
+            && last[0] == b'\n';
+        if !row_end {
             return Err(format!(
-                "it holds {} bytes, and the snapshot's place in it ({bytes} bytes, after {rows} rows) is not a \
-                 row's end: it was changed since",
-                text.len()
+                "it holds {len} bytes, and the snapshot's place in it ({bytes} bytes, after {rows} rows) is not a \
+                 row's end: it was changed since"
             ));
         }
-        let file = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| format!("cannot open it: {e}"))?;
         file.set_len(bytes).map_err(|e| format!("cannot cut it at the snapshot: {e}"))?;
         let mut out = BufWriter::new(file);
         out.seek(std::io::SeekFrom::End(0)).map_err(|e| e.to_string())?;
@@ -176,7 +188,7 @@ impl Historian {
                 let _ = write!(self.line, ",{v:?}");
             }
             if quality {
-                let _ = write!(self.line, ",{}", quality_code(pool.quality(id)));
+                let _ = write!(self.line, ",{}", pool.quality(id).code());
             }
         }
         self.line.push('\n');
@@ -195,15 +207,6 @@ impl Historian {
                 self.out = None;
             }
         }
-    }
-}
-
-/// A quality as a number a plot or a spreadsheet can use.
-const fn quality_code(quality: Quality) -> u8 {
-    match quality {
-        Quality::Good => 0,
-        Quality::Stale => 1,
-        Quality::Bad => 2,
     }
 }
 
@@ -303,6 +306,52 @@ fn split_header(line: &str) -> Result<Vec<String>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pool::Variable;
+
+    fn pool_of(name: &str) -> Pool {
+        let mut pool = Pool::default();
+        let var = Variable {
+            name: name.into(),
+            shape: multicon_sdk::Shape::scalar(),
+            data: vec![0.0],
+            unit: String::new(),
+            description: String::new(),
+            writer: Writer::Declared,
+        };
+        pool.add(var).unwrap();
+        pool
+    }
+
+    #[test]
+    fn a_resumed_historian_cuts_its_file_at_the_snapshot_and_refuses_a_changed_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.csv");
+        let mut pool = pool_of("y");
+        let mut h = Historian::create(&path, 0, vec![0], &pool).unwrap();
+        for k in 0..3 {
+            pool.set(0, &[k as f64]);
+            h.record(k as f64, &pool);
+        }
+        let place = (h.rows, h.bytes);
+        pool.set(0, &[9.0]);
+        h.record(3.0, &pool);
+        drop(h);
+        // What the interrupted run wrote after the snapshot goes; the rows continue.
+        let mut h = Historian::resume(&path, 0, vec![0], &pool, place).unwrap();
+        h.record(3.0, &pool);
+        drop(h);
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "t,y\n0.0,0.0\n1.0,1.0\n2.0,2.0\n3.0,9.0\n");
+        // Cut short, or in the middle of a row, or another run's file: refused.
+        std::fs::write(&path, "t,y\n0.0,0.0\n").unwrap();
+        let e = Historian::resume(&path, 0, vec![0], &pool, place).err().unwrap();
+        assert!(e.contains("changed since"), "{e}");
+        std::fs::write(&path, "t,y\n0.0,0.0\n1.0,1.0\n2.0,2.0,5\n").unwrap();
+        let e = Historian::resume(&path, 0, vec![0], &pool, (place.0, place.1 + 1)).err().unwrap();
+        assert!(e.contains("not a row's end"), "{e}");
+        std::fs::write(&path, "t,u\n0.0,0.0\n1.0,1.0\n2.0,2.0\n").unwrap();
+        let e = Historian::resume(&path, 0, vec![0], &pool_of("y"), place).err().unwrap();
+        assert!(e.contains("another run"), "{e}");
+    }
 
     #[test]
     fn a_table_reads_back_what_the_historian_writes() {

@@ -63,6 +63,26 @@ pub enum Quality {
 }
 
 impl Quality {
+    /// The quality as a number, as the historian's columns, the wire format and snapshots
+    /// write it: 0 good, 1 stale, 2 bad.
+    pub const fn code(self) -> u8 {
+        match self {
+            Quality::Good => 0,
+            Quality::Stale => 1,
+            Quality::Bad => 2,
+        }
+    }
+
+    /// The quality [`Quality::code`] gave `code`, if any.
+    pub const fn from_code(code: u8) -> Option<Quality> {
+        match code {
+            0 => Some(Quality::Good),
+            1 => Some(Quality::Stale),
+            2 => Some(Quality::Bad),
+            _ => None,
+        }
+    }
+
     pub const fn name(self) -> &'static str {
         match self {
             Quality::Good => "good",

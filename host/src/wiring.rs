@@ -13,8 +13,8 @@
 use crate::act::Act;
 use crate::config::{Config, HistorianSection, InstanceSection, SummarySection};
 use crate::diag::{Diagnostics, Reporter, Source};
-use crate::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry};
-use crate::isolate::{Backoff, IsolatedInstance, Isolation};
+use crate::ffi::plugin::{CreateError, PluginLibrary, PluginRegistry};
+use crate::isolate::{Backoff, Isolation, create_act};
 use crate::plan::{Binding, LoopPlan, Scheduling, Task};
 use crate::pool::{Pool, Quality, VarId, Variable, Writer};
 use crate::values::{
@@ -421,12 +421,7 @@ fn prepare_instance<'c>(
     }
 
     let isolation = isolation(section, period, worker_exe, r)?;
-    let created: Result<Box<dyn Act>, CreateError> = match &isolation {
-        None => Instance::create(library.clone(), name, &params, period).map(|i| Box::new(i) as Box<dyn Act>),
-        Some(isolation) => IsolatedInstance::create(library.clone(), name, &params, period, isolation)
-            .map(|i| Box::new(i) as Box<dyn Act>),
-    };
-    let instance = created
+    let instance = create_act(library.clone(), name, &params, period, isolation.as_ref())
         .map_err(|e| {
             let lib = &library.name;
             let message = match e {

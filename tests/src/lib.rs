@@ -60,6 +60,16 @@ pub fn build(config: &str, dir: &Path) -> Result<System, Diagnostics> {
     wiring::build(source, dir, &options)
 }
 
+/// Build a system from config text in `dir`, its historians writing their files into `dir`
+/// too (a shipped config names them relative to the working directory).
+pub fn build_in(config: &str, dir: &Path) -> System {
+    let mut system = build(config, dir).unwrap_or_else(|e| panic!("config does not build:\n{e}"));
+    for h in &mut system.historians {
+        h.file = dir.join(h.file.file_name().expect("a historian file"));
+    }
+    system
+}
+
 /// Build and run a system on simulated time until `until`.
 pub fn run_sim(config: &str, dir: &Path, until: Duration) -> RunReport {
     let system = build(config, dir).unwrap_or_else(|e| panic!("config does not build:\n{e}"));

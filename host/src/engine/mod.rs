@@ -14,6 +14,7 @@ mod snapshot;
 
 pub use snapshot::{Snapshot, SnapshotPolicy, Taken};
 
+use crate::act::Act;
 use crate::ffi::plugin::Tick;
 use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
@@ -532,41 +533,43 @@ impl Engine {
         }
     }
 
+    /// Loop and task index of the instance `name`.
+    fn locate_task(&self, name: &str) -> Option<(usize, usize)> {
+        self.loops
+            .iter()
+            .enumerate()
+            .find_map(|(li, l)| l.plan.tasks.iter().position(|t| t.instance.name() == name).map(|k| (li, k)))
+    }
+
     /// Loop, task and port of an instance's parameter, with its pool variable; checks the size.
     fn locate_param(&self, c: &ParamChange) -> Result<ParamTarget, String> {
-        for (li, l) in self.loops.iter().enumerate() {
-            for (k, task) in l.plan.tasks.iter().enumerate() {
-                if task.instance.name() != c.instance {
-                    continue;
-                }
-                let lib = task.instance.library();
-                let port = lib
-                    .port_index(&c.param)
-                    .filter(|&p| lib.ports[p].role == multicon_sdk::Role::Parameter)
-                    .ok_or_else(|| format!("instance '{}' has no parameter '{}'", c.instance, c.param))?;
-                if lib.ports[port].fixed {
-                    return Err(format!("{}.{} is fixed once the instance is created", c.instance, c.param));
-                }
-                let &(_, var) = task.params.iter().find(|(p, _)| *p == port).expect("every parameter has a variable");
-                if !lib.ports[port].non_finite
-                    && let Some(bad) = c.data.iter().find(|v| !v.is_finite())
-                {
-                    return Err(format!("{}.{}: {bad} is not a finite number", c.instance, c.param));
-                }
-                let len = self.pool.data(var).len();
-                if c.data.len() != len {
-                    return Err(format!(
-                        "{}.{} is a {} ({len} numbers), got {} numbers",
-                        c.instance,
-                        c.param,
-                        self.pool.get(var).shape,
-                        c.data.len()
-                    ));
-                }
-                return Ok((li, k, port, var));
-            }
+        let (li, k) = self.locate_task(&c.instance).ok_or_else(|| format!("no running instance '{}'", c.instance))?;
+        let task = &self.loops[li].plan.tasks[k];
+        let lib = task.instance.library();
+        let port = lib
+            .port_index(&c.param)
+            .filter(|&p| lib.ports[p].role == multicon_sdk::Role::Parameter)
+            .ok_or_else(|| format!("instance '{}' has no parameter '{}'", c.instance, c.param))?;
+        if lib.ports[port].fixed {
+            return Err(format!("{}.{} is fixed once the instance is created", c.instance, c.param));
         }
-        Err(format!("no running instance '{}'", c.instance))
+        let &(_, var) = task.params.iter().find(|(p, _)| *p == port).expect("every parameter has a variable");
+        if !lib.ports[port].non_finite
+            && let Some(bad) = c.data.iter().find(|v| !v.is_finite())
+        {
+            return Err(format!("{}.{}: {bad} is not a finite number", c.instance, c.param));
+        }
+        let len = self.pool.data(var).len();
+        if c.data.len() != len {
+            return Err(format!(
+                "{}.{} is a {} ({len} numbers), got {} numbers",
+                c.instance,
+                c.param,
+                self.pool.get(var).shape,
+                c.data.len()
+            ));
+        }
+        Ok((li, k, port, var))
     }
 
     /// Run the next due tick at once, whatever the clock (for tests and benchmarks): returns
@@ -724,8 +727,7 @@ impl Engine {
         l.mode = mode;
         l.report.mode = mode;
         self.pool.set_scalar(l.plan.mode_var, if mode == Mode::Auto { 1.0 } else { 0.0 });
-        let time = (l.next_tick as u128 * l.period_ns as u128) as f64 / 1e9;
-        let tick = Tick { time, period: l.plan.period.as_secs_f64(), tick: l.next_tick, mode };
+        let tick = l.next_tick_at(mode);
         let LoopRuntime { plan, sources, snapshots, scratch, faulted, .. } = l;
         tell_mode(plan, sources, snapshots, scratch, faulted, &mut self.pool, tick);
         for k in 0..l.plan.tasks.len() {
@@ -942,10 +944,15 @@ impl LoopRuntime {
     /// Make every task's output buffers the pool's values again (see `scratch`).
     fn sync_scratch(&mut self, pool: &Pool) {
         for (outs, task) in self.scratch.iter_mut().zip(&self.plan.tasks) {
-            for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-                buf.copy_from_slice(pool.data(var));
-            }
+            fill_from_pool(outs, &task.outputs, pool);
         }
+    }
+
+    /// The tick the loop is due to run next, in `mode`: what a change between ticks (a mode
+    /// switch, a reload) tells its instances.
+    fn next_tick_at(&self, mode: Mode) -> Tick {
+        let time = (self.next_tick as u128 * self.period_ns as u128) as f64 / 1e9;
+        Tick { time, period: self.plan.period.as_secs_f64(), tick: self.next_tick, mode }
     }
 
     /// Put the loop in manual if it is in auto (a task is held or faulted): its mode variable
@@ -1054,6 +1061,37 @@ fn commit(task: &Task, outs: &[Vec<f64>], pool: &mut Pool) -> Result<(), String>
     Err(format!("output '{}' is {bad}", port.name))
 }
 
+/// Where a task's inputs come from in a tick.
+#[derive(Clone, Copy)]
+struct TaskInputs<'a> {
+    sources: &'a [Source],
+    snapshots: &'a [(VarId, Vec<f64>)],
+}
+
+/// Tell `instance` (a task's, or the one replacing it) the mode of `tick` with the current
+/// values: its outputs' buffers `outs` hold the pool's values of `outputs` before the call and
+/// again after it (what `set_mode` writes there is no output).
+fn tell_task_mode(
+    instance: &mut dyn Act,
+    outputs: &[VarId],
+    outs: &mut [Vec<f64>],
+    inputs: TaskInputs,
+    pool: &Pool,
+    tick: Tick,
+) -> Result<(), String> {
+    fill_from_pool(outs, outputs, pool);
+    let result = instance.set_mode(tick, &|i| input_data(pool, inputs.snapshots, inputs.sources[i]), outs);
+    fill_from_pool(outs, outputs, pool);
+    result
+}
+
+/// Output buffers made the pool's values of their variables.
+fn fill_from_pool(outs: &mut [Vec<f64>], outputs: &[VarId], pool: &Pool) {
+    for (buf, &var) in outs.iter_mut().zip(outputs) {
+        crate::pool::copy_values(buf, pool.data(var));
+    }
+}
+
 /// Call `set_mode` on every task of a loop that is not faulted, with its current values; a task
 /// that fails it is faulted too.
 fn tell_mode(
@@ -1069,17 +1107,8 @@ fn tell_mode(
         if faulted[k].is_some() {
             continue;
         }
-        let outs = &mut scratch[k];
-        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-            buf.copy_from_slice(pool.data(var));
-        }
-        let src = &sources[k];
-        let view = &*pool;
-        let result = task.instance.set_mode(tick, &|i| input_data(view, snapshots, src[i]), outs);
-        // What set_mode may have written is not an output: the buffers hold the pool's again.
-        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-            buf.copy_from_slice(pool.data(var));
-        }
+        let inputs = TaskInputs { sources: &sources[k], snapshots };
+        let result = tell_task_mode(&mut *task.instance, &task.outputs, &mut scratch[k], inputs, pool, tick);
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",

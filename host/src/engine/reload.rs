@@ -14,10 +14,10 @@
 //! has succeeded nothing is replaced: a library that does not load, an instance the plugin does
 //! not create, or a state it refuses leaves the old instance running, and the reason comes back.
 
-use super::{Engine, input_data};
+use super::{Engine, TaskInputs, tell_task_mode};
 use crate::act::Act;
-use crate::ffi::plugin::{Instance, PluginLibrary, Tick};
-use crate::isolate::IsolatedInstance;
+use crate::ffi::plugin::PluginLibrary;
+use crate::isolate::create_act;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -36,6 +36,7 @@ impl Engine {
         check_same_ports(&old_library, &library)?;
         let mut new = self.create_like(li, k, library.clone())?;
         let l = &mut self.loops[li];
+        let tick = l.next_tick_at(l.mode);
         let task = &mut l.plan.tasks[k];
         let old = &mut task.instance;
         if new.input_shapes() != old.input_shapes() || new.output_shapes() != old.output_shapes() {
@@ -51,19 +52,10 @@ impl Engine {
         new.load_state(&state)
             .map_err(|e| format!("the new plugin refused the running instance's state ({} bytes): {e}", state.len()))?;
         // Bumpless: the new instance sees the loop's mode with the values the old one left.
-        let time = (l.next_tick as u128 * l.period_ns as u128) as f64 / 1e9;
-        let tick = Tick { time, period: l.plan.period.as_secs_f64(), tick: l.next_tick, mode: l.mode };
-        let outs = &mut l.scratch[k];
-        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-            buf.copy_from_slice(self.pool.data(var));
-        }
-        let (src, snaps, pool) = (&l.sources[k], &l.snapshots, &self.pool);
-        let told = new.set_mode(tick, &|i| input_data(pool, snaps, src[i]), outs);
-        // The output buffers hold the pool's values between steps, whatever set_mode wrote.
-        for (buf, &var) in outs.iter_mut().zip(&task.outputs) {
-            buf.copy_from_slice(pool.data(var));
-        }
-        told.map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
+        let time = tick.time;
+        let inputs = TaskInputs { sources: &l.sources[k], snapshots: &l.snapshots };
+        tell_task_mode(&mut *new, &task.outputs, &mut l.scratch[k], inputs, &self.pool, tick)
+            .map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
         let message = format!(
             "instance '{name}' (loop '{}') reloaded at t = {time} s: plugin {} {} → {} {} from {}",
             l.plan.name,
@@ -78,14 +70,6 @@ impl Engine {
         Ok(message)
     }
 
-    /// Loop and task index of the instance `name`.
-    fn locate_task(&self, name: &str) -> Option<(usize, usize)> {
-        self.loops
-            .iter()
-            .enumerate()
-            .find_map(|(li, l)| l.plan.tasks.iter().position(|t| t.instance.name() == name).map(|k| (li, k)))
-    }
-
     /// A new instance of `library` for task `k` of loop `li`: its name, the parameters the pool
     /// holds now, the loop's period.
     fn create_like(&self, li: usize, k: usize, library: Arc<PluginLibrary>) -> Result<Box<dyn Act>, String> {
@@ -94,14 +78,9 @@ impl Engine {
         let params: Vec<_> =
             task.params.iter().map(|&(_, var)| (self.pool.get(var).shape, self.pool.data(var).to_vec())).collect();
         let (name, period) = (task.instance.name(), l.plan.period.as_secs_f64());
-        let created: Result<Box<dyn Act>, _> = match &task.isolation {
-            None => Instance::create(library, name, &params, period).map(|i| Box::new(i) as Box<dyn Act>),
-            // An isolated instance's new plugin runs in a new process of its own.
-            Some(isolation) => {
-                IsolatedInstance::create(library, name, &params, period, isolation).map(|i| Box::new(i) as Box<dyn Act>)
-            }
-        };
-        created.map_err(|e| format!("the new plugin did not create the instance: {e}"))
+        // An isolated instance's new plugin runs in a new process of its own.
+        create_act(library, name, &params, period, task.isolation.as_ref())
+            .map_err(|e| format!("the new plugin did not create the instance: {e}"))
     }
 
     /// Where snapshots go: `--snapshot`'s file, or `multicon.snapshot` here.

@@ -82,14 +82,6 @@ struct SavedTask {
     state: Vec<u8>,
 }
 
-fn quality_code(q: Quality) -> u8 {
-    match q {
-        Quality::Good => 0,
-        Quality::Stale => 1,
-        Quality::Bad => 2,
-    }
-}
-
 impl Snapshot {
     /// Read and check a snapshot file: its format, its checksum, its structure.
     pub fn read(path: &Path) -> Result<Snapshot, String> {
@@ -122,12 +114,9 @@ impl Snapshot {
         for _ in 0..n {
             let name = r.str("a variable's name")?;
             let data = r.f64s(&name)?;
-            let quality = match r.u8(&name)? {
-                0 => Quality::Good,
-                1 => Quality::Stale,
-                2 => Quality::Bad,
-                q => return Err(format!("variable '{name}': quality {q} is none of good, stale, bad")),
-            };
+            let code = r.u8(&name)?;
+            let quality = Quality::from_code(code)
+                .ok_or_else(|| format!("variable '{name}': quality {code} is none of good, stale, bad"))?;
             variables.push((name, data, quality));
         }
         let n = r.len("the loops", 8)?;
@@ -235,7 +224,7 @@ impl Engine {
         for (id, var) in self.pool.iter() {
             w.str(&var.name);
             w.f64s(&var.data);
-            w.u8(quality_code(self.pool.quality(id)));
+            w.u8(self.pool.quality(id).code());
         }
         w.usize(self.loops.len());
         for l in &mut self.loops {

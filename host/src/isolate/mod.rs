@@ -62,5 +62,25 @@ pub mod protocol;
 pub mod worker;
 
 pub use backoff::Backoff;
+
+use crate::act::Act;
+use crate::ffi::plugin::{CreateError, Instance, PluginLibrary};
+use multicon_sdk::Shape;
+use std::sync::Arc;
+
+/// An instance of `library`, in this process or, with `isolation`, in a worker process of its
+/// own: what the wiring creates and what a reload creates again.
+pub fn create_act(
+    library: Arc<PluginLibrary>,
+    name: &str,
+    params: &[(Shape, Vec<f64>)],
+    period: f64,
+    isolation: Option<&Isolation>,
+) -> Result<Box<dyn Act>, CreateError> {
+    Ok(match isolation {
+        None => Box::new(Instance::create(library, name, params, period)?),
+        Some(isolation) => Box::new(IsolatedInstance::create(library, name, params, period, isolation)?),
+    })
+}
 pub use child::WORKER_EXE_VAR;
 pub use instance::{IsolatedInstance, Isolation};

@@ -63,7 +63,7 @@ pub fn append(shape: Shape, data: &[f64], quality: Quality, time_ns: i64, period
     out.extend_from_slice(&MAGIC);
     out.push(VERSION);
     out.push(kind_code(shape.kind));
-    out.push(quality_code(quality));
+    out.push(quality.code());
     out.extend_from_slice(&[0; 3]);
     out.extend_from_slice(&dim0.to_le_bytes());
     out.extend_from_slice(&dim1.to_le_bytes());
@@ -89,7 +89,7 @@ pub fn decode(bytes: &[u8]) -> Result<WireValue, String> {
         return Err(format!("wire version {} is not understood (this host reads version {VERSION})", bytes[2]));
     }
     let kind = kind_from_code(bytes[3]).ok_or_else(|| format!("unknown kind {}", bytes[3]))?;
-    let quality = quality_from_code(bytes[4]).ok_or_else(|| format!("unknown quality {}", bytes[4]))?;
+    let quality = Quality::from_code(bytes[4]).ok_or_else(|| format!("unknown quality {}", bytes[4]))?;
     let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
     let (dim0, dim1) = (u32_at(8), u32_at(12));
     let time_ns = i64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes"));
@@ -156,23 +156,6 @@ const fn kind_from_code(code: u8) -> Option<Kind> {
         2 => Some(Kind::Vector),
         3 => Some(Kind::Matrix),
         4 => Some(Kind::TransferFunction),
-        _ => None,
-    }
-}
-
-const fn quality_code(quality: Quality) -> u8 {
-    match quality {
-        Quality::Good => 0,
-        Quality::Stale => 1,
-        Quality::Bad => 2,
-    }
-}
-
-const fn quality_from_code(code: u8) -> Option<Quality> {
-    match code {
-        0 => Some(Quality::Good),
-        1 => Some(Quality::Stale),
-        2 => Some(Quality::Bad),
         _ => None,
     }
 }

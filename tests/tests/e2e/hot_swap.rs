@@ -162,13 +162,7 @@ tasks = ["setpoint", "plant", "pi"]
 "#;
 
 fn csth_pi(dir: &Path) -> Engine {
-    let mut path = vec![dir.to_path_buf()];
-    path.extend(multicon::ffi::plugin::default_search_path());
-    let source = multicon::diag::Source::new(dir.join("test.toml").display().to_string(), CSTH_PI);
-    let system =
-        multicon::wiring::build(source, dir, &multicon::wiring::BuildOptions { plugin_path: path, worker_exe: None })
-            .unwrap();
-    Engine::new(system, None).unwrap()
+    Engine::new(build(CSTH_PI, dir).unwrap(), None).unwrap()
 }
 
 fn value(engine: &Engine, name: &str) -> f64 {

@@ -7,7 +7,7 @@ use multicon::act::Act;
 use multicon::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
 use multicon::isolate::{Backoff, IsolatedInstance, Isolation};
 use multicon_sdk::{Mode, Shape};
-use multicon_tests::{Csv, build, build_c_plugin, multicon_bin, workspace_root};
+use multicon_tests::{Csv, build, build_c_plugin, build_in, multicon_bin, workspace_root};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 const DEADLINE: Duration = Duration::from_secs(5);
 const MS: Duration = Duration::from_millis(1);
 
-/// The crash plugin's ports, as crash.c numbers them.
+/// What the crash plugin's `fail` parameter tells its next step to do (crash.c).
 const FAIL_SEGFAULT: f64 = 1.0;
 const FAIL_ABORT: f64 = 2.0;
 const FAIL_SPIN: f64 = 3.0;
@@ -26,9 +26,14 @@ const FAIL_PRINT: f64 = 5.0;
 const FAIL_ERROR: f64 = 6.0;
 const FAIL_NO_SAVE: f64 = 7.0;
 
-fn crash_library(dir: &Path) -> Arc<PluginLibrary> {
+/// tests/plugins/crash.c built into `dir`.
+fn build_crash_plugin(dir: &Path) -> std::path::PathBuf {
     let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
-    let path = build_c_plugin(&code, "crash", dir, &[]);
+    build_c_plugin(&code, "crash", dir, &[])
+}
+
+fn crash_library(dir: &Path) -> Arc<PluginLibrary> {
+    let path = build_crash_plugin(dir);
     Arc::new(PluginLibrary::load(&path).unwrap_or_else(|e| panic!("{e}")))
 }
 
@@ -394,14 +399,17 @@ fn a_worker_stuck_in_its_plugin_ends_when_its_parent_goes() {
 // ---------------------------------------------------------------------------------------------
 // Through the config and the engine: `isolate = true` on an [[instance]].
 
-/// A 1 s loop with a historian (the host's other work) and a 1 s loop with the crash plugin,
-/// isolated, whose deadline (5 s) is far longer than the other loop's period: a host that
-/// waited for it on a death would overrun.
-fn guarded_config(backoff: &str) -> String {
+/// Two loops: `other` (a ramp, the host's other work, recorded) and `guarded`, the crash
+/// plugin isolated; `run` is the `[run]` section's body, `periods` the two loops' periods,
+/// `isolation` the isolated instance's own keys, and `rest` what follows (schedule entries).
+fn guarded_config(run: &str, periods: (&str, &str), isolation: &str, rest: &str) -> String {
+    let (other, guarded) = periods;
     format!(
         r#"
+[system]
+plugin_path = ["."]
 [run]
-clock = "sim"
+{run}
 [[instance]]
 name = "ramp"
 plugin = "signal"
@@ -411,18 +419,15 @@ alias = {{ y = "clock" }}
 name = "crash"
 plugin = "crash"
 isolate = true
-deadline = "5s"
-checkpoint = 1
-backoff = {backoff}
-params = {{ gain = 2.0 }}
+{isolation}
 alias = {{ u = "clock", y = "y", count = "count" }}
 [[loop]]
 name = "other"
-period = "1s"
+period = "{other}"
 tasks = ["ramp"]
 [[loop]]
 name = "guarded"
-period = "1s"
+period = "{guarded}"
 tasks = ["crash"]
 [[historian]]
 file = "other.csv"
@@ -431,22 +436,18 @@ loop = "other"
 file = "guarded.csv"
 loop = "guarded"
 variables = ["y", "count", "crash.restarts", "guarded.mode"]
-"#
+{rest}"#
     )
 }
 
-fn guarded_engine(dir: &Path, backoff: &str) -> multicon::engine::Engine {
-    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
-    build_c_plugin(&code, "crash", dir, &[]);
-    let mut path = vec![dir.to_path_buf()];
-    path.extend(multicon::ffi::plugin::default_search_path());
-    let source = multicon::diag::Source::new(dir.join("guarded.toml").display().to_string(), guarded_config(backoff));
-    let options = multicon::wiring::BuildOptions { plugin_path: path, worker_exe: Some(multicon_bin()) };
-    let mut system = multicon::wiring::build(source, dir, &options).unwrap_or_else(|e| panic!("{e}"));
-    for h in &mut system.historians {
-        h.file = dir.join(h.file.file_name().unwrap());
-    }
-    multicon::engine::Engine::new(system, None).unwrap()
+/// The simulated guarded config: 1 s loops, and a deadline (5 s) far longer than the other
+/// loop's period, so a host that waited for it on a death would overrun; restarts 1 to 4 ms
+/// after a death.
+fn guarded_engine(dir: &Path) -> multicon::engine::Engine {
+    build_crash_plugin(dir);
+    let isolation = "deadline = \"5s\"\ncheckpoint = 1\nbackoff = { first = \"1ms\", max = \"4ms\" }";
+    let config = guarded_config("clock = \"sim\"", ("1s", "1s"), isolation, "");
+    multicon::engine::Engine::new(build_in(&config, dir), None).unwrap()
 }
 
 fn set_fail(engine: &mut multicon::engine::Engine, fail: f64) -> Result<(), String> {
@@ -457,7 +458,7 @@ fn set_fail(engine: &mut multicon::engine::Engine, fail: f64) -> Result<(), Stri
 #[test]
 fn a_host_survives_a_hundred_crashes_of_an_isolated_instance_its_other_loop_untouched() {
     let dir = tempfile::tempdir().unwrap();
-    let mut engine = guarded_engine(dir.path(), r#"{ first = "1ms", max = "4ms" }"#);
+    let mut engine = guarded_engine(dir.path());
     let (other, guarded) = (engine.loop_index("other").unwrap(), engine.loop_index("guarded").unwrap());
     let var = |e: &multicon::engine::Engine, name: &str| e.pool.data(e.pool.id(name).unwrap())[0];
     let (mut crashes, mut recovered, mut healthy, mut ticks) = (0u64, 0u64, 0u64, 0u64);
@@ -511,8 +512,7 @@ fn a_host_survives_a_hundred_crashes_of_an_isolated_instance_its_other_loop_unto
 #[test]
 fn isolate_settings_are_checked_where_they_are_written() {
     let dir = tempfile::tempdir().unwrap();
-    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
-    build_c_plugin(&code, "crash", dir.path(), &[]);
+    build_crash_plugin(dir.path());
     let config = |extra: &str| {
         format!(
             "[[instance]]\nname = \"c\"\nplugin = \"crash\"\n{extra}\n[[loop]]\nname = \"l\"\nperiod = \"1s\"\ntasks = [\"c\"]\n"
@@ -533,55 +533,17 @@ fn isolate_settings_are_checked_where_they_are_written() {
 /// `multicon run` in real time: an isolated instance told to spin is killed at its deadline, its
 /// loop goes to manual with outputs held and, once its process is back, a scheduled switch to
 /// auto resumes it; the run's summary says what happened, and the other loop's historian has a
-/// row for every tick it ran. (The switch comes 1.5 s after the hang: time for the worker to
+/// row for every tick it ran. (The switch comes 2.7 s after the hang: time for the worker to
 /// start again on a busy machine.)
 #[test]
 fn a_hanging_isolated_instance_is_killed_at_its_deadline_in_a_real_time_run() {
     let dir = tempfile::tempdir().unwrap();
-    let code = std::fs::read_to_string(workspace_root().join("tests/plugins/crash.c")).expect("crash.c");
-    build_c_plugin(&code, "crash", dir.path(), &[]);
-    let config = r#"
-[system]
-plugin_path = ["."]
-[run]
-clock = "realtime"
-duration = "2500ms"
-[[instance]]
-name = "ramp"
-plugin = "signal"
-params = { ramp_rate = 1.0 }
-alias = { y = "clock" }
-[[instance]]
-name = "crash"
-plugin = "crash"
-isolate = true
-deadline = "30ms"
-backoff = { first = "20ms", max = "20ms" }
-alias = { u = "clock", y = "y", count = "count" }
-[[loop]]
-name = "other"
-period = "10ms"
-tasks = ["ramp"]
-[[loop]]
-name = "guarded"
-period = "50ms"
-tasks = ["crash"]
-[[historian]]
-file = "other.csv"
-loop = "other"
-[[historian]]
-file = "guarded.csv"
-loop = "guarded"
-variables = ["y", "crash.restarts", "guarded.mode"]
-[[schedule]]
-at = "300ms"
-set = { "crash.fail" = 3 }
-[[schedule]]
-at = "1800ms"
-set = { "crash.fail" = 0 }
-mode = { guarded = "auto" }
-"#;
-    std::fs::write(dir.path().join("hang.toml"), config).unwrap();
+    build_crash_plugin(dir.path());
+    let schedule = "[[schedule]]\nat = \"300ms\"\nset = { \"crash.fail\" = 3 }\n\
+                    [[schedule]]\nat = \"3s\"\nset = { \"crash.fail\" = 0 }\nmode = { guarded = \"auto\" }\n";
+    let isolation = "deadline = \"30ms\"\nbackoff = { first = \"20ms\", max = \"20ms\" }";
+    let config = guarded_config("clock = \"realtime\"\nduration = \"4s\"", ("10ms", "50ms"), isolation, schedule);
+    std::fs::write(dir.path().join("hang.toml"), &config).unwrap();
     let out = Command::new(multicon_bin()).args(["run", "hang.toml"]).current_dir(dir.path()).output().unwrap();
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert_eq!(out.status.code(), Some(3), "a task faulted: exit code 3\n{stdout}\n{stderr}");
@@ -594,7 +556,7 @@ mode = { guarded = "auto" }
     assert!(!manual.is_empty(), "the loop went to manual");
     let (first, last) = (manual[0], *manual.last().unwrap());
     assert!(
-        t[first] >= 0.3 && t[last] < 1.8,
+        t[first] >= 0.3 && t[last] < 3.0,
         "manual from the hang to the scheduled auto: {} to {}",
         t[first],
         t[last]

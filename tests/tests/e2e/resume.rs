@@ -7,8 +7,7 @@
 use multicon::engine::{Engine, RunOptions, Snapshot, SnapshotPolicy};
 use multicon::observe::{Observer, TickEvent};
 use multicon::pool::Pool;
-use multicon::wiring::System;
-use multicon_tests::{build, build_c_plugin, multicon_bin, workspace_root};
+use multicon_tests::{build, build_c_plugin, build_in, multicon_bin, workspace_root};
 use std::path::Path;
 use std::process::Command;
 use std::sync::{Arc, Mutex};
@@ -48,15 +47,6 @@ fn scenario_configs() -> Vec<(String, String)> {
     configs
 }
 
-/// `text` built in `dir`, its historians writing into `dir`.
-fn system_in(text: &str, dir: &Path) -> System {
-    let mut system = build(text, dir).unwrap_or_else(|e| panic!("does not build:\n{e}"));
-    for h in &mut system.historians {
-        h.file = dir.join(h.file.file_name().unwrap());
-    }
-    system
-}
-
 fn run(engine: &mut Engine, until: Duration) -> multicon::report::RunReport {
     engine.run(&RunOptions::simulated(until))
 }
@@ -84,7 +74,7 @@ fn a_resumed_run_continues_every_shipped_config_bit_for_bit() {
     for (name, text) in &configs {
         let whole_dir = tempfile::tempdir().unwrap();
         let cut_dir = tempfile::tempdir().unwrap();
-        let system = system_in(text, whole_dir.path());
+        let system = build_in(text, whole_dir.path());
         let until = system.duration.unwrap_or_else(|| panic!("{name}: no run.duration"));
         // Uninterrupted.
         let whole: Ticks = Arc::default();
@@ -96,7 +86,7 @@ fn a_resumed_run_continues_every_shipped_config_bit_for_bit() {
         // one where the run stopped; the last is the one resumed.
         let snapshot = cut_dir.path().join("run.snapshot");
         let stop_at = until.mul_f64(0.61) + Duration::from_nanos(1);
-        let mut engine = Engine::new(system_in(text, cut_dir.path()), None).unwrap();
+        let mut engine = Engine::new(build_in(text, cut_dir.path()), None).unwrap();
         engine.set_snapshots(SnapshotPolicy { path: snapshot.clone(), every: Some(until.mul_f64(0.25)) });
         let first = run(&mut engine, stop_at);
         drop(engine);
@@ -105,7 +95,7 @@ fn a_resumed_run_continues_every_shipped_config_bit_for_bit() {
         assert!(at >= stop_at.as_secs_f64(), "{name}: the last snapshot is where the run stopped ({at} s)");
         // Resumed.
         let resumed: Ticks = Arc::default();
-        let mut engine = Engine::from_snapshot(system_in(text, cut_dir.path()), None, &snapshot)
+        let mut engine = Engine::from_snapshot(build_in(text, cut_dir.path()), None, &snapshot)
             .unwrap_or_else(|e| panic!("{name}: {e:#}"));
         engine.add_observer(Box::new(Fingerprints(resumed.clone())));
         let report = run(&mut engine, until);
