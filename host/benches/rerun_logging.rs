@@ -17,7 +17,7 @@
 //! control path per value, ((2) - (1)) / 50 what copying it costs; (4) says how many ticks per
 //! second the recorder thread can log.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
 use multicon::engine::Engine;
 use multicon::observe::{Observer, RunInfo, TickEvent};
@@ -56,7 +56,7 @@ fn engine() -> Engine {
 /// The recorder's part of a tick on the control thread without the rest: the same copy of the
 /// tick's values into a preallocated sample, the same task timing, nothing handed over.
 struct CopyOnly {
-    copied: Vec<Vec<VarId>>,
+    copied: Vec<(Vec<VarId>, usize)>,
     sample: Sample,
     timing: Duration,
 }
@@ -67,15 +67,29 @@ impl Observer for CopyOnly {
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         self.sample = Sample::with_capacity(values, tasks);
-        self.copied = layout.loops.into_iter().map(|l| l.copied).collect();
+        self.copied = layout.loops.into_iter().map(|l| (l.copied, l.value_len)).collect();
     }
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
-        self.sample.fill(event, pool, &self.copied[event.loop_index]);
+        let (copied, len) = &self.copied[event.loop_index];
+        self.sample.fill(event, pool, copied, *len);
         black_box(&self.sample);
     }
     fn task_timing(&self) -> Option<Duration> {
         Some(self.timing)
     }
+}
+
+/// An engine with a [`CopyOnly`] observer.
+fn copying() -> Engine {
+    let mut engine = engine();
+    let mut copy = CopyOnly {
+        copied: Vec::new(),
+        sample: Sample::with_capacity(0, 0),
+        timing: RerunSettings::default().task_timing,
+    };
+    copy.on_start(engine.info(), &engine.pool);
+    engine.add_observer(Box::new(copy));
+    engine
 }
 
 /// An engine with a started recorder writing to `dir`.
@@ -124,14 +138,7 @@ fn ticks(c: &mut Criterion) {
     let mut plain = engine();
     group.bench_function("no recorder", |b| b.iter_custom(|iters| paced(&mut plain, iters)));
 
-    let mut copying = engine();
-    let mut copy = CopyOnly {
-        copied: Vec::new(),
-        sample: Sample::with_capacity(0, 0),
-        timing: RerunSettings::default().task_timing,
-    };
-    copy.on_start(copying.info(), &copying.pool);
-    copying.add_observer(Box::new(copy));
+    let mut copying = copying();
     group.bench_function("copy only (the baseline)", |b| b.iter_custom(|iters| paced(&mut copying, iters)));
 
     let mut dropping = recorded(dir.path(), WhenFull::Drop);
@@ -147,5 +154,52 @@ fn ticks(c: &mut Criterion) {
     group.finish();
 }
 
+/// The figures the bench is for, measured side by side: rounds that each time [`CHUNK`] ticks
+/// without a recorder, copying only, and with the recorder (dropping when full), then pause so
+/// the recorder thread keeps up; the medians over the rounds of what copying and logging add
+/// per value. Alternating within one run cancels most of what a shared machine's load does to
+/// all three.
+fn side_by_side() {
+    const ROUNDS: usize = 41;
+    let dir = tempfile::tempdir().unwrap();
+    let mut plain = engine();
+    let mut copying = copying();
+    let mut logging = recorded(dir.path(), WhenFull::Drop);
+    let per_tick = |engine: &mut Engine| {
+        let started = Instant::now();
+        for _ in 0..CHUNK {
+            black_box(engine.step_next());
+        }
+        started.elapsed().as_secs_f64() * 1e9 / CHUNK as f64
+    };
+    let (mut copy, mut log, mut base) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..ROUNDS {
+        let p = per_tick(&mut plain);
+        let c = per_tick(&mut copying);
+        let l = per_tick(&mut logging);
+        std::thread::sleep(PAUSE);
+        base.push(p);
+        copy.push((c - p) / SIGNALS as f64);
+        log.push((l - p) / SIGNALS as f64);
+    }
+    drop(logging);
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "side by side, {ROUNDS} alternating rounds of {CHUNK} ticks (median): a tick without a recorder {:.0} ns; \
+         per value, copying adds {:.1} ns and logging to Rerun {:.1} ns",
+        median(&mut base),
+        median(&mut copy),
+        median(&mut log)
+    );
+}
+
 criterion_group!(benches, ticks);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    side_by_side();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -22,7 +22,7 @@ pub fn transfer_function(pool: &Pool, name: &str) -> Result<DiscreteTf, String> 
         return Err(format!("'{name}' is a {}, not a transfer function", var.shape));
     }
     let (n, d) = (var.shape.dim0 as usize, var.shape.dim1 as usize);
-    let (num, rest) = var.data.split_at(n);
+    let (num, rest) = pool.data(id).split_at(n);
     let (den, ts) = (&rest[..d], rest[d]);
     let delay = num.iter().take_while(|&&c| c == 0.0).count().min(n.saturating_sub(1));
     if ts <= 0.0 {

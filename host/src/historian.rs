@@ -313,12 +313,11 @@ mod tests {
         let var = Variable {
             name: name.into(),
             shape: multicon_sdk::Shape::scalar(),
-            data: vec![0.0],
             unit: String::new(),
             description: String::new(),
             writer: Writer::Declared,
         };
-        pool.add(var).unwrap();
+        pool.add(var, &[0.0]).unwrap();
         pool
     }
 

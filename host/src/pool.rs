@@ -39,11 +39,11 @@ impl Writer {
     }
 }
 
+/// A variable's description; its value is in the pool ([`Pool::data`]).
 #[derive(Debug, Clone)]
 pub struct Variable {
     pub name: String,
     pub shape: Shape,
-    pub data: Vec<f64>,
     pub unit: String,
     pub description: String,
     pub writer: Writer,
@@ -95,6 +95,12 @@ impl Quality {
 #[derive(Debug, Default)]
 pub struct Pool {
     vars: Vec<Variable>,
+    /// Every variable's value, one after the other in the order they were added, so a tick's
+    /// reads and writes (and a recorder's or historian's copy of the loop's values) go through
+    /// a few adjacent cache lines instead of one allocation per variable.
+    values: Vec<f64>,
+    /// Per variable: where its value is in `values`.
+    spans: Vec<Span>,
     quality: Vec<Quality>,
     /// Per variable: the worst untrusted input of the task that holds it this tick (Good while
     /// its writer runs). Reported outside the host only, see [`Pool::reported_quality`].
@@ -108,15 +114,26 @@ pub struct Pool {
     by_name: HashMap<String, VarId>,
 }
 
+/// Where a variable's value is in the pool's `values`.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    start: usize,
+    end: usize,
+}
+
 impl Pool {
-    /// Add a variable; `Err` with the existing one's id when the name is taken.
-    pub fn add(&mut self, var: Variable) -> Result<VarId, VarId> {
+    /// Add a variable with its initial value (its length is fixed from now on); `Err` with the
+    /// existing one's id when the name is taken.
+    pub fn add(&mut self, var: Variable, data: &[f64]) -> Result<VarId, VarId> {
         if let Some(&id) = self.by_name.get(&var.name) {
             return Err(id);
         }
         let id = self.vars.len();
         self.by_name.insert(var.name.clone(), id);
         self.vars.push(var);
+        let start = self.values.len();
+        self.values.extend_from_slice(data);
+        self.spans.push(Span { start, end: self.values.len() });
         self.quality.push(Quality::Good);
         self.held_by.push(Quality::Good);
         self.holds.push(true);
@@ -131,13 +148,18 @@ impl Pool {
         &self.vars[id]
     }
 
+    /// A variable's value.
+    #[inline]
     pub fn data(&self, id: VarId) -> &[f64] {
-        &self.vars[id].data
+        let Span { start, end } = self.spans[id];
+        &self.values[start..end]
     }
 
     /// Overwrite a variable's value (same length: shapes are fixed).
+    #[inline]
     pub fn set(&mut self, id: VarId, data: &[f64]) {
-        copy_values(&mut self.vars[id].data, data);
+        let Span { start, end } = self.spans[id];
+        copy_values(&mut self.values[start..end], data);
     }
 
     pub fn quality(&self, id: VarId) -> Quality {
@@ -194,7 +216,7 @@ impl Pool {
     }
 
     pub fn set_scalar(&mut self, id: VarId, value: f64) {
-        self.vars[id].data[0] = value;
+        self.values[self.spans[id].start] = value;
     }
 
     pub fn iter(&self) -> impl Iterator<Item = (VarId, &Variable)> {
@@ -210,14 +232,46 @@ impl Pool {
     }
 }
 
-/// Copy a variable's values (same length): most are scalars, and a store is cheaper than the
-/// call to memmove `copy_from_slice` makes, many times a tick. (Longer values go through
-/// memmove: LLVM folds copies of any length, even of fixed small ones, into that call.)
+/// Copy a variable's values (same length), many times a tick. Most values are scalars, and
+/// many are a few numbers (a model's coefficients): copied by a call to memmove, as
+/// `copy_from_slice` does for any length not known at compile time, a call costs more than the
+/// copy. Up to 8 numbers are copied inline instead, as two fixed-size copies that overlap when
+/// the length is not a power of two (LLVM turns a loop, or a match over each length, back into
+/// that call; it keeps fixed-size copies inline).
 #[inline]
 pub fn copy_values(to: &mut [f64], from: &[f64]) {
-    match (to, from) {
-        ([to], [from]) => *to = *from,
-        (to, from) => to.copy_from_slice(from),
+    let n = from.len();
+    assert_eq!(to.len(), n, "a value keeps its length");
+    match n {
+        1 => to[0] = from[0],
+        2..=4 => {
+            let tail = n - 2;
+            to[..2].copy_from_slice(&from[..2]);
+            to[tail..tail + 2].copy_from_slice(&from[tail..tail + 2]);
+        }
+        5..=8 => {
+            let tail = n - 4;
+            to[..4].copy_from_slice(&from[..4]);
+            to[tail..tail + 4].copy_from_slice(&from[tail..tail + 4]);
+        }
+        _ => to.copy_from_slice(from),
+    }
+}
+
+/// Whether two values (same length) are equal, compared inline as [`copy_values`] copies (a
+/// call to compare a few numbers costs more than the comparison). NaN equals nothing.
+#[inline]
+pub fn same_values(a: &[f64], b: &[f64]) -> bool {
+    let n = a.len();
+    assert_eq!(b.len(), n, "a value keeps its length");
+    let pair = |x: &[f64], y: &[f64], at: usize| x[at] == y[at] && x[at + 1] == y[at + 1];
+    let four = |x: &[f64], y: &[f64], at: usize| pair(x, y, at) & pair(x, y, at + 2);
+    match n {
+        0 => true,
+        1 => a[0] == b[0],
+        2..=4 => pair(a, b, 0) & pair(a, b, n - 2),
+        5..=8 => four(a, b, 0) & four(a, b, n - 4),
+        _ => a == b,
     }
 }
 
@@ -241,6 +295,31 @@ pub fn column_names(name: &str, shape: Shape) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn values_of_every_length_are_copied_whole() {
+        for n in 0..20 {
+            let from: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
+            let mut to = vec![f64::NAN; n];
+            copy_values(&mut to, &from);
+            assert_eq!(to, from, "{n} numbers");
+        }
+    }
+
+    #[test]
+    fn values_of_every_length_compare_equal_only_when_every_number_is() {
+        for n in 0..20 {
+            let a: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
+            assert!(same_values(&a, &a.clone()), "{n} numbers");
+            for i in 0..n {
+                let mut b = a.clone();
+                b[i] = -1.0;
+                assert!(!same_values(&a, &b), "{n} numbers, number {i} differs");
+                b[i] = f64::NAN;
+                assert!(!same_values(&b, &b.clone()), "{n} numbers, NaN at {i}");
+            }
+        }
+    }
 
     #[test]
     fn columns_follow_the_layout_of_the_data() {

@@ -105,14 +105,14 @@ pub struct Summary {
 
 /// The number(s) a value entry follows: the data, or a transfer function's DC gain.
 fn values_of(pool: &Pool, var: VarId, out: &mut [f64]) {
-    let v = pool.get(var);
-    if v.shape.kind == Kind::TransferFunction {
-        let (n, d) = (v.shape.dim0 as usize, v.shape.dim1 as usize);
-        let num: f64 = v.data[..n].iter().sum();
-        let den: f64 = v.data[n..n + d].iter().sum();
+    let (shape, data) = (pool.get(var).shape, pool.data(var));
+    if shape.kind == Kind::TransferFunction {
+        let (n, d) = (shape.dim0 as usize, shape.dim1 as usize);
+        let num: f64 = data[..n].iter().sum();
+        let den: f64 = data[n..n + d].iter().sum();
         out[0] = num / den;
     } else {
-        out.copy_from_slice(&v.data);
+        out.copy_from_slice(data);
     }
 }
 
@@ -126,7 +126,7 @@ impl Summary {
             Quantity::Difference { a, b: None, .. } => (pool.get(a).name.clone(), 0, 0),
             Quantity::Value { var } => {
                 let v = pool.get(var);
-                let width = if v.shape.kind == Kind::TransferFunction { 1 } else { v.data.len() };
+                let width = if v.shape.kind == Kind::TransferFunction { 1 } else { pool.data(var).len() };
                 let what = if width == 1 && v.shape.kind == Kind::TransferFunction {
                     format!("{} (DC gain)", v.name)
                 } else {

@@ -586,12 +586,11 @@ fn register_writers(prepared: &[Prepared], pool: &mut Pool, r: &mut Reporter) {
             let var = Variable {
                 name: name.var.clone(),
                 shape,
-                data,
                 unit: port.unit.clone(),
                 description: port.description.clone(),
                 writer: writer.clone(),
             };
-            if let Err(existing) = pool.add(var) {
+            if let Err(existing) = pool.add(var, &data) {
                 r.error(
                     name.span.clone(),
                     format!(
@@ -670,12 +669,11 @@ fn register_declared(config: &Config, zenoh: bool, pool: &mut Pool, r: &mut Repo
         let var = Variable {
             name: name.get_ref().clone(),
             shape,
-            data,
             unit: entry.unit,
             description: entry.description.unwrap_or_else(|| "declared in [variables]".into()),
             writer: Writer::Declared,
         };
-        match pool.add(var) {
+        match pool.add(var, &data) {
             Ok(_) if over_zenoh && !zenoh => r.error(
                 value.span(),
                 format!(
@@ -750,12 +748,11 @@ fn bind_inputs(
                     let var = Variable {
                         name: name.var.clone(),
                         shape,
-                        data,
                         unit: port.unit.clone(),
                         description: port.description.clone(),
                         writer: Writer::Default { instance: inst.clone(), port: port.name.clone() },
                     };
-                    pool.add(var).expect("name checked free")
+                    pool.add(var, &data).expect("name checked free")
                 }
             };
             let var = pool.get(id);
@@ -942,12 +939,11 @@ fn assemble_loops(
             let var = Variable {
                 name: name.clone(),
                 shape: Shape::scalar(),
-                data: vec![0.0],
                 unit: String::new(),
                 description: "times the instance's isolated process was started again".into(),
                 writer: Writer::Host,
             };
-            pool.add(var).unwrap_or_else(|existing| {
+            pool.add(var, &[0.0]).unwrap_or_else(|existing| {
                 let writer = pool.get(existing).writer.describe();
                 r.error(p.section.name.span(), format!("'{name}' is already written by {writer}"));
                 usize::MAX
@@ -967,12 +963,11 @@ fn assemble_loops(
             let var = Variable {
                 name: format!("{name}.{suffix}"),
                 shape,
-                data: vec![value],
                 unit: String::new(),
                 description: description.into(),
                 writer: Writer::Host,
             };
-            pool.add(var).unwrap_or_else(|existing| {
+            pool.add(var, &[value]).unwrap_or_else(|existing| {
                 r.error(
                     l.name.span(),
                     format!("'{name}.{suffix}' is already written by {}", pool.get(existing).writer.describe()),
@@ -1109,7 +1104,7 @@ fn summary_variable(
     r: &mut Reporter,
 ) -> Option<VarId> {
     match pool.id(name.get_ref()) {
-        Some(id) if scalar && pool.get(id).data.len() != 1 => {
+        Some(id) if scalar && pool.data(id).len() != 1 => {
             let shape = pool.get(id).shape;
             r.error(
                 name.span(),

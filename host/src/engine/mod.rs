@@ -424,14 +424,9 @@ impl Engine {
                 return Err(format!("'{}' is written by {}; it cannot be set from outside", var.name, w.describe()));
             }
         }
-        if data.len() != var.data.len() {
-            return Err(format!(
-                "'{}' is a {} ({} numbers), got {} numbers",
-                var.name,
-                var.shape,
-                var.data.len(),
-                data.len()
-            ));
+        let len = self.pool.data(id).len();
+        if data.len() != len {
+            return Err(format!("'{}' is a {} ({len} numbers), got {} numbers", var.name, var.shape, data.len()));
         }
         if let Some(bad) = data.iter().find(|v| !v.is_finite()) {
             return Err(format!("'{}': {bad} is not a finite number", var.name));
@@ -658,7 +653,7 @@ impl Engine {
         let l = &mut self.loops[li];
         let pool = &mut self.pool;
         let at = l.begin_tick(pool, self.task_timing_ns);
-        l.step_tasks(pool, at, started);
+        l.step_tasks(pool, &at, started);
         let elapsed = l.end_tick(pool, started);
         if !(self.historians.is_empty() && self.summaries.is_empty() && self.observers.is_empty()) {
             self.notify_observers(li, at, elapsed);
@@ -823,7 +818,7 @@ impl LoopRuntime {
     }
 
     /// Step every task in order and commit its outputs; a held or faulted task is skipped.
-    fn step_tasks(&mut self, pool: &mut Pool, at: TickAt, started: u64) {
+    fn step_tasks(&mut self, pool: &mut Pool, at: &TickAt, started: u64) {
         self.task_exec_ns.iter_mut().for_each(|t| *t = 0);
         // Qualities change only between ticks: when every input is good, no task needs looking at.
         let any_untrusted = pool.any_holds_readers();
@@ -861,7 +856,7 @@ impl LoopRuntime {
 
     /// Hold task `k` on its untrusted input `var`: its outputs are no better than that input;
     /// the first tick it is held, the loop goes to manual.
-    fn hold(&mut self, k: usize, var: VarId, pool: &mut Pool, at: TickAt) {
+    fn hold(&mut self, k: usize, var: VarId, pool: &mut Pool, at: &TickAt) {
         let quality = pool.quality(var);
         for &out in &self.plan.tasks[k].outputs {
             pool.set_held_by(out, quality);
@@ -895,7 +890,7 @@ impl LoopRuntime {
     /// Step task `k` and commit its outputs; a failed step faults the task and puts the loop in
     /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
     /// previous task's end), which moves to its own.
-    fn step_task(&mut self, k: usize, pool: &mut Pool, at: TickAt, task_end: &mut u64) {
+    fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut u64) {
         let LoopRuntime { plan, sources, snapshots, scratch, faulted, task_exec_ns, mode, report, .. } = &mut *self;
         let task = &mut plan.tasks[k];
         let outs = &mut scratch[k];
@@ -957,7 +952,7 @@ impl LoopRuntime {
 
     /// Put the loop in manual if it is in auto (a task is held or faulted): its mode variable
     /// says so, and every task not faulted is told, at this tick.
-    fn go_to_manual(&mut self, pool: &mut Pool, at: TickAt) {
+    fn go_to_manual(&mut self, pool: &mut Pool, at: &TickAt) {
         if self.mode != Mode::Auto {
             return;
         }

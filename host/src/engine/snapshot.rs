@@ -223,7 +223,7 @@ impl Engine {
         w.usize(self.pool.len());
         for (id, var) in self.pool.iter() {
             w.str(&var.name);
-            w.f64s(&var.data);
+            w.f64s(self.pool.data(id));
             w.u8(self.pool.quality(id).code());
         }
         w.usize(self.loops.len());
@@ -310,7 +310,7 @@ impl Engine {
     }
 
     fn restore(&mut self, s: &Snapshot) -> Result<(), String> {
-        let created: Vec<Vec<f64>> = self.pool.iter().map(|(_, v)| v.data.clone()).collect();
+        let created: Vec<Vec<f64>> = self.pool.iter().map(|(id, _)| self.pool.data(id).to_vec()).collect();
         self.restore_pool(s)?;
         self.restore_parameters(&created)?;
         if s.loops.len() != self.loops.len() {

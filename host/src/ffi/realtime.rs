@@ -65,6 +65,37 @@ pub fn restore(before: SchedulingBefore) {
     }
 }
 
+/// Make the calling thread (and the threads it starts from now on, which inherit it) background
+/// work: the normal policy (not a FIFO priority it may have inherited from the control thread)
+/// at `nice` (0-19), or its own if that is lower already. A recorder's threads then take a CPU from the control thread only when
+/// nothing else wants it: on a machine with fewer CPUs than busy threads, the scheduler would
+/// otherwise share one between them and the control thread, and stall ticks for a time slice.
+/// Lowering one's own priority needs no privilege.
+pub fn make_background(nice: i32) -> io::Result<()> {
+    let normal = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pthread_self is this thread; `normal` is a valid sched_param for SCHED_OTHER.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_OTHER, &normal) };
+    if rc != 0 {
+        return Err(io::Error::from_raw_os_error(rc));
+    }
+    // On Linux a nice value belongs to a thread: PRIO_PROCESS with the thread's id sets this one's.
+    // SAFETY: gettid takes no arguments and cannot fail.
+    let tid = unsafe { libc::gettid() };
+    // Never above what it has: raising a priority needs privilege.
+    let nice = nice.max(self::nice());
+    // SAFETY: setpriority takes plain integers and touches no memory of ours.
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, nice) };
+    if rc != 0 { Err(io::Error::last_os_error()) } else { Ok(()) }
+}
+
+/// The calling thread's nice value, for tests.
+pub fn nice() -> i32 {
+    // SAFETY: as in make_background.
+    let tid = unsafe { libc::gettid() };
+    // SAFETY: as in make_background (-1 is a valid answer; errors do not happen for oneself).
+    unsafe { libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t) }
+}
+
 /// Lock the process's current and future pages into RAM, so no tick waits for a page fault.
 pub fn lock_memory() -> io::Result<()> {
     // SAFETY: mlockall takes flags only and touches no memory of ours.
@@ -104,6 +135,25 @@ mod tests {
             }
             Err(e) => assert_eq!(e.kind(), io::ErrorKind::PermissionDenied, "{e}"),
         }
+    }
+
+    #[test]
+    fn background_work_runs_at_the_normal_policy_at_its_nice_value_and_passes_it_on() {
+        let before = nice();
+        let wanted = (before + 1).clamp(10, 19);
+        std::thread::spawn(move || {
+            // Inherited a FIFO priority, if this machine allows one: background work drops it.
+            let _ = set_fifo_priority(5);
+            make_background(wanted).unwrap();
+            assert_eq!((current(), nice()), ((libc::SCHED_OTHER, 0), wanted));
+            let child = std::thread::spawn(|| (current(), nice())).join().unwrap();
+            assert_eq!(child, ((libc::SCHED_OTHER, 0), wanted), "threads it starts inherit it");
+            make_background(0).unwrap();
+            assert_eq!(nice(), wanted, "never raised again");
+        })
+        .join()
+        .unwrap();
+        assert_eq!(nice(), before, "other threads keep theirs");
     }
 
     #[test]

@@ -102,7 +102,7 @@ impl Observer for Publishing {
             batch.ends.clear();
             for &var in vars {
                 let v = pool.get(var);
-                wire::append(v.shape, &v.data, pool.reported_quality(var), now, period, &mut batch.bytes);
+                wire::append(v.shape, pool.data(var), pool.reported_quality(var), now, period, &mut batch.bytes);
                 batch.ends.push(batch.bytes.len());
             }
         });
@@ -277,7 +277,14 @@ impl Link {
                 }
                 let v = engine.pool.get(id);
                 let (time, period) = self.shared.written.borrow()[id];
-                wire::encode(v.shape, &v.data, engine.pool.reported_quality(id), time, period, &mut self.buf);
+                wire::encode(
+                    v.shape,
+                    engine.pool.data(id),
+                    engine.pool.reported_quality(id),
+                    time,
+                    period,
+                    &mut self.buf,
+                );
                 if let Err(e) = query.reply(key.clone(), self.buf.as_slice()).wait() {
                     tracing::warn!("{key}: reply to a get not sent: {e}");
                 }

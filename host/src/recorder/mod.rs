@@ -46,6 +46,13 @@ pub use crate::handoff::WhenFull;
 /// batch of a 1 kHz loop of 50 signals is about 2 MiB).
 pub const MAX_BYTES_IN_FLIGHT: u64 = 16 * 1024 * 1024;
 
+/// The nice value of the recorder's threads (ours, the Rerun SDK's, and a viewer it starts): they
+/// are background work, which takes a CPU from the control thread only when nothing else wants
+/// it ([`crate::ffi::realtime::make_background`]). Measured by `--bench rerun_logging` on two
+/// CPUs, at the normal priority the SDK's threads and ours stalled the control thread for time
+/// slices often enough to double what logging cost a tick.
+pub const RECORDER_NICE: i32 = 10;
+
 /// The Rerun recorder, an [`Observer`]: [`RerunRecorder::open`] it, add it to the engine.
 pub struct RerunRecorder {
     settings: RerunSettings,
@@ -65,8 +72,8 @@ struct Running {
     producer: handoff::Producer<Batch>,
     /// The batch being filled; `None` until a tick takes a free one.
     filling: Option<Batch>,
-    /// Per loop, the variables a sample copies.
-    copied: Vec<Vec<VarId>>,
+    /// Per loop, the variables a sample copies and how many numbers they hold.
+    copied: Vec<(Vec<VarId>, usize)>,
     thread: JoinHandle<()>,
 }
 
@@ -100,7 +107,19 @@ fn batch_ticks(info: &RunInfo, queue: usize) -> usize {
 impl RerunRecorder {
     /// Open the sinks the settings name (writing the file, starting or reaching the viewer), so
     /// a bad path or a missing viewer is an error before anything runs.
+    ///
+    /// The SDK starts its threads here: on a thread of background priority, which they inherit.
     pub fn open(settings: &RerunSettings, system_name: &str) -> anyhow::Result<RerunRecorder> {
+        std::thread::scope(|scope| {
+            let opening = scope.spawn(|| {
+                background("opening the recording");
+                Self::open_here(settings, system_name)
+            });
+            opening.join().unwrap_or_else(|_| Err(anyhow::anyhow!("opening the Rerun recording panicked")))
+        })
+    }
+
+    fn open_here(settings: &RerunSettings, system_name: &str) -> anyhow::Result<RerunRecorder> {
         let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
         let mut segments = None;
         if let Some(path) = &settings.save {
@@ -150,6 +169,14 @@ impl RerunRecorder {
     }
 }
 
+/// Make the calling thread background work at [`RECORDER_NICE`]; if the OS refuses, say so and
+/// go on.
+fn background(what: &str) {
+    if let Err(e) = crate::ffi::realtime::make_background(RECORDER_NICE) {
+        tracing::warn!("rerun: {what} keeps its priority: {e}");
+    }
+}
+
 fn grpc_sink(url: &str) -> anyhow::Result<Box<dyn LogSink>> {
     use re_sdk::external::re_uri::RedapUri;
     match url.parse::<RedapUri>() {
@@ -172,13 +199,17 @@ impl Observer for RerunRecorder {
         let batches = (self.settings.queue.max(1) / ticks).max(1);
         let buffers = (0..batches).map(|_| Batch::with_capacity(ticks, values, tasks)).collect();
         let (producer, consumer) = handoff::channel(buffers, when_full);
-        let copied = layout.loops.iter().map(|l| l.copied.clone()).collect();
+        let copied = layout.loops.iter().map(|l| (l.copied.clone(), l.value_len)).collect();
         // The run's description (config, entities, blueprint) is logged by the recorder thread
         // too: building it takes tens of ms in a debug build, which the first tick must not wait.
         let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.clone(), self.segments.clone());
         let thread = std::thread::Builder::new()
             .name("rerun-recorder".into())
-            .spawn(move || worker.run(consumer))
+            .spawn(move || {
+                // Started by the control thread, it would have its priority.
+                background("the recorder thread");
+                worker.run(consumer)
+            })
             .expect("cannot start the recorder thread");
         self.running = Some(Running { producer, filling: None, copied, thread });
     }
@@ -192,7 +223,8 @@ impl Observer for RerunRecorder {
             running.filling = running.producer.take();
         }
         let Some(batch) = &mut running.filling else { return };
-        if batch.fill_next(event, pool, &running.copied[event.loop_index]) {
+        let (copied, len) = &running.copied[event.loop_index];
+        if batch.fill_next(event, pool, copied, *len) {
             running.hand_over();
         }
     }

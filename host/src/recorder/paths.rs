@@ -140,7 +140,7 @@ impl Layout {
             };
             let l = &mut loops[li];
             let start = l.value_len;
-            let range = start..start + variable.data.len();
+            let range = start..start + pool.data(var).len();
             l.copied.push(var);
             l.value_len = range.end;
             let meta = VarMeta {
@@ -221,9 +221,8 @@ mod tests {
     use std::time::Duration;
 
     fn var(pool: &mut Pool, name: &str, shape: Shape, writer: Writer) -> VarId {
-        let data = vec![0.0; shape.len()];
-        let v = Variable { name: name.into(), shape, data, unit: String::new(), description: String::new(), writer };
-        pool.add(v).unwrap()
+        let v = Variable { name: name.into(), shape, unit: String::new(), description: String::new(), writer };
+        pool.add(v, &vec![0.0; shape.len()]).unwrap()
     }
 
     fn output(instance: &str, port: &str) -> Writer {
@@ -321,7 +320,7 @@ mod tests {
                 at = r.end;
             }
             assert_eq!(at, l.value_len);
-            let copied: usize = l.copied.iter().map(|&v| pool.get(v).data.len()).sum();
+            let copied: usize = l.copied.iter().map(|&v| pool.data(v).len()).sum();
             assert_eq!(copied, l.value_len);
         }
         let theta = layout.loops[0].series.iter().find(|s| s.path == "/main/est/theta").unwrap();

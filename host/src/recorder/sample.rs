@@ -34,9 +34,10 @@ impl Sample {
     }
 
     /// Copy one tick: its times, its tasks' step times, and the values of `copied` (the loop's
-    /// variables, in the order of its layout). This is all a recorder costs the control thread,
-    /// besides handing the buffer over; it does not allocate (the buffer has the capacity).
-    pub fn fill(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId]) {
+    /// variables, in the order of its layout: `len` numbers in all). This is all a recorder
+    /// costs the control thread, besides handing the buffer over; it does not allocate (the
+    /// buffer has the capacity).
+    pub fn fill(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId], len: usize) {
         self.loop_index = event.loop_index;
         self.time = event.time;
         self.tick = event.tick;
@@ -45,13 +46,15 @@ impl Sample {
         self.lateness_ns = event.lateness_ns;
         self.task_exec_ns.clear();
         self.task_exec_ns.extend_from_slice(event.task_exec_ns);
-        self.values.clear();
+        // Written in place, each value by `copy_values`; the buffer has room for every loop's.
+        if self.values.len() != len {
+            self.values.resize(len, 0.0);
+        }
+        let mut at = 0;
         for &var in copied {
-            // Most are scalars: a push, not a call to memmove.
-            match pool.data(var) {
-                [x] => self.values.push(*x),
-                data => self.values.extend_from_slice(data),
-            }
+            let data = pool.data(var);
+            crate::pool::copy_values(&mut self.values[at..at + data.len()], data);
+            at += data.len();
         }
     }
 }
@@ -72,8 +75,8 @@ impl Batch {
     }
 
     /// Add one tick (see [`Sample::fill`]); true when the batch is then full.
-    pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId]) -> bool {
-        self.samples[self.len].fill(event, pool, copied);
+    pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId], len: usize) -> bool {
+        self.samples[self.len].fill(event, pool, copied, len);
         self.len += 1;
         self.len == self.samples.len()
     }

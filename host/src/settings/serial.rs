@@ -131,12 +131,11 @@ fn add(
     let var = Variable {
         name: name.clone(),
         shape,
-        data: vec![value],
         unit: unit.into(),
         description: description.into(),
         writer: writer.clone(),
     };
-    if let Err(existing) = pool.add(var) {
+    if let Err(existing) = pool.add(var, &[value]) {
         let other = pool.get(existing).writer.describe();
         r.error(at.span(), format!("variable '{name}' has two writers: {other} and {}", writer.describe()));
     }

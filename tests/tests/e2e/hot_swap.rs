@@ -16,7 +16,7 @@ fn run_ticks(engine: &mut Engine, ticks: u64, mut at_tick: impl FnMut(&mut Engin
     for n in 0..ticks {
         at_tick(engine, n);
         engine.step_next().expect("a loop to tick");
-        out.push(engine.pool.iter().flat_map(|(_, v)| v.data.iter().map(|x| x.to_bits())).collect());
+        out.push(engine.pool.iter().flat_map(|(id, _)| engine.pool.data(id).iter().map(|x| x.to_bits())).collect());
     }
     out
 }

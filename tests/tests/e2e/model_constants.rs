@@ -106,7 +106,7 @@ fn plant_models(name: &str, text: &str, plugin: &str) -> Vec<(Model, f64)> {
             let v = engine.pool.get(*var);
             assert_eq!(v.shape.kind, Kind::TransferFunction, "{instance}.model");
             let (n_num, n_den) = (v.shape.dim0 as usize, v.shape.dim1 as usize);
-            (Model::from_value(&v.data, n_num, n_den, format!("{name}: {instance}.model")), period)
+            (Model::from_value(engine.pool.data(*var), n_num, n_den, format!("{name}: {instance}.model")), period)
         })
         .collect()
 }

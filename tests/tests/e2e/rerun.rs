@@ -779,3 +779,70 @@ fn step_times_are_logged_on_ticks_task_timing_apart() {
         assert_eq!(ticks(&format!("/main/timing/step/{task}")), (0..100).step_by(5).collect::<Vec<_>>(), "{task}");
     }
 }
+
+/// The nice value in a thread's /proc stat line (field 19; the name in parentheses may hold
+/// spaces, so fields count from its end).
+fn nice_in(stat: &str) -> i64 {
+    stat[stat.rfind(')').unwrap() + 2..].split(' ').nth(16).unwrap().parse().unwrap()
+}
+
+fn this_threads_nice() -> i64 {
+    nice_in(&std::fs::read_to_string("/proc/thread-self/stat").unwrap())
+}
+
+/// Each thread of this process: its name and nice value.
+fn threads_and_nice() -> Vec<(String, i64)> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let (Ok(comm), Ok(stat)) =
+            (std::fs::read_to_string(task.path().join("comm")), std::fs::read_to_string(task.path().join("stat")))
+        else {
+            continue; // ended meanwhile
+        };
+        out.push((comm.trim().to_string(), nice_in(&stat)));
+    }
+    out
+}
+
+#[test]
+fn the_recorders_threads_are_background_work_and_the_control_thread_keeps_its_priority() {
+    use multicon::observe::Observer;
+    use multicon::recorder::{RECORDER_NICE, RerunRecorder};
+    let dir = tempfile::tempdir().unwrap();
+    let engine =
+        multicon::engine::Engine::new(multicon_tests::build(&closed_loop(dir.path()), dir.path()).unwrap(), None)
+            .unwrap();
+    let nice_before = this_threads_nice();
+    let settings =
+        multicon::settings::rerun::RerunSettings { save: Some(dir.path().join("nice.rrd")), ..Default::default() };
+    let mut recorder = RerunRecorder::open(&settings, "nice").unwrap();
+    recorder.on_start(engine.info(), &engine.pool);
+    // The recorder thread names itself and lowers its priority when it starts: wait for that.
+    let started = Instant::now();
+    let mut threads = threads_and_nice();
+    while !threads.iter().any(|(n, nice)| n == "rerun-recorder" && *nice >= i64::from(RECORDER_NICE))
+        && started.elapsed() < Duration::from_secs(10)
+    {
+        std::thread::sleep(Duration::from_millis(10));
+        threads = threads_and_nice();
+    }
+    let ours: Vec<&(String, i64)> = threads
+        .iter()
+        .filter(|(name, _)| {
+            name == "rerun-recorder" || name.starts_with("ChunkBatcher") || name.starts_with("RecordingStream")
+        })
+        .collect();
+    assert!(
+        ours.iter().any(|(n, _)| n == "rerun-recorder") && ours.iter().any(|(n, _)| n.starts_with("ChunkBatcher")),
+        "{threads:?}"
+    );
+    for (name, nice) in &ours {
+        assert!(*nice >= i64::from(RECORDER_NICE), "thread {name} runs at nice {nice}: {threads:?}");
+    }
+    assert_eq!(
+        this_threads_nice(),
+        nice_before,
+        "the thread that opened the recorder (the control thread) keeps its priority"
+    );
+    drop(recorder);
+}

@@ -22,8 +22,8 @@ struct Fingerprints(Ticks);
 impl Observer for Fingerprints {
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
         let mut hash = 0xcbf2_9ce4_8422_2325u64;
-        for (_, var) in pool.iter() {
-            for v in &var.data {
+        for (id, _) in pool.iter() {
+            for v in pool.data(id) {
                 hash = (hash ^ v.to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
             }
         }

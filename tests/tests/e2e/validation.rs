@@ -150,8 +150,9 @@ fn a_declared_variable_with_a_unit_and_description_is_checked() {
     let good = format!("{GOOD}\n[variables]\nt = {{ value = [1.0, 2.0], unit = \"degC\", description = \"room\" }}\n");
     let dir = tempfile::tempdir().unwrap();
     let system = build(&good, dir.path()).unwrap_or_else(|e| panic!("{e}"));
-    let t = system.pool.get(system.pool.id("t").unwrap());
-    assert_eq!((t.unit.as_str(), t.description.as_str(), t.data.as_slice()), ("degC", "room", &[1.0, 2.0][..]));
+    let id = system.pool.id("t").unwrap();
+    let t = system.pool.get(id);
+    assert_eq!((t.unit.as_str(), t.description.as_str(), system.pool.data(id)), ("degC", "room", &[1.0, 2.0][..]));
     for (entry, reason) in [
         ("{ value = 1.0, unit = 3 } #!", "variable 't': unit must be a string, got an integer"),
         ("{ value = 1.0, units = \"K\" } #!", "variable 't': unknown key 'units' (a declared variable has value,"),
@@ -541,7 +542,7 @@ fn a_plugin_asking_for_ports_larger_than_the_abi_allows_is_refused_by_name() {
         dir.path(),
     );
     let system = build(&config("1000").replace(" #!", ""), dir.path()).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(system.pool.get(system.pool.id("greedy.y4").unwrap()).data.len(), 1000);
+    assert_eq!(system.pool.data(system.pool.id("greedy.y4").unwrap()).len(), 1000);
 }
 
 #[test]
@@ -596,7 +597,7 @@ fn non_finite_values_are_refused_unless_the_port_gives_them_a_meaning() {
     let dir = tempfile::tempdir().unwrap();
     let system =
         build(&err("{ lo = -inf, hi = inf }").replace(" #!", ""), dir.path()).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(system.pool.get(system.pool.id("err.hi").unwrap()).data, [f64::INFINITY]);
+    assert_eq!(system.pool.data(system.pool.id("err.hi").unwrap()), [f64::INFINITY]);
     expect_error(&err("{ ka = nan }"), "parameter 'ka' of 'err': expected a finite number, got NaN");
     expect_error(&err("{ bias = -inf }"), "parameter 'bias' of 'err': expected a finite number, got -inf");
     // The plugin judges a flagged port's value itself: NaN is no limit.
