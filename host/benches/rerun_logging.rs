@@ -15,7 +15,8 @@
 //!
 //! `cargo bench -p multicon --bench rerun_logging`; ((3) - (1)) / 50 is what logging costs the
 //! control path per value, ((2) - (1)) / 50 what copying it costs; (4) says how many ticks per
-//! second the recorder thread can log.
+//! second the recorder thread can log. The last line gives the first two measured side by side,
+//! in alternating rounds (the figures to compare on a shared machine).
 
 use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
