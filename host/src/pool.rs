@@ -258,23 +258,6 @@ pub fn copy_values(to: &mut [f64], from: &[f64]) {
     }
 }
 
-/// Whether two values (same length) are equal, compared inline as [`copy_values`] copies (a
-/// call to compare a few numbers costs more than the comparison). NaN equals nothing.
-#[inline]
-pub fn same_values(a: &[f64], b: &[f64]) -> bool {
-    let n = a.len();
-    assert_eq!(b.len(), n, "a value keeps its length");
-    let pair = |x: &[f64], y: &[f64], at: usize| x[at] == y[at] && x[at + 1] == y[at + 1];
-    let four = |x: &[f64], y: &[f64], at: usize| pair(x, y, at) & pair(x, y, at + 2);
-    match n {
-        0 => true,
-        1 => a[0] == b[0],
-        2..=4 => pair(a, b, 0) & pair(a, b, n - 2),
-        5..=8 => four(a, b, 0) & four(a, b, n - 4),
-        _ => a == b,
-    }
-}
-
 /// The historian's column names for a variable: `name`, or `name[i]` for vectors, `name[r][c]`
 /// for matrices, `name.num[i]`, `name.den[j]`, `name.ts` for transfer functions.
 pub fn column_names(name: &str, shape: Shape) -> Vec<String> {
@@ -303,21 +286,6 @@ mod tests {
             let mut to = vec![f64::NAN; n];
             copy_values(&mut to, &from);
             assert_eq!(to, from, "{n} numbers");
-        }
-    }
-
-    #[test]
-    fn values_of_every_length_compare_equal_only_when_every_number_is() {
-        for n in 0..20 {
-            let a: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
-            assert!(same_values(&a, &a.clone()), "{n} numbers");
-            for i in 0..n {
-                let mut b = a.clone();
-                b[i] = -1.0;
-                assert!(!same_values(&a, &b), "{n} numbers, number {i} differs");
-                b[i] = f64::NAN;
-                assert!(!same_values(&b, &b.clone()), "{n} numbers, NaN at {i}");
-            }
         }
     }
 

@@ -67,10 +67,11 @@ pub fn restore(before: SchedulingBefore) {
 
 /// Make the calling thread (and the threads it starts from now on, which inherit it) background
 /// work: the normal policy (not a FIFO priority it may have inherited from the control thread)
-/// at `nice` (0-19), or its own if that is lower already. A recorder's threads then take a CPU from the control thread only when
-/// nothing else wants it: on a machine with fewer CPUs than busy threads, the scheduler would
-/// otherwise share one between them and the control thread, and stall ticks for a time slice.
-/// Lowering one's own priority needs no privilege.
+/// at `nice` (0-19), or at its own nice value if that is lower already. A recorder's threads
+/// then take a CPU from the control thread only when nothing else wants it: on a machine with
+/// fewer CPUs than busy threads, the scheduler would otherwise share one between them and the
+/// control thread, and stall ticks for a time slice. Lowering one's own priority needs no
+/// privilege.
 pub fn make_background(nice: i32) -> io::Result<()> {
     let normal = libc::sched_param { sched_priority: 0 };
     // SAFETY: pthread_self is this thread; `normal` is a valid sched_param for SCHED_OTHER.
