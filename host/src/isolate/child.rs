@@ -31,6 +31,21 @@ pub fn worker_exe(explicit: Option<&Path>) -> io::Result<PathBuf> {
     }
 }
 
+/// The command-line flags that give a worker the parent's log level (`-q` errors only, `-v`
+/// debug, `-vv` trace; none: info), so a plugin logs alike in process and isolated.
+pub fn verbosity_args(level: tracing::level_filters::LevelFilter) -> &'static [&'static str] {
+    use tracing::level_filters::LevelFilter;
+    if level >= LevelFilter::TRACE {
+        &["-vv"]
+    } else if level >= LevelFilter::DEBUG {
+        &["-v"]
+    } else if level >= LevelFilter::INFO {
+        &[]
+    } else {
+        &["-q"]
+    }
+}
+
 /// A running worker: the process and its two pipes (requests to its standard input, answers
 /// from its standard output), the parent's ends non-blocking.
 pub struct Worker {
@@ -40,9 +55,11 @@ pub struct Worker {
 }
 
 impl Worker {
-    /// Start `exe worker`; its standard error is the parent's (the plugin's log lines).
+    /// Start `exe worker`; its standard error is the parent's (the plugin's log lines), and it
+    /// logs as much as the parent does ([`verbosity_args`]; `RUST_LOG` it inherits anyway).
     pub fn spawn(exe: &Path) -> io::Result<Worker> {
         let mut child = Command::new(exe)
+            .args(verbosity_args(tracing::level_filters::LevelFilter::current()))
             .arg(WORKER_COMMAND)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -136,6 +153,17 @@ fn signal_name(signal: i32) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_worker_is_told_the_parents_log_level() {
+        use tracing::level_filters::LevelFilter;
+        assert_eq!(verbosity_args(LevelFilter::TRACE), ["-vv"]);
+        assert_eq!(verbosity_args(LevelFilter::DEBUG), ["-v"]);
+        assert!(verbosity_args(LevelFilter::INFO).is_empty());
+        assert_eq!(verbosity_args(LevelFilter::WARN), ["-q"]);
+        assert_eq!(verbosity_args(LevelFilter::ERROR), ["-q"]);
+        assert_eq!(verbosity_args(LevelFilter::OFF), ["-q"]);
+    }
 
     fn status_of(script: &str) -> ExitStatus {
         Command::new("sh").args(["-c", script]).status().unwrap()

@@ -601,3 +601,34 @@ fn the_shipped_isolated_config_computes_what_the_in_process_one_does() {
     }
     assert!(isolated.column("pi.restarts").iter().all(|&r| r == 0.0));
 }
+
+/// An isolated instance's worker logs as much as `multicon` does: the C gain plugin's debug line
+/// on creation ("gain instance created") is printed with `-v` and not without, as it is when the
+/// instance runs in process.
+#[test]
+fn an_isolated_instances_log_follows_the_command_lines_verbosity() {
+    let dir = tempfile::tempdir().unwrap();
+    multicon_tests::build_gain_plugin(dir.path());
+    let config = "[system]\nplugin_path = [\".\"]\n[run]\nclock = \"simulated\"\nduration = \"3s\"\n\
+                  [[instance]]\nname = \"g\"\nplugin = \"gain\"\nisolate = true\nparams = { gain = 2.0 }\n\
+                  alias = { u = \"u\", y = \"y\", saturated = \"sat\" }\n\
+                  [[loop]]\nname = \"l\"\nperiod = \"1s\"\ntasks = [\"g\"]\n[variables]\nu = 1.0\n";
+    std::fs::write(dir.path().join("gain.toml"), config).unwrap();
+    let run = |flags: &[&str]| {
+        let out = Command::new(multicon_bin())
+            .args(flags)
+            .args(["run", "gain.toml"])
+            .current_dir(dir.path())
+            .env_remove("RUST_LOG")
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let verbose = run(&["-v"]);
+    assert!(verbose.contains("gain instance created"), "the worker logs at debug with -v:\n{verbose}");
+    let normal = run(&[]);
+    assert!(!normal.contains("gain instance created"), "and not without:\n{normal}");
+    let quiet = run(&["-q"]);
+    assert!(!quiet.contains(" INFO "), "nor at info with -q:\n{quiet}");
+}
