@@ -106,6 +106,10 @@ struct LoopRuntime {
     task_exec_ns: Vec<u64>,
     /// Tasks not stepped because an input is stale or bad (outputs held).
     held: Vec<bool>,
+    /// Per isolated task: its instance's restarts counted so far into `<instance>.restarts`,
+    /// which holds the total (a reloaded or resumed instance counts from 0 again, the total
+    /// goes on).
+    restarts_seen: Vec<u64>,
     /// Lateness of the last tick's start (real time).
     lateness_ns: u64,
     /// Run time (ns) from which the next tick times its tasks, when observers want task times.
@@ -785,6 +789,7 @@ impl LoopRuntime {
             faulted: vec![None; plan.tasks.len()],
             task_exec_ns: vec![0; plan.tasks.len()],
             held: vec![false; plan.tasks.len()],
+            restarts_seen: vec![0; plan.tasks.len()],
             lateness_ns: 0,
             next_task_timing_ns: 0,
             plan,
@@ -921,18 +926,21 @@ impl LoopRuntime {
         }
     }
 
-    /// An isolated task's restarts, into its `<instance>.restarts` and the loop's report.
+    /// An isolated task's new restarts, added to its `<instance>.restarts` and the loop's report.
     fn count_restarts(&mut self, k: usize, pool: &mut Pool) {
         let task = &self.plan.tasks[k];
         let (Some(var), n) = (task.restarts, task.instance.restarts()) else { return };
-        if pool.data(var)[0] == n as f64 {
+        let new = n.saturating_sub(self.restarts_seen[k]);
+        if new == 0 {
             return;
         }
-        pool.set_scalar(var, n as f64);
+        self.restarts_seen[k] = n;
+        let total = pool.data(var)[0] as u64 + new;
+        pool.set_scalar(var, total as f64);
         let name = task.instance.name();
         match self.report.restarts.iter_mut().find(|(i, _)| i == name) {
-            Some((_, count)) => *count = n,
-            None => self.report.restarts.push((name.to_string(), n)),
+            Some((_, count)) => *count = total,
+            None => self.report.restarts.push((name.to_string(), total)),
         }
     }
 

@@ -66,6 +66,7 @@ impl Engine {
             path.display()
         );
         task.instance = new;
+        l.restarts_seen[k] = task.instance.restarts();
         tracing::info!("{message}");
         Ok(message)
     }

@@ -632,3 +632,35 @@ fn an_isolated_instances_log_follows_the_command_lines_verbosity() {
     let quiet = run(&["-q"]);
     assert!(!quiet.contains(" INFO "), "nor at info with -q:\n{quiet}");
 }
+
+/// A reloaded isolated instance (a new worker process, whose own count starts at 0) goes on
+/// counting its restarts where the old one left off: `crash.restarts` and the loop's report
+/// say 2 after a crash, a reload and another crash, not 1.
+#[test]
+fn restarts_are_counted_on_across_a_reload() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut engine = guarded_engine(dir.path());
+    let guarded = engine.loop_index("guarded").unwrap();
+    let restarts = |e: &multicon::engine::Engine| e.pool.data(e.pool.id("crash.restarts").unwrap())[0];
+    let mut crash_and_recover = |engine: &mut multicon::engine::Engine, expected: f64| {
+        set_fail(engine, FAIL_SEGFAULT).unwrap();
+        let mut ticks = 0;
+        while !(engine.loop_mode(guarded) == Mode::Manual && restarts(engine) == expected) {
+            ticks += 1;
+            assert!(ticks < 1_000_000, "no restart {expected}: at {}", restarts(engine));
+            engine.step_next().unwrap();
+        }
+        set_fail(engine, 0.0).unwrap();
+        engine.set_loop_mode(guarded, Mode::Auto).unwrap();
+        for _ in 0..4 {
+            engine.step_next().unwrap();
+        }
+        assert_eq!(engine.loop_mode(guarded), Mode::Auto, "running again after restart {expected}");
+    };
+    crash_and_recover(&mut engine, 1.0);
+    let message = engine.reload("crash", None).unwrap();
+    assert!(message.contains("reloaded"), "{message}");
+    crash_and_recover(&mut engine, 2.0);
+    let report = engine.run(&multicon::engine::RunOptions::simulated(Duration::ZERO));
+    assert_eq!(report.loops[guarded].restarts, [("crash".to_string(), 2)]);
+}
