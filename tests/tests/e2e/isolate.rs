@@ -642,7 +642,7 @@ fn restarts_are_counted_on_across_a_reload() {
     let mut engine = guarded_engine(dir.path());
     let guarded = engine.loop_index("guarded").unwrap();
     let restarts = |e: &multicon::engine::Engine| e.pool.data(e.pool.id("crash.restarts").unwrap())[0];
-    let mut crash_and_recover = |engine: &mut multicon::engine::Engine, expected: f64| {
+    let crash_and_recover = |engine: &mut multicon::engine::Engine, expected: f64| {
         set_fail(engine, FAIL_SEGFAULT).unwrap();
         let mut ticks = 0;
         while !(engine.loop_mode(guarded) == Mode::Manual && restarts(engine) == expected) {
