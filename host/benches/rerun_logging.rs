@@ -22,10 +22,10 @@ use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
 use multicon::engine::Engine;
 use multicon::observe::{Observer, RunInfo, TickEvent};
-use multicon::pool::{Pool, VarId};
+use multicon::pool::Pool;
 use multicon::recorder::RerunRecorder;
 use multicon::recorder::paths::Layout;
-use multicon::recorder::sample::Sample;
+use multicon::recorder::sample::{Copied, Sample};
 use multicon::settings::rerun::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
 use std::hint::black_box;
@@ -57,7 +57,7 @@ fn engine() -> Engine {
 /// The recorder's part of a tick on the control thread without the rest: the same copy of the
 /// tick's values into a preallocated sample, the same task timing, nothing handed over.
 struct CopyOnly {
-    copied: Vec<(Vec<VarId>, usize)>,
+    copied: Vec<Copied>,
     sample: Sample,
     timing: Duration,
 }
@@ -68,11 +68,10 @@ impl Observer for CopyOnly {
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         self.sample = Sample::with_capacity(values, tasks);
-        self.copied = layout.loops.into_iter().map(|l| (l.copied, l.value_len)).collect();
+        self.copied = layout.loops.iter().map(Copied::of).collect();
     }
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
-        let (copied, len) = &self.copied[event.loop_index];
-        self.sample.fill(event, pool, copied, *len);
+        self.sample.fill(event, pool, &self.copied[event.loop_index]);
         black_box(&self.sample);
     }
     fn task_timing(&self) -> Option<Duration> {

@@ -62,6 +62,8 @@ pub mod protocol;
 pub mod worker;
 
 pub use backoff::Backoff;
+pub use child::WORKER_EXE_VAR;
+pub use instance::{IsolatedInstance, Isolation};
 
 use crate::act::Act;
 use crate::ffi::plugin::{CreateError, Instance, PluginLibrary};
@@ -82,5 +84,3 @@ pub fn create_act(
         Some(isolation) => Box::new(IsolatedInstance::create(library, name, params, period, isolation)?),
     })
 }
-pub use child::WORKER_EXE_VAR;
-pub use instance::{IsolatedInstance, Isolation};

@@ -7,10 +7,10 @@
 //! recorder thread ([`worker`]) makes the Rerun calls. A batch holds as many ticks as the
 //! fastest loop runs in [`BATCH_LATENCY`] (at most [`BATCH_TICKS`]), so what a live viewer shows
 //! lags the run by no more than that, and a tick costs the control path its copy and a share of
-//! one hand-off. (While every loop is paused, the ticks of a partly filled batch wait for the next
-//! tick or the end of the run.) When
-//! the queue is full a real-time run drops the sample and counts it (`/run/recorder/dropped`);
-//! a simulated run waits, so its recording has every tick (see [`crate::settings::rerun::WhenFull`]).
+//! one hand-off. (While every loop is paused, the ticks of a partly filled batch wait for the
+//! next tick or the end of the run.) When the queue is full a real-time run drops the sample
+//! and counts it (`/run/recorder/dropped`); a simulated run waits, so its recording has every
+//! tick (see [`crate::settings::rerun::WhenFull`]).
 //!
 //! Entity paths: [`paths`]. Timelines: [`worker`]. Default layout: [`blueprint`]. The file,
 //! in segments that each end in a footer, so memory stays bounded: [`segments`].
@@ -27,14 +27,14 @@ pub mod worker;
 
 use crate::handoff;
 use crate::observe::{Observer, RunInfo, TickEvent};
-use crate::pool::{Pool, VarId};
+use crate::pool::Pool;
 use crate::report::RunReport;
 use crate::settings::rerun::RerunSettings;
 use anyhow::Context;
 use re_sdk::log::ChunkBatcherConfig;
 use re_sdk::sink::{GrpcSink, LogSink};
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
-use sample::Batch;
+use sample::{Batch, Copied};
 use segments::{SegmentedFileSink, Segments};
 use std::thread::JoinHandle;
 
@@ -72,8 +72,8 @@ struct Running {
     producer: handoff::Producer<Batch>,
     /// The batch being filled; `None` until a tick takes a free one.
     filling: Option<Batch>,
-    /// Per loop, the variables a sample copies and how many numbers they hold.
-    copied: Vec<(Vec<VarId>, usize)>,
+    /// Per loop, what a sample copies.
+    copied: Vec<Copied>,
     thread: JoinHandle<()>,
 }
 
@@ -199,7 +199,7 @@ impl Observer for RerunRecorder {
         let batches = (self.settings.queue.max(1) / ticks).max(1);
         let buffers = (0..batches).map(|_| Batch::with_capacity(ticks, values, tasks)).collect();
         let (producer, consumer) = handoff::channel(buffers, when_full);
-        let copied = layout.loops.iter().map(|l| (l.copied.clone(), l.value_len)).collect();
+        let copied = layout.loops.iter().map(Copied::of).collect();
         // The run's description (config, entities, blueprint) is logged by the recorder thread
         // too: building it takes tens of ms in a debug build, which the first tick must not wait.
         let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.clone(), self.segments.clone());
@@ -223,8 +223,7 @@ impl Observer for RerunRecorder {
             running.filling = running.producer.take();
         }
         let Some(batch) = &mut running.filling else { return };
-        let (copied, len) = &running.copied[event.loop_index];
-        if batch.fill_next(event, pool, copied, *len) {
+        if batch.fill_next(event, pool, &running.copied[event.loop_index]) {
             running.hand_over();
         }
     }

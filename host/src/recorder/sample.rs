@@ -33,11 +33,10 @@ impl Sample {
         }
     }
 
-    /// Copy one tick: its times, its tasks' step times, and the values of `copied` (the loop's
-    /// variables, in the order of its layout: `len` numbers in all). This is all a recorder
-    /// costs the control thread, besides handing the buffer over; it does not allocate (the
-    /// buffer has the capacity).
-    pub fn fill(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId], len: usize) {
+    /// Copy one tick: its times, its tasks' step times, and its loop's values as `copied` says.
+    /// This is all a recorder costs the control thread, besides handing the buffer over; it
+    /// does not allocate (the buffer has the capacity).
+    pub fn fill(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &Copied) {
         self.loop_index = event.loop_index;
         self.time = event.time;
         self.tick = event.tick;
@@ -47,15 +46,29 @@ impl Sample {
         self.task_exec_ns.clear();
         self.task_exec_ns.extend_from_slice(event.task_exec_ns);
         // Written in place, each value by `copy_values`; the buffer has room for every loop's.
-        if self.values.len() != len {
-            self.values.resize(len, 0.0);
+        if self.values.len() != copied.len {
+            self.values.resize(copied.len, 0.0);
         }
         let mut at = 0;
-        for &var in copied {
+        for &var in &copied.vars {
             let data = pool.data(var);
             crate::pool::copy_values(&mut self.values[at..at + data.len()], data);
             at += data.len();
         }
+    }
+}
+
+/// What a sample of one loop copies: its variables in the order of its
+/// [`super::paths::LoopLayout`], and how many numbers they hold.
+#[derive(Debug, Clone)]
+pub struct Copied {
+    vars: Vec<VarId>,
+    len: usize,
+}
+
+impl Copied {
+    pub fn of(layout: &super::paths::LoopLayout) -> Copied {
+        Copied { vars: layout.copied.clone(), len: layout.value_len }
     }
 }
 
@@ -75,8 +88,8 @@ impl Batch {
     }
 
     /// Add one tick (see [`Sample::fill`]); true when the batch is then full.
-    pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &[VarId], len: usize) -> bool {
-        self.samples[self.len].fill(event, pool, copied, len);
+    pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &Copied) -> bool {
+        self.samples[self.len].fill(event, pool, copied);
         self.len += 1;
         self.len == self.samples.len()
     }

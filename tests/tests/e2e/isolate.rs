@@ -461,11 +461,13 @@ fn a_host_survives_a_hundred_crashes_of_an_isolated_instance_its_other_loop_unto
     let mut engine = guarded_engine(dir.path());
     let (other, guarded) = (engine.loop_index("other").unwrap(), engine.loop_index("guarded").unwrap());
     let var = |e: &multicon::engine::Engine, name: &str| e.pool.data(e.pool.id(name).unwrap())[0];
-    let (mut crashes, mut recovered, mut healthy, mut ticks) = (0u64, 0u64, 0u64, 0u64);
+    let (mut crashes, mut recovered, mut healthy) = (0u64, 0u64, 0u64);
     let mut counts_at_crash = Vec::new();
+    // Restarts wait for processes to start: bounded by a generous time, not a tick count, which
+    // a busy machine would run through faster than its workers start.
+    let started = Instant::now();
     while recovered < 100 || healthy < 3 {
-        ticks += 1;
-        assert!(ticks < 2_000_000, "stuck after {crashes} crashes");
+        assert!(started.elapsed() < Duration::from_secs(600), "stuck after {crashes} crashes");
         let (li, _) = engine.step_next().unwrap();
         if li != guarded {
             continue;
@@ -644,10 +646,9 @@ fn restarts_are_counted_on_across_a_reload() {
     let restarts = |e: &multicon::engine::Engine| e.pool.data(e.pool.id("crash.restarts").unwrap())[0];
     let crash_and_recover = |engine: &mut multicon::engine::Engine, expected: f64| {
         set_fail(engine, FAIL_SEGFAULT).unwrap();
-        let mut ticks = 0;
+        let started = Instant::now();
         while !(engine.loop_mode(guarded) == Mode::Manual && restarts(engine) == expected) {
-            ticks += 1;
-            assert!(ticks < 1_000_000, "no restart {expected}: at {}", restarts(engine));
+            assert!(started.elapsed() < Duration::from_secs(120), "no restart {expected}: at {}", restarts(engine));
             engine.step_next().unwrap();
         }
         set_fail(engine, 0.0).unwrap();
