@@ -28,8 +28,10 @@ use multicon::recorder::paths::Layout;
 use multicon::recorder::sample::{Copied, Sample};
 use multicon::settings::rerun::{RerunSettings, WhenFull};
 use multicon::wiring::{BuildOptions, build};
+use std::cell::Cell;
 use std::hint::black_box;
 use std::path::Path;
+use std::rc::Rc;
 use std::time::{Duration, Instant};
 
 const SIGNALS: usize = 50;
@@ -68,7 +70,7 @@ impl Observer for CopyOnly {
         let values = layout.loops.iter().map(|l| l.value_len).max().unwrap_or(0);
         let tasks = layout.loops.iter().map(|l| l.tasks.len()).max().unwrap_or(0);
         self.sample = Sample::with_capacity(values, tasks);
-        self.copied = layout.loops.iter().map(Copied::of).collect();
+        self.copied = layout.loops.iter().map(|l| Copied::of(l, pool)).collect();
     }
     fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
         self.sample.fill(event, pool, &self.copied[event.loop_index]);
@@ -154,18 +156,67 @@ fn ticks(c: &mut Criterion) {
     group.finish();
 }
 
+/// Which of its arms a [`Switched`] engine runs on its next ticks.
+#[derive(Clone, Copy, PartialEq)]
+enum Arm {
+    Plain,
+    Copy,
+    Log,
+}
+
+/// One engine's observer that is, by turns, nothing, [`CopyOnly`] or the recorder: the three
+/// arms of [`side_by_side`] then step the same instances over the same pool. Three engines
+/// built one after the other do not run alike: two identical ones without an observer, timed
+/// in alternating rounds, differed by 7-9 ns per value (the first one built slower), which was
+/// as much as copying is measured to cost.
+struct Switched {
+    arm: Rc<Cell<Arm>>,
+    copy: CopyOnly,
+    recorder: RerunRecorder,
+}
+
+impl Observer for Switched {
+    fn on_start(&mut self, info: &RunInfo, pool: &Pool) {
+        self.copy.on_start(info, pool);
+        self.recorder.on_start(info, pool);
+    }
+    fn on_tick(&mut self, event: &TickEvent<'_>, pool: &Pool) {
+        match self.arm.get() {
+            Arm::Plain => {}
+            Arm::Copy => self.copy.on_tick(event, pool),
+            Arm::Log => self.recorder.on_tick(event, pool),
+        }
+    }
+    fn task_timing(&self) -> Option<Duration> {
+        self.recorder.task_timing()
+    }
+}
+
 /// The figures the bench is for, measured side by side: rounds that each time [`CHUNK`] ticks
 /// without a recorder, copying only, and with the recorder (dropping when full), then pause so
 /// the recorder thread keeps up; the medians over the rounds of what copying and logging add
-/// per value. Alternating within one run cancels most of what a shared machine's load does to
-/// all three.
+/// per value. All three arms are one engine ([`Switched`]), and alternating within one run
+/// cancels most of what a shared machine's load does to them.
 fn side_by_side() {
     const ROUNDS: usize = 41;
     let dir = tempfile::tempdir().unwrap();
-    let mut plain = engine();
-    let mut copying = copying();
-    let mut logging = recorded(dir.path(), WhenFull::Drop);
-    let per_tick = |engine: &mut Engine| {
+    let mut engine = engine();
+    let settings = RerunSettings {
+        save: Some(dir.path().join("bench.rrd")),
+        when_full: Some(WhenFull::Drop),
+        ..RerunSettings::default()
+    };
+    let arm = Rc::new(Cell::new(Arm::Plain));
+    let mut switched = Switched {
+        arm: Rc::clone(&arm),
+        copy: CopyOnly { copied: Vec::new(), sample: Sample::with_capacity(0, 0), timing: settings.task_timing },
+        recorder: RerunRecorder::open(&settings, "bench").unwrap(),
+    };
+    switched.on_start(engine.info(), &engine.pool);
+    let runs: usize = switched.copy.copied.iter().map(Copied::runs).sum();
+    engine.add_observer(Box::new(switched));
+    let mut per_tick = |which: Arm| {
+        arm.set(which);
         let started = Instant::now();
         for _ in 0..CHUNK {
             black_box(engine.step_next());
@@ -173,23 +224,32 @@ fn side_by_side() {
         started.elapsed().as_secs_f64() * 1e9 / CHUNK as f64
     };
     let (mut copy, mut log, mut base) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..ROUNDS {
-        let p = per_tick(&mut plain);
-        let c = per_tick(&mut copying);
-        let l = per_tick(&mut logging);
+    for round in 0..ROUNDS {
+        // After the pause the caches hold the recorder thread's work and the CPU may have
+        // slowed down: whichever arm came first was measured slower (a tick without a recorder,
+        // always first, was 340 ns a tick slower than one copying the values). A chunk not
+        // timed warms up, and the arms take turns at going first.
+        per_tick(Arm::Plain);
+        let mut times = [0.0; 3];
+        for i in 0..3 {
+            let which = (round + i) % 3;
+            times[which] = per_tick([Arm::Plain, Arm::Copy, Arm::Log][which]);
+        }
+        let [p, c, l] = times;
         std::thread::sleep(PAUSE);
         base.push(p);
         copy.push((c - p) / SIGNALS as f64);
         log.push((l - p) / SIGNALS as f64);
     }
-    drop(logging);
+    drop(engine);
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
     println!(
-        "side by side, {ROUNDS} alternating rounds of {CHUNK} ticks (median): a tick without a recorder {:.0} ns; \
-         per value, copying adds {:.1} ns and logging to Rerun {:.1} ns",
+        "side by side, {ROUNDS} alternating rounds of {CHUNK} ticks of one engine (median): a tick without a \
+         recorder {:.0} ns; per value, copying adds {:.1} ns and logging to Rerun {:.1} ns (a tick's copies \
+         of runs of the pool: {runs})",
         median(&mut base),
         median(&mut copy),
         median(&mut log)

@@ -148,6 +148,18 @@ impl Pool {
         &self.vars[id]
     }
 
+    /// Where a variable's value is in [`Pool::values`]: variables added one after the other
+    /// are next to each other there.
+    pub fn range(&self, id: VarId) -> std::ops::Range<usize> {
+        let Span { start, end } = self.spans[id];
+        start..end
+    }
+
+    /// Every variable's value, one after the other in the order they were added.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
     /// A variable's value.
     #[inline]
     pub fn data(&self, id: VarId) -> &[f64] {

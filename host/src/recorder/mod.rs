@@ -199,7 +199,7 @@ impl Observer for RerunRecorder {
         let batches = (self.settings.queue.max(1) / ticks).max(1);
         let buffers = (0..batches).map(|_| Batch::with_capacity(ticks, values, tasks)).collect();
         let (producer, consumer) = handoff::channel(buffers, when_full);
-        let copied = layout.loops.iter().map(Copied::of).collect();
+        let copied = layout.loops.iter().map(|l| Copied::of(l, pool)).collect();
         // The run's description (config, entities, blueprint) is logged by the recorder thread
         // too: building it takes tens of ms in a debug build, which the first tick must not wait.
         let worker = worker::Worker::new(rec, layout, self.settings.clone(), info.clone(), self.segments.clone());

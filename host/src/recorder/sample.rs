@@ -1,7 +1,8 @@
 //! What the control thread hands the recorder thread: a [`Batch`] of ticks' [`Sample`]s.
 
 use crate::observe::TickEvent;
-use crate::pool::{Pool, VarId};
+use crate::pool::Pool;
+use std::ops::Range;
 
 /// One tick of one loop, as the recorder logs it.
 #[derive(Debug, Clone)]
@@ -45,30 +46,47 @@ impl Sample {
         self.lateness_ns = event.lateness_ns;
         self.task_exec_ns.clear();
         self.task_exec_ns.extend_from_slice(event.task_exec_ns);
-        // Written in place, each value by `copy_values`; the buffer has room for every loop's.
         if self.values.len() != copied.len {
             self.values.resize(copied.len, 0.0);
         }
-        let mut at = 0;
-        for &var in &copied.vars {
-            let data = pool.data(var);
-            crate::pool::copy_values(&mut self.values[at..at + data.len()], data);
-            at += data.len();
+        let (mut at, values) = (0, pool.values());
+        for run in &copied.runs {
+            let n = run.len();
+            crate::pool::copy_values(&mut self.values[at..at + n], &values[run.clone()]);
+            at += n;
         }
     }
 }
 
-/// What a sample of one loop copies: its variables in the order of its
-/// [`super::paths::LoopLayout`], and how many numbers they hold.
+/// What a sample of one loop copies: its variables' values in the order of its
+/// [`super::paths::LoopLayout`], as runs of the pool's [`Pool::values`]. A layout lists its
+/// variables in the order the pool holds them, so the variables next to each other there are
+/// copied together: a loop of 50 instances is a handful of copies a tick, not one for each of
+/// its ~150 variables.
 #[derive(Debug, Clone)]
 pub struct Copied {
-    vars: Vec<VarId>,
+    runs: Vec<Range<usize>>,
     len: usize,
 }
 
 impl Copied {
-    pub fn of(layout: &super::paths::LoopLayout) -> Copied {
-        Copied { vars: layout.copied.clone(), len: layout.value_len }
+    pub fn of(layout: &super::paths::LoopLayout, pool: &Pool) -> Copied {
+        let mut runs: Vec<Range<usize>> = Vec::new();
+        for &var in &layout.copied {
+            let range = pool.range(var);
+            match runs.last_mut() {
+                Some(last) if last.end == range.start => last.end = range.end,
+                _ => runs.push(range),
+            }
+        }
+        let len = runs.iter().map(Range::len).sum();
+        debug_assert_eq!(len, layout.value_len, "the layout's values are its variables'");
+        Copied { runs, len }
+    }
+
+    /// How many copies a tick makes.
+    pub fn runs(&self) -> usize {
+        self.runs.len()
     }
 }
 
@@ -106,5 +124,67 @@ impl Batch {
     /// Empty again, keeping every sample's room (the recorder thread, before recycling it).
     pub fn clear(&mut self) {
         self.len = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pool::{Variable, Writer};
+    use crate::recorder::paths::LoopLayout;
+    use multicon_sdk::Shape;
+
+    fn var(name: &str, len: usize) -> Variable {
+        let shape = if len == 1 { Shape::scalar() } else { Shape::vector(len as u32) };
+        Variable { name: name.into(), shape, unit: String::new(), description: String::new(), writer: Writer::Host }
+    }
+
+    /// A pool of five variables, values numbered from 0 in the pool's order; the layout copies
+    /// all but the third.
+    fn pool_and_layout() -> (Pool, LoopLayout) {
+        let mut pool = Pool::default();
+        let mut next = 0.0;
+        let mut ids = Vec::new();
+        for (name, len) in [("a", 1), ("b", 3), ("c", 2), ("d", 1), ("e", 9)] {
+            let data: Vec<f64> = (0..len).map(|i| next + i as f64).collect();
+            next += len as f64;
+            ids.push(pool.add(var(name, len), &data).unwrap());
+        }
+        let copied = vec![ids[0], ids[1], ids[3], ids[4]];
+        let value_len = copied.iter().map(|&v| pool.data(v).len()).sum();
+        let layout = LoopLayout {
+            name: "l".into(),
+            period_s: 1.0,
+            copied,
+            value_len,
+            series: Vec::new(),
+            transfer_functions: Vec::new(),
+            tasks: Vec::new(),
+        };
+        (pool, layout)
+    }
+
+    #[test]
+    fn a_sample_holds_the_layouts_values_in_order_copied_in_runs() {
+        let (pool, layout) = pool_and_layout();
+        let copied = Copied::of(&layout, &pool);
+        // a and b are next to each other, c is not copied, d and e are next to each other.
+        assert_eq!(copied.runs(), 2);
+        let mut sample = Sample::with_capacity(layout.value_len, 0);
+        let event = TickEvent {
+            loop_index: 0,
+            time: 0.0,
+            tick: 0,
+            mode: multicon_sdk::Mode::Auto,
+            wall_ns: 0,
+            exec_ns: 0,
+            task_exec_ns: &[],
+            lateness_ns: 0,
+            overruns: 0,
+        };
+        sample.fill(&event, &pool, &copied);
+        let expected: Vec<f64> = layout.copied.iter().flat_map(|&v| pool.data(v).to_vec()).collect();
+        assert_eq!(sample.values, expected);
+        assert_eq!(sample.values, [0.0, 1.0, 2.0, 3.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0]);
     }
 }
