@@ -687,4 +687,26 @@ mod tests {
         let run = format!("{HEAD}[[run]]\nname = \"a\"\nconfig = \"a.toml\"\n{value}");
         assert!(check(&run).unwrap_err().contains("`value` names a computation's number: 'a' is a [[run]]"));
     }
+
+    const FILTER: &str = "[[compute]]\nname = \"f\"\nkind = \"filter_response\"\ndelay = 1\nratios = [300.0]\n";
+
+    #[test]
+    fn a_filters_model_is_given_or_estimated_by_a_run_not_both() {
+        let table = "[[claim]]\nlabel = \"t\"\nsignal = \"r_300\"\nwindow = [0, 1e-9]\nmeasure = \"constant\"\n";
+        let given = format!("{HEAD}{FILTER}a = [-0.9]\nb = [0.1]\n{table}");
+        assert_eq!(check(&given).unwrap().computes[0].config(), None, "a given model runs nothing");
+        let estimated = "estimated = { config = \"fig4_13.toml\", a = \"rls.a\", b = \"rls.b\", at = \"1360s\" }\n";
+        let entry = check(&format!("{HEAD}{FILTER}{estimated}{table}")).unwrap();
+        assert_eq!(entry.computes[0].config(), Some("fig4_13.toml"), "the run's config is the entry's to find");
+        let both = check(&format!("{HEAD}{FILTER}a = [-0.9]\nb = [0.1]\n{estimated}{table}")).unwrap_err();
+        assert!(both.contains("given or estimated, not both"), "{both}");
+        let neither = check(&format!("{HEAD}{FILTER}{table}")).unwrap_err();
+        assert!(neither.contains("a model with at least one non-zero b"), "{neither}");
+        let when = check(&format!("{HEAD}{FILTER}{}{table}", estimated.replace("1360s", "soon"))).unwrap_err();
+        assert!(when.contains("kind = \"filter_response\" (at)"), "{when}");
+        let field = check(&format!("{HEAD}{FILTER}{}{table}", estimated.replace("at =", "time ="))).unwrap_err();
+        assert!(field.contains("unknown field `time`"), "{field}");
+        let nan = check(&format!("{HEAD}{FILTER}a = [nan]\nb = [0.1]\n{table}")).unwrap_err();
+        assert!(nan.contains("NaN is not a coefficient"), "{nan}");
+    }
 }

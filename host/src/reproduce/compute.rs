@@ -58,10 +58,15 @@ pub enum Kind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterRootsParams {
-    /// a1..an of A = 1 + a1 z^-1 + ... (docs/adaptive.md).
+    /// a1..an of A = 1 + a1 z^-1 + ... (docs/adaptive.md); none when `estimated` gives them.
+    #[serde(default)]
     pub a: Vec<f64>,
     /// b1..bn.
+    #[serde(default)]
     pub b: Vec<f64>,
+    /// Instead of `a` and `b`: the model an adaptive run had estimated at a time.
+    #[serde(default)]
+    pub estimated: Option<EstimatedModel>,
     /// The model delay d̂ beyond the hold.
     pub delay: usize,
     /// The noise vector ξ; none: the kfp's default [0, .., 0, 1].
@@ -78,6 +83,20 @@ pub struct FilterRootsParams {
 
 fn unit() -> f64 {
     1.0
+}
+
+/// A model an adaptive run has estimated: a config run in simulated time to `at`, then its
+/// variables `a` and `b` read (an estimator's outputs; the thesis's Figs 4.15 and 4.20 draw the
+/// filter of the model of the moment).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatedModel {
+    /// In the configs folder.
+    pub config: String,
+    pub a: String,
+    pub b: String,
+    /// Run time, e.g. "2400s".
+    pub at: String,
 }
 
 /// `kind = "locus"`: as `multicon locus`, the process `A y = B U(t−1−delay)`, the RAC's model
@@ -152,10 +171,16 @@ impl Compute {
             }
             "filter_roots" | "filter_response" => {
                 let p: FilterRootsParams = params.try_into().map_err(|e| format!("{}: {e}", typed("parameters")))?;
-                let n = p.a.len().max(p.b.len());
-                if n == 0 || p.b.iter().all(|&b| b == 0.0) {
-                    return Err(typed("a and b: a model with at least one non-zero b"));
+                match &p.estimated {
+                    Some(_) if !(p.a.is_empty() && p.b.is_empty()) => {
+                        return Err(typed("a and b, or estimated: the model is given or estimated, not both"));
+                    }
+                    Some(e) => {
+                        crate::duration::parse_duration(&e.at).map_err(|err| format!("{}: {err}", typed("at")))?;
+                    }
+                    None => check_model(&p.a, &p.b).map_err(|e| typed(&e))?,
                 }
+                let n = p.a.len().max(p.b.len());
                 if p.ratios.is_empty() || p.ratios.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
                     return Err(typed("ratios: positive numbers, one at least"));
                 }
@@ -165,7 +190,7 @@ impl Compute {
                 if !(p.r1.is_finite() && p.r1 > 0.0) {
                     return Err(typed("r1: a positive variance"));
                 }
-                if p.xi.as_ref().is_some_and(|xi| xi.len() != n) {
+                if p.estimated.is_none() && p.xi.as_ref().is_some_and(|xi| xi.len() != n) {
                     return Err(typed(&format!("xi: {n} numbers, the model's order")));
                 }
                 if kind == "filter_roots" { Kind::FilterRoots(p) } else { Kind::FilterResponse(p) }
@@ -208,7 +233,8 @@ impl Compute {
     /// The config it runs, if any (in the configs folder).
     pub fn config(&self) -> Option<&str> {
         match &self.kind {
-            Kind::Locus(_) | Kind::FilterRoots(_) | Kind::FilterResponse(_) => None,
+            Kind::Locus(_) => None,
+            Kind::FilterRoots(p) | Kind::FilterResponse(p) => p.estimated.as_ref().map(|e| e.config.as_str()),
             Kind::Prediction(p) => Some(&p.config),
         }
     }
@@ -219,8 +245,8 @@ impl Compute {
         let (tables, values, chart) = match &self.kind {
             Kind::Locus(p) => locus(p)?,
             Kind::Prediction(p) => study(p, configs, plugin_path)?,
-            Kind::FilterRoots(p) => filter_roots(p)?,
-            Kind::FilterResponse(p) => filter_response(p)?,
+            Kind::FilterRoots(p) => filter_roots(&with_model(p, configs, plugin_path)?)?,
+            Kind::FilterResponse(p) => filter_response(&with_model(p, configs, plugin_path)?)?,
         };
         let tables = tables.into_iter().map(|(name, r)| (name.to_string(), r.named(&self.name))).collect();
         Ok(Computed { compute: self.clone(), tables, values, chart, wall: started.elapsed() })
@@ -303,6 +329,38 @@ struct SteadyFilter {
     f: Vec<f64>,
     c_prime: Vec<f64>,
     dc_gain: f64,
+}
+
+/// A model with at least one non-zero b, of numbers.
+fn check_model(a: &[f64], b: &[f64]) -> Result<(), String> {
+    if a.len().max(b.len()) == 0 || b.iter().all(|&b| b == 0.0) {
+        return Err("a and b: a model with at least one non-zero b".into());
+    }
+    if let Some(bad) = a.iter().chain(b).find(|v| !v.is_finite()) {
+        return Err(format!("a and b: {bad} is not a coefficient"));
+    }
+    Ok(())
+}
+
+/// `p` with its model: the one given, or the one its run had estimated by then.
+fn with_model(p: &FilterRootsParams, configs: &Path, plugin_path: &[PathBuf]) -> Result<FilterRootsParams, String> {
+    let Some(e) = &p.estimated else { return Ok(p.clone()) };
+    let path = configs.join(&e.config);
+    let text = std::fs::read_to_string(&path).map_err(|err| format!("{}: {err}", path.display()))?;
+    let system = prediction::quiet_system(&e.config, &text, configs, plugin_path)?;
+    let at = crate::duration::parse_duration(&e.at)?;
+    let mut engine = crate::engine::Engine::new(system, None).map_err(|err| format!("{}: {err:#}", e.config))?;
+    engine.run(&crate::engine::RunOptions::simulated(at));
+    let read = |name: &str| {
+        let id = engine.pool.id(name).ok_or_else(|| format!("{}: no variable '{name}'", e.config))?;
+        Ok::<_, String>(engine.pool.data(id).to_vec())
+    };
+    let (a, b) = (read(&e.a)?, read(&e.b)?);
+    check_model(&a, &b).map_err(|err| format!("{} at {}: the estimate's {err}", e.config, e.at))?;
+    if p.xi.as_ref().is_some_and(|xi| xi.len() != a.len().max(b.len())) {
+        return Err(format!("xi: {} numbers, the estimated model's order", a.len().max(b.len())));
+    }
+    Ok(FilterRootsParams { a, b, estimated: None, ..p.clone() })
 }
 
 /// The steady G_f at each R2/R1 of `p`.

@@ -294,7 +294,13 @@ pub fn run(config: &Path, options: &PredictionOptions) -> Result<PredictionStudy
 }
 
 fn build(name: &str, text: &str, dir: &Path, options: &PredictionOptions) -> Result<System, String> {
-    let build_options = BuildOptions { plugin_path: options.plugin_path.clone(), worker_exe: None };
+    quiet_system(name, text, dir, &options.plugin_path)
+}
+
+/// The system of config `text` (named `name`, in `dir`) without its historians, recording,
+/// network and serial devices: for a computation that runs it and reads its pool.
+pub fn quiet_system(name: &str, text: &str, dir: &Path, plugin_path: &[PathBuf]) -> Result<System, String> {
+    let build_options = BuildOptions { plugin_path: plugin_path.to_vec(), worker_exe: None };
     let mut system = wiring::build(Source::new(name, text), dir, &build_options).map_err(|d| d.to_string())?;
     // A study records nothing and talks to nothing.
     system.historians.clear();

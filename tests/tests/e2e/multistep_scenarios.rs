@@ -65,3 +65,11 @@ fn fig4_17_disturbance_rejection_is_more_active_at_a_small_r2_r1() {
 fn fig4_18_a_large_r2_r1_keeps_the_loop_under_the_delay_mismatch_of_thermocouple_3() {
     multicon_tests::assert_figure_reproduces("fig4_18");
 }
+
+// Figs 4.15, 4.20, 4.21: the residual filter of the models these loops estimated is a low-pass
+// filter whose band narrows as R2/R1 grows; under the delay mismatch it widens (thesis-notes:
+// the thesis's "filter 1's band-width is larger" does not reproduce).
+#[test]
+fn fig4_15_the_estimated_models_residual_filter_narrows_with_r2_r1_and_widens_under_mismatch() {
+    multicon_tests::assert_figure_reproduces("fig4_15");
+}

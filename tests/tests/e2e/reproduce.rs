@@ -364,6 +364,17 @@ fn a_bad_claims_table_is_refused_naming_its_file_and_row() {
 }
 
 #[test]
+fn a_filter_of_an_estimate_names_the_variable_its_run_does_not_have() {
+    let table = "[figure]\nnumbers = [\"2.1\"]\ncaptions = [\"c\"]\nsection = \"2.1\"\nacts = [\"pid\"]\nsays = \"s\"\n\n[[compute]]\nname = \"f\"\nkind = \"filter_response\"\ndelay = 1\nratios = [300.0]\nestimated = { config = \"fig2_1.toml\", a = \"y\", b = \"rls.b\", at = \"80s\" }\n\n[[claim]]\nlabel = \"dc\"\nsignal = \"r_300\"\nwindow = [0, 1e-9]\nmeasure = \"constant\"\n";
+    let dir = configs_with(&[("fig2_1.toml", table)]);
+    let (configs, out_dir) = (dir.path().join("configs"), dir.path().join("out"));
+    let out = reproduce(&["--configs".as_ref(), configs.as_os_str(), "--out".as_ref(), out_dir.as_os_str()]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("fig2_1.toml: no variable 'rls.b'"), "{err}");
+}
+
+#[test]
 fn a_figure_whose_config_runs_but_has_no_claims_yet_is_listed_as_such() {
     let table = "[figure]\nnumbers = [\"2.1\"]\ncaptions = [\"c\"]\nsection = \"2.1\"\nacts = [\"pid\"]\nsays = \"s\"\n\n[[run]]\nname = \"main\"\nconfig = \"fig2_1.toml\"\n";
     let dir = configs_with(&[("fig2_1.toml", table)]);
