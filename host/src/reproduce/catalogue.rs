@@ -194,6 +194,18 @@ enum PlotSection {
         title: String,
         compute: String,
     },
+    Compare {
+        file: String,
+        title: String,
+        computes: Vec<CompareSection>,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CompareSection {
+    compute: String,
+    label: String,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -243,13 +255,19 @@ pub enum Plot {
     Measures { file: String, title: String, x_label: String, x_unit: String, y_label: String, series: Vec<PointSeries> },
     /// A computation's own chart (a root locus, a study's curves).
     Computed { file: String, title: String, compute: String },
+    /// Computations of one kind side by side, series by series: a panel per series of the
+    /// first one's chart (one R2/R1), holding that series of each, labelled (computation, label).
+    Compare { file: String, title: String, computes: Vec<(String, String)> },
 }
 
 impl Plot {
     /// The PNG's file name.
     pub fn file(&self) -> &str {
         match self {
-            Plot::Time { file, .. } | Plot::Measures { file, .. } | Plot::Computed { file, .. } => file,
+            Plot::Time { file, .. }
+            | Plot::Measures { file, .. }
+            | Plot::Computed { file, .. }
+            | Plot::Compare { file, .. } => file,
         }
     }
 }
@@ -530,6 +548,24 @@ fn check_plot<'c>(
             }
             Ok(Plot::Computed { file, title, compute })
         }
+        PlotSection::Compare { file, title, computes } => {
+            if computes.len() < 2 {
+                return Err(format!("[[plot]] '{file}': compare two computations or more"));
+            }
+            let mut kinds = Vec::new();
+            for c in &computes {
+                let compute = compute_of(&c.compute)
+                    .ok_or_else(|| format!("[[plot]] '{file}': no [[compute]] named '{}'", c.compute))?;
+                kinds.push(compute.kind_name());
+            }
+            if kinds.iter().any(|k| *k != kinds[0]) {
+                return Err(format!(
+                    "[[plot]] '{file}': compares computations of one kind, not {}",
+                    kinds.join(" and ")
+                ));
+            }
+            Ok(Plot::Compare { file, title, computes: computes.into_iter().map(|c| (c.compute, c.label)).collect() })
+        }
         PlotSection::Time { file, title, run, window, marks, panel } => {
             let what = format!("[[plot]] '{file}'");
             if panel.is_empty() || panel.iter().any(|p| p.series.is_empty()) {
@@ -708,5 +744,24 @@ mod tests {
         assert!(field.contains("unknown field `time`"), "{field}");
         let nan = check(&format!("{HEAD}{FILTER}a = [nan]\nb = [0.1]\n{table}")).unwrap_err();
         assert!(nan.contains("NaN is not a coefficient"), "{nan}");
+    }
+
+    #[test]
+    fn a_compare_plot_names_two_computations_or_more_of_one_kind() {
+        let second = FILTER.replace("name = \"f\"", "name = \"g\"");
+        let model = "a = [-0.9]\nb = [0.1]\n";
+        let plot = |computes: &str| {
+            format!("[[plot]]\nkind = \"compare\"\nfile = \"c.png\"\ntitle = \"t\"\ncomputes = [{computes}]\n")
+        };
+        let two = "{ compute = \"f\", label = \"one\" }, { compute = \"g\", label = \"two\" }";
+        let entry = check(&format!("{HEAD}{FILTER}{model}{second}{model}{}", plot(two))).unwrap();
+        assert!(matches!(&entry.plots[0], Plot::Compare { computes, .. } if computes[1] == ("g".into(), "two".into())));
+        let one = check(&format!("{HEAD}{FILTER}{model}{}", plot("{ compute = \"f\", label = \"one\" }"))).unwrap_err();
+        assert!(one.contains("compare two computations or more"), "{one}");
+        let missing = check(&format!("{HEAD}{FILTER}{model}{}", plot(two))).unwrap_err();
+        assert!(missing.contains("no [[compute]] named 'g'"), "{missing}");
+        let locus = LOCUS.replace("name = \"l\"", "name = \"g\"");
+        let kinds = check(&format!("{HEAD}{FILTER}{model}{locus}{}", plot(two))).unwrap_err();
+        assert!(kinds.contains("compares computations of one kind, not filter_response and locus"), "{kinds}");
     }
 }

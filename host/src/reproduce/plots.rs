@@ -70,6 +70,7 @@ pub fn draw(
                 .collect();
             (chart, sources)
         }
+        Plot::Compare { title, computes, .. } => compare_chart(title, computes, computed)?,
         Plot::Time { title, run, window, marks, panels, .. } => {
             time_chart(title, &recordings[run], *window, marks, panels)?
         }
@@ -100,6 +101,45 @@ pub fn draw(
     };
     let rendered = crate::chart::render(&chart).map_err(|e| format!("plot '{}': {e}", plot.file()))?;
     Ok(Drawn { file: plot.file().to_string(), title: chart.title, rendered, sources })
+}
+
+/// A panel per series of the first computation's chart, holding that series of each computation
+/// (matched by label), each labelled as the plot names its computation.
+fn compare_chart(
+    title: &str,
+    computes: &[(String, String)],
+    computed: &[Computed],
+) -> Result<(Chart, Vec<Vec<Source>>), String> {
+    let mut panels = Vec::new();
+    for (name, _) in computes {
+        let c = computed.iter().find(|c| &c.compute.name == name).ok_or_else(|| format!("no '{name}'"))?;
+        match c.chart.panels.as_slice() {
+            [panel] => panels.push((name.as_str(), panel)),
+            more => return Err(format!("'{name}' draws {} panels: compare takes charts of one", more.len())),
+        }
+    }
+    let (_, first) = panels[0];
+    let mut chart_panels = Vec::new();
+    let mut all_sources = Vec::new();
+    for one in &first.series {
+        let mut series = Vec::new();
+        let mut sources = Vec::new();
+        for ((name, panel), (_, label)) in panels.iter().zip(computes) {
+            let s = panel.series.iter().find(|s| s.label == one.label).ok_or_else(|| {
+                format!("'{name}' has no series '{}' (it draws {})", one.label, labels(&panel.series))
+            })?;
+            sources.push(Source::points(label, Some(name), &s.points));
+            series.push(Series { label: label.clone(), points: s.points.clone(), style: s.style });
+        }
+        let y = Axis { label: format!("{}, {}", first.y.label, one.label), ..first.y.clone() };
+        chart_panels.push(Panel::new(first.x.clone(), y, series));
+        all_sources.push(sources);
+    }
+    Ok((Chart::stacked(title, WIDTH, PANEL_HEIGHT, chart_panels), all_sources))
+}
+
+fn labels(series: &[Series]) -> String {
+    series.iter().map(|s| s.label.as_str()).collect::<Vec<_>>().join(", ")
 }
 
 fn time_chart(

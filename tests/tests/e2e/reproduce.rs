@@ -363,6 +363,38 @@ fn a_bad_claims_table_is_refused_naming_its_file_and_row() {
     assert!(String::from_utf8(out.stderr).unwrap().contains("no heading \"Fig 2.1:"));
 }
 
+// Fig. 4.21 compares two filters at each R2/R1: a panel per ratio, each drawing that ratio's
+// column of both computations' tables (the CSVs the report links), filter 1 first.
+#[test]
+fn a_compare_plot_draws_each_computations_column_of_one_ratio_per_panel() {
+    let run = shared_run();
+    let e = entry(&run.report, "fig4_15");
+    let plot = e.plots.iter().find(|p| p.file == "fig4_21.png").expect("Fig. 4.21 drawn");
+    let table = |name: &str| {
+        let c = e.computed.iter().find(|c| c.name == name).expect("computed");
+        Csv::read(&run.dir.join(&c.csv[0]))
+    };
+    let (tc1, tc2) = (table("tc1"), table("tc2"));
+    let ratios: Vec<&String> = tc1.header.iter().filter(|h| h.starts_with("r_")).collect();
+    assert_eq!(plot.panels.len(), ratios.len(), "a panel per ratio");
+    for (panel, column) in plot.panels.iter().zip(ratios) {
+        let labels: Vec<&str> = panel.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["filter 1 (thermocouple 1)", "filter 2 (thermocouple 2)"]);
+        for (source, csv) in panel.series.iter().zip([&tc1, &tc2]) {
+            let drawn: Vec<(f64, f64)> = source.points.clone().expect("points");
+            let tabled: Vec<(f64, f64)> = csv.column("omega").into_iter().zip(csv.column(column)).collect();
+            assert_eq!(drawn.len(), tabled.len(), "{column}");
+            for (d, t) in drawn.iter().zip(&tabled) {
+                // The CSV holds the values as printed (shortest round trip).
+                assert!((d.0 - t.0).abs() < 1e-12 && (d.1 - t.1).abs() < 1e-12, "{column}: {d:?} vs {t:?}");
+            }
+        }
+        // Not the same curve twice: the filters differ (by 0.35 at 5 pi/180 for 30000).
+        let gap = panel.series[0].points.as_ref().unwrap().iter().zip(panel.series[1].points.as_ref().unwrap());
+        assert!(gap.map(|(a, b)| (a.1 - b.1).abs()).fold(0.0, f64::max) > 0.05, "{column}");
+    }
+}
+
 #[test]
 fn a_filter_of_an_estimate_names_the_variable_its_run_does_not_have() {
     let table = "[figure]\nnumbers = [\"2.1\"]\ncaptions = [\"c\"]\nsection = \"2.1\"\nacts = [\"pid\"]\nsays = \"s\"\n\n[[compute]]\nname = \"f\"\nkind = \"filter_response\"\ndelay = 1\nratios = [300.0]\nestimated = { config = \"fig2_1.toml\", a = \"y\", b = \"rls.b\", at = \"80s\" }\n\n[[claim]]\nlabel = \"dc\"\nsignal = \"r_300\"\nwindow = [0, 1e-9]\nmeasure = \"constant\"\n";
