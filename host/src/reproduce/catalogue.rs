@@ -747,6 +747,30 @@ mod tests {
     }
 
     #[test]
+    fn t_filters_are_checked_and_need_only_a() {
+        let table = "[[claim]]\nlabel = \"t\"\nsignal = \"t1_0_9\"\nwindow = [0, 1e-9]\nmeasure = \"constant\"\n";
+        let only_t = "[[compute]]\nname = \"f\"\nkind = \"filter_response\"\ndelay = 6\na = [-0.901]\n";
+        let t = |spec: &str| format!("{HEAD}{only_t}t_filters = [{spec}]\n{table}");
+        assert!(check(&t("{ beta = 0.9, order = 1 }")).is_ok(), "F/T needs A only, no b and no ratios");
+        assert!(check(&t("{ beta = \"dominant\", order = 2 }")).is_ok());
+        let e = check(&t("{ beta = 1.0, order = 1 }")).unwrap_err();
+        assert!(e.contains("beta = 1: a number in [0, 1)"), "{e}");
+        let e = check(&t("{ beta = \"slowest\", order = 1 }")).unwrap_err();
+        assert!(e.contains("beta = \"slowest\""), "{e}");
+        let e = check(&t("{ beta = 0.9, order = 0 }")).unwrap_err();
+        assert!(e.contains("order = 0: 1 to 12"), "{e}");
+        let e = check(&t("{ beta = 0.9 }")).unwrap_err();
+        assert!(e.contains("missing field `order`"), "{e}");
+        let neither = check(&format!("{HEAD}{only_t}{table}")).unwrap_err();
+        assert!(neither.contains("one at least, or t_filters"), "{neither}");
+        let no_a = check(&t("{ beta = 0.9, order = 1 }").replace("a = [-0.901]\n", "")).unwrap_err();
+        assert!(no_a.contains("a: the model's A"), "{no_a}");
+        let roots = t("{ beta = 0.9, order = 1 }").replace("filter_response", "filter_roots");
+        let e = check(&roots.replace("[[claim]]", "ratios = [1.0]\nb = [0.1]\n[[claim]]")).unwrap_err();
+        assert!(e.contains("t_filters: filter_response only"), "{e}");
+    }
+
+    #[test]
     fn a_compare_plot_names_two_computations_or_more_of_one_kind() {
         let second = FILTER.replace("name = \"f\"", "name = \"g\"");
         let model = "a = [-0.9]\nb = [0.1]\n";

@@ -24,6 +24,7 @@ use crate::chart::{Axis, Chart, Mark, Panel, Series, Style};
 use crate::historian::Table;
 use crate::locus::{LocusSpec, analyse, parse_grid};
 use crate::study::prediction::{self, PredictionOptions, PredictionStudy};
+use multicon_control::DiscreteTf;
 use serde::Deserialize;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -75,10 +76,73 @@ pub struct FilterRootsParams {
     #[serde(default = "unit")]
     pub r1: f64,
     /// R2/R1 at each row, increasing.
+    #[serde(default)]
     pub ratios: Vec<f64>,
     /// The horizon j of G_f = F_j/C' whose DC gain is given; none: d̂ + 1.
     #[serde(default)]
     pub horizon: Option<usize>,
+    /// `filter_response` only: beside the MKFP's, the least-squares predictor's G_f = F/T for
+    /// each T = (1 − β z^-1)^order (eq. 4.2.32; Figs 4.1, 4.16).
+    #[serde(default)]
+    pub t_filters: Vec<TFilterSpec>,
+}
+
+/// A T-filter (1 − β z^-1)^order.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TFilterSpec {
+    pub beta: Beta,
+    pub order: usize,
+}
+
+/// β of a T-filter: a number, or "dominant", the largest root modulus of A (section 4.2.3's
+/// guideline).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum Beta {
+    Value(f64),
+    Named(String),
+}
+
+/// The largest T-filter order taken (T's coefficients grow as binomials).
+const MAX_T_ORDER: usize = 12;
+
+impl TFilterSpec {
+    fn check(&self) -> Result<(), String> {
+        match &self.beta {
+            Beta::Value(b) if !(b.is_finite() && (0.0..1.0).contains(b)) => {
+                return Err(format!(
+                    "t_filters: beta = {b}: a number in [0, 1) (a stable T with T(1) ≠ 0), or \"dominant\""
+                ));
+            }
+            Beta::Named(n) if n != "dominant" => {
+                return Err(format!("t_filters: beta = \"{n}\": a number in [0, 1), or \"dominant\""));
+            }
+            _ => {}
+        }
+        if !(1..=MAX_T_ORDER).contains(&self.order) {
+            return Err(format!("t_filters: order = {}: 1 to {MAX_T_ORDER}", self.order));
+        }
+        Ok(())
+    }
+
+    /// β, given A's dominant root modulus.
+    fn beta(&self, dominant: f64) -> f64 {
+        match self.beta {
+            Beta::Value(b) => b,
+            Beta::Named(_) => dominant,
+        }
+    }
+
+    /// A column name: `t2_0_9` for (1 − 0.9 z^-1)^2, `t2_dominant`.
+    fn column(&self) -> String {
+        match &self.beta {
+            Beta::Value(b) => {
+                format!("t{}_{}", self.order, crate::study::prediction::short(*b).replace(['.', '-', '+'], "_"))
+            }
+            Beta::Named(n) => format!("t{}_{n}", self.order),
+        }
+    }
 }
 
 fn unit() -> f64 {
@@ -178,11 +242,22 @@ impl Compute {
                     Some(e) => {
                         crate::duration::parse_duration(&e.at).map_err(|err| format!("{}: {err}", typed("at")))?;
                     }
-                    None => check_model(&p.a, &p.b).map_err(|e| typed(&e))?,
+                    None => check_model(&p.a, &p.b, !p.ratios.is_empty()).map_err(|e| typed(&e))?,
                 }
                 let n = p.a.len().max(p.b.len());
-                if p.ratios.is_empty() || p.ratios.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
-                    return Err(typed("ratios: positive numbers, one at least"));
+                if kind == "filter_roots" && !p.t_filters.is_empty() {
+                    return Err(typed("t_filters: filter_response only (F/T's roots are T's)"));
+                }
+                for t in &p.t_filters {
+                    t.check().map_err(|e| typed(&e))?;
+                }
+                let t_only = kind == "filter_response" && !p.t_filters.is_empty();
+                if (p.ratios.is_empty() && !t_only) || p.ratios.iter().any(|r| !(r.is_finite() && *r > 0.0)) {
+                    return Err(typed(if kind == "filter_roots" {
+                        "ratios: positive numbers, one at least"
+                    } else {
+                        "ratios: positive numbers, one at least, or t_filters"
+                    }));
                 }
                 if !p.ratios.windows(2).all(|w| w[0] < w[1]) {
                     return Err(typed("ratios: increasing"));
@@ -226,7 +301,7 @@ impl Compute {
             Kind::Locus(_) => &["threshold", "crossings", "zeros"],
             Kind::Prediction(_) => &["best_delay", "best_ratio", "process_delay"],
             Kind::FilterRoots(_) => &["largest", "nonzero"],
-            Kind::FilterResponse(_) => &[],
+            Kind::FilterResponse(_) => &["dominant"],
         }
     }
 
@@ -331,10 +406,14 @@ struct SteadyFilter {
     dc_gain: f64,
 }
 
-/// A model with at least one non-zero b, of numbers.
-fn check_model(a: &[f64], b: &[f64]) -> Result<(), String> {
-    if a.len().max(b.len()) == 0 || b.iter().all(|&b| b == 0.0) {
+/// A model of numbers, with at least one non-zero b when the MKFP is to filter it (`needs_b`:
+/// a T-filter's F/T depends on A alone).
+fn check_model(a: &[f64], b: &[f64], needs_b: bool) -> Result<(), String> {
+    if needs_b && (a.len().max(b.len()) == 0 || b.iter().all(|&b| b == 0.0)) {
         return Err("a and b: a model with at least one non-zero b".into());
+    }
+    if !needs_b && a.is_empty() {
+        return Err("a: the model's A, one coefficient at least".into());
     }
     if let Some(bad) = a.iter().chain(b).find(|v| !v.is_finite()) {
         return Err(format!("a and b: {bad} is not a coefficient"));
@@ -356,7 +435,8 @@ fn with_model(p: &FilterRootsParams, configs: &Path, plugin_path: &[PathBuf]) ->
         Ok::<_, String>(engine.pool.data(id).to_vec())
     };
     let (a, b) = (read(&e.a)?, read(&e.b)?);
-    check_model(&a, &b).map_err(|err| format!("{} at {}: the estimate's {err}", e.config, e.at))?;
+    check_model(&a, &b, !p.ratios.is_empty())
+        .map_err(|err| format!("{} at {}: the estimate's {err}", e.config, e.at))?;
     if p.xi.as_ref().is_some_and(|xi| xi.len() != a.len().max(b.len())) {
         return Err(format!("xi: {} numbers, the estimated model's order", a.len().max(b.len())));
     }
@@ -366,6 +446,9 @@ fn with_model(p: &FilterRootsParams, configs: &Path, plugin_path: &[PathBuf]) ->
 /// The steady G_f at each R2/R1 of `p`.
 fn residual_filters(p: &FilterRootsParams) -> Result<Vec<SteadyFilter>, String> {
     use multicon_control::mkfp::{Mkfp, MkfpModel, ResidualFilter};
+    if p.ratios.is_empty() {
+        return Ok(Vec::new());
+    }
     let n = p.a.len().max(p.b.len());
     let mut model = MkfpModel::new(n, p.delay);
     let pad = |v: &[f64]| v.iter().copied().chain(std::iter::repeat(0.0)).take(n).collect::<Vec<f64>>();
@@ -398,24 +481,33 @@ fn ratio_column(ratio: f64) -> String {
 
 fn filter_response(p: &FilterRootsParams) -> Result<Output, String> {
     const POINTS: usize = 181;
-    let filters = residual_filters(p)?;
-    let tfs = filters
-        .iter()
-        .map(|s| {
-            multicon_control::DiscreteTf::new(&s.f, &s.c_prime, 0, 1.0).map_err(|e| format!("R2/R1 = {}: {e}", s.ratio))
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    let omegas: Vec<f64> = (0..POINTS).map(|k| std::f64::consts::PI * k as f64 / (POINTS - 1) as f64).collect();
+    let mut named: Vec<(String, String, DiscreteTf)> = Vec::new();
+    for s in residual_filters(p)? {
+        let tf = DiscreteTf::new(&s.f, &s.c_prime, 0, 1.0).map_err(|e| format!("R2/R1 = {}: {e}", s.ratio))?;
+        named.push((ratio_column(s.ratio), format!("R2/R1 = {}", crate::study::prediction::short(s.ratio)), tf));
+    }
+    let dominant = dominant_root(&p.a)?;
+    for spec in &p.t_filters {
+        let beta = spec.beta(dominant);
+        let t = (0..spec.order).fold(vec![1.0], |t, _| multicon_control::poly::mul(&t, &[1.0, -beta]));
+        let f =
+            multicon_control::t_filter_residual(&p.a, &t, p.delay).map_err(|e| format!("{}: {e}", spec.column()))?;
+        let tf = DiscreteTf::new(&f, &t, 0, 1.0).map_err(|e| format!("{}: {e}", spec.column()))?;
+        let power = if spec.order == 1 { String::new() } else { format!("^{}", spec.order) };
+        let label = format!("T = (1 - {}z^-1){power}", crate::study::prediction::short(beta));
+        named.push((spec.column(), label, tf));
+    }
+    let omegas = frequency_grid(POINTS);
     let rows: Vec<Vec<f64>> = omegas
         .iter()
-        .map(|&w| std::iter::once(w).chain(tfs.iter().map(|g| g.response_at(w).norm())).collect())
+        .map(|&w| std::iter::once(w).chain(named.iter().map(|(_, _, g)| g.response_at(w).norm())).collect())
         .collect();
-    let header = std::iter::once("omega".to_string()).chain(filters.iter().map(|f| ratio_column(f.ratio))).collect();
-    let series = filters
+    let header = std::iter::once("omega".to_string()).chain(named.iter().map(|(c, _, _)| c.clone())).collect();
+    let series = named
         .iter()
         .enumerate()
-        .map(|(i, f)| Series {
-            label: format!("R2/R1 = {}", crate::study::prediction::short(f.ratio)),
+        .map(|(i, (_, label, _))| Series {
+            label: label.clone(),
             points: rows.iter().map(|r| (r[0], r[i + 1])).collect(),
             style: Style::Line,
         })
@@ -423,7 +515,26 @@ fn filter_response(p: &FilterRootsParams) -> Result<Output, String> {
     let panel = Panel::new(Axis::new("ω", "rad/sample"), Axis::new("|G_f(e^jω)|", ""), series);
     let chart = Chart::stacked("", 1100, 480, vec![panel]);
     let units = HashMap::from([("omega".to_string(), "rad/sample".to_string())]);
-    Ok((vec![("omega", keyed("omega", header, rows, units))], Vec::new(), chart))
+    let values = vec![("dominant".to_string(), Ok(dominant), String::new())];
+    Ok((vec![("omega", keyed("omega", header, rows, units))], values, chart))
+}
+
+/// `points` frequencies evenly from 0 to π, and between 0 and the first of them six more,
+/// halving: a slow T-filter's peak lies below π/180 (Fig. 4.1b's β = 0.99 peaks at 0.009).
+fn frequency_grid(points: usize) -> Vec<f64> {
+    let step = std::f64::consts::PI / (points - 1) as f64;
+    let fine = (1..=6).rev().map(|k| step / f64::from(1u32 << k));
+    let even = (0..points).map(|k| step * k as f64);
+    let mut grid: Vec<f64> = even.clone().take(1).chain(fine).chain(even.skip(1)).collect();
+    grid.dedup();
+    grid
+}
+
+/// The largest root modulus of A = 1 + a1 z^-1 + ... (its slowest mode).
+fn dominant_root(a: &[f64]) -> Result<f64, String> {
+    let desc: Vec<f64> = std::iter::once(1.0).chain(a.iter().copied()).collect();
+    let roots = multicon_control::poly::roots(&desc).map_err(|e| format!("the roots of A: {e}"))?;
+    Ok(roots.iter().map(|r| r.norm()).fold(0.0, f64::max))
 }
 
 fn filter_roots(p: &FilterRootsParams) -> Result<Output, String> {

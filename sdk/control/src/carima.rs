@@ -40,6 +40,24 @@ use crate::filter::Filter;
 use crate::multistep::Horizon;
 use crate::poly;
 
+/// The residual filter of the least-squares (T-filter) predictor, eq. 4.2.32: G_f = F/T with F
+/// of `T = E AΔ + z^-(d+1) F`. Its (d+1)-step prediction is a Smith predictor with this filter on
+/// the residual (eq. 4.2.31, index corrected: docs/thesis-notes.md). Returns F, ascending; G_f(1) = 1
+/// because F(1) = T(1).
+pub fn t_filter_residual(a: &[f64], t: &[f64], delay: usize) -> Result<Vec<f64>, ControlError> {
+    check_finite("a", a)?;
+    check_finite("t", t)?;
+    match t.first() {
+        None | Some(0.0) => return Err(ControlError::ZeroLeadingDenominator),
+        _ if poly::at_one(t) == 0.0 => {
+            return Err(ControlError::InvalidParameter { name: "T(1)", value: 0.0, reason: "T must not contain Δ" });
+        }
+        _ => {}
+    }
+    let a_delta = poly::delta(&[&[1.0], a].concat());
+    Ok(crate::diophantine(t, &a_delta, delay + 1)?.f)
+}
+
 /// The free response of the CARIMA model over the output horizon, from filtered y and ΔU.
 /// Allocates only in [`new`](Self::new).
 #[derive(Debug, Clone)]
@@ -435,6 +453,28 @@ mod tests {
                 assert!((c - e_b.get(i).copied().unwrap_or(0.0)).abs() < 1e-13, "j = {j}: {rebuilt:?} vs {e_b:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_t_filter_residual_is_unity_at_zero_frequency_and_low_pass_when_t_is_slower_than_a() {
+        // A = 1 − 0.901 z^-1 (Fig. 4.1), T = 1 − β z^-1, no delay: F = (1.901 − β) − 0.901 z^-1 by
+        // hand (T − AΔ, shifted once), so |G_f(−1)| = (2.802 − β)/(1 + β): below 1 iff β > 0.901.
+        for beta in [0.5, 0.9, 0.901, 0.95] {
+            let f = t_filter_residual(&[-0.901], &[1.0, -beta], 0).unwrap();
+            assert!((f[0] - (1.901 - beta)).abs() < 1e-12 && (f[1] + 0.901).abs() < 1e-12, "{f:?}");
+            let gf = crate::DiscreteTf::new(&f, &[1.0, -beta], 0, 1.0).unwrap();
+            assert!((gf.response_at(0.0).norm() - 1.0).abs() < 1e-12);
+            let nyquist = gf.response_at(std::f64::consts::PI).norm();
+            assert!((nyquist - (2.802 - beta) / (1.0 + beta)).abs() < 1e-12, "β = {beta}: {nyquist}");
+        }
+        // One sample of delay: T = E AΔ + z^-2 F with E = 1 + e1 z^-1; by hand e1 = 1.901 − β and
+        // F = [1.901 e1 − 0.901, −0.901 e1].
+        let beta = 0.8;
+        let f = t_filter_residual(&[-0.901], &[1.0, -beta], 1).unwrap();
+        let e1 = 1.901 - beta;
+        assert!((f[0] - (1.901 * e1 - 0.901)).abs() < 1e-12 && (f[1] + 0.901 * e1).abs() < 1e-12, "{f:?}");
+        assert!(t_filter_residual(&[-0.9], &[1.0, -1.0], 0).is_err(), "T(1) = 0");
+        assert!(t_filter_residual(&[f64::NAN], &[1.0], 0).is_err());
     }
 
     #[test]

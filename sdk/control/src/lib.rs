@@ -56,7 +56,7 @@ mod trajectory;
 pub mod tuning;
 
 pub use c2d::{ContinuousTf, MAX_CONTINUOUS_ORDER, fopdt, sopdt, split_dead_time};
-pub use carima::CarimaPredictor;
+pub use carima::{CarimaPredictor, t_filter_residual};
 pub use coefficients::{Coefficients, Polynomial};
 pub use diophantine::{Diophantine, LongDivision, diophantine};
 pub use error::ControlError;

@@ -207,6 +207,13 @@ fn the_residual_filter_reaches_the_viewer_when_r2_r1_changes() {
     }
 }
 
+// Figs. 4.1a and 4.1b: the T-filter predictor's G_f = F/T is low pass only for a T slower than A,
+// and a second-order T with beta = 0.99 amplifies low frequencies (numpy's values).
+#[test]
+fn fig4_1_the_t_filter_s_residual_filter_is_low_pass_only_for_a_t_slower_than_a() {
+    multicon_tests::assert_figure_reproduces("fig4_1");
+}
+
 // Figs. 4.7 and 4.8: the poles of G_f as R2/R1 varies, against the stable spectral factor of
 // R1 + R2 |AΔ|² (numpy); the same for d^ = 1 and 6, inside the unit circle at every ratio.
 #[test]
@@ -214,7 +221,8 @@ fn fig4_7_the_residual_filter_s_poles_are_the_spectral_factor_s_roots_whatever_t
     multicon_tests::assert_figure_reproduces("fig4_7");
 }
 
-// Figs. 4.9 and 4.10: a larger R2/R1 attenuates G_f's high frequencies more; G_f(1) = 1.
+// Figs. 4.9 and 4.10: a larger R2/R1 attenuates G_f's high frequencies more; G_f(1) = 1; the
+// T-filter's F/T overlaid matches the large ratio's at high frequency.
 #[test]
 fn fig4_9_a_larger_r2_r1_attenuates_the_residual_filter_s_high_frequencies() {
     multicon_tests::assert_figure_reproduces("fig4_9");
