@@ -113,6 +113,32 @@ fn clip(points: &[(f64, f64)], (x0, x1): Range, (y0, y1): Range) -> Vec<Vec<(f64
     pieces
 }
 
+/// A polyline split into lines that turn by a right angle at most, in the pixels `pixel` maps
+/// the points to: plotters joins a wide line's segments with unlimited mitres, and the mitre of
+/// a turn back (a PRBS, noise) reaches far beyond both ends. Each line after the first starts at
+/// the corner the one before ends on; points on the pixel of the point before are dropped (no
+/// direction to join).
+fn without_reversals(points: &[(f64, f64)], pixel: impl Fn((f64, f64)) -> (i32, i32)) -> Vec<Vec<(f64, f64)>> {
+    let Some(&first) = points.first() else { return Vec::new() };
+    let mut lines = vec![vec![first]];
+    let (mut at, mut heading) = (pixel(first), None::<(i64, i64)>);
+    for &p in &points[1..] {
+        let to = pixel(p);
+        let step = (i64::from(to.0 - at.0), i64::from(to.1 - at.1));
+        if step == (0, 0) {
+            continue;
+        }
+        let line = lines.last_mut().expect("a line");
+        if heading.is_some_and(|h| h.0 * step.0 + h.1 * step.1 < 0) {
+            let corner = *line.last().expect("a point");
+            lines.push(vec![corner]);
+        }
+        lines.last_mut().expect("a line").push(p);
+        (at, heading) = (to, Some(step));
+    }
+    lines
+}
+
 /// A tick's number as short as it goes: 100, 36.5, 0.05 (six significant decimals at most).
 fn tick_label(v: f64) -> String {
     let s = format!("{v:.6}");
@@ -177,7 +203,9 @@ fn draw_panel(panel: &Panel, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Re
             if matches!(series.style, Style::Line | Style::LineAndMarkers) {
                 // Clipped to the ranges: plotters would pin what lies outside to the edges.
                 for piece in clip(run, x_range, y_range) {
-                    chart.draw_series(LineSeries::new(piece, color.stroke_width(STROKE))).map_err(drawing)?;
+                    for line in without_reversals(&piece, |p| chart.backend_coord(&p)) {
+                        chart.draw_series(LineSeries::new(line, color.stroke_width(STROKE))).map_err(drawing)?;
+                    }
                 }
             }
             if series.style != Style::Line {
@@ -372,6 +400,54 @@ mod tests {
         // The check tells: the same series a quarter of its swing higher is not there.
         let shifted: Vec<(f64, f64)> = sine.iter().map(|&(x, y)| (x, y + 0.5)).collect();
         assert!(found(&rgb, w, top, &shifted, PALETTE[0]) < 0.2);
+    }
+
+    #[test]
+    fn a_dense_square_wave_is_drawn_within_its_values() {
+        // A PRBS of ±1, 2000 samples on 800 px: plotters joins a wide polyline's segments with
+        // mitres, and a reversal's mitre reaches far beyond both values (Fig. 4.2's input).
+        let mut register = 0b1_0110_0101u32;
+        let prbs: Vec<(f64, f64)> = (0..2000)
+            .map(|k| {
+                let bit = ((register >> 8) ^ (register >> 4)) & 1;
+                register = ((register << 1) | bit) & 0x1ff;
+                (k as f64, if bit == 1 { 1.0 } else { -1.0 })
+            })
+            .collect();
+        let series = vec![Series { label: "u".into(), points: prbs.clone(), style: Style::Line }];
+        let y = Axis { range: Some((-3.0, 3.0)), ..Axis::new("u", "") };
+        let chart = Chart::stacked("prbs", 800, 300, vec![Panel::new(Axis::new("t", "samples"), y, series)]);
+        let drawn = render(&chart).unwrap();
+        let (w, _, rgb) = decode(&drawn.png);
+        let frame = &drawn.frames[0];
+        let (_, top) = frame.pixel(0.0, 1.0);
+        let (_, bottom) = frame.pixel(0.0, -1.0);
+        // The plot's rows (the legend's sample line, above it, has the series' colour too).
+        let rows = frame.y_pixels.1 as usize..=frame.y_pixels.0 as usize;
+        let beyond = rows
+            .filter(|&r| (r as f64) < top - 2.0 || (r as f64) > bottom + 2.0)
+            .flat_map(|r| (0..w as usize).map(move |c| 3 * (r * w as usize + c)))
+            .filter(|&i| rgb[i..i + 3] == PALETTE[0])
+            .count();
+        assert_eq!(beyond, 0, "pixels of the series more than 2 px beyond ±1 (rows {top:.0} to {bottom:.0})");
+        assert_eq!(found(&rgb, w, frame, &prbs, PALETTE[0]), 1.0);
+    }
+
+    #[test]
+    fn a_line_is_split_where_it_turns_back() {
+        // Pixels are the points ×10: up, right (a right angle: kept), a point on the same pixel
+        // (dropped), down (a right angle), up (back: split at the corner), right (kept).
+        let pixel = |(x, y): (f64, f64)| ((10.0 * x) as i32, (10.0 * y) as i32);
+        let points = [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 1.01), (1.0, 0.0), (1.0, 1.0), (2.0, 1.0)];
+        let lines = without_reversals(&points, pixel);
+        assert_eq!(
+            lines,
+            [vec![(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)], vec![(1.0, 0.0), (1.0, 1.0), (2.0, 1.0)]]
+        );
+        // A reversal in one line: up then straight down.
+        let spike = without_reversals(&[(0.0, 0.0), (0.0, 1.0), (0.0, 0.0)], pixel);
+        assert_eq!(spike, [vec![(0.0, 0.0), (0.0, 1.0)], vec![(0.0, 1.0), (0.0, 0.0)]]);
+        assert_eq!(without_reversals(&[(3.0, 3.0)], pixel), [vec![(3.0, 3.0)]]);
     }
 
     #[test]

@@ -650,8 +650,9 @@ mod tests {
         assert_eq!(c.find("3.22").map(|e| e.name.as_str()), Some("fig3_21"));
         assert!(c.find("2.9").is_none() && c.find("fig9_9").is_none());
         assert!(
-            c.known()
-                .starts_with("fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_3 (Fig. 3.3), fig3_4 (Fig. 3.4, 3.5, 3.7)")
+            c.known().starts_with(
+                "fig2_1 (Fig. 2.1), fig2_8 (Fig. 2.8), fig3_3 (Fig. 3.3), fig3_4 (Fig. 3.4, 3.5, 3.7, 3.8)"
+            )
         );
     }
 

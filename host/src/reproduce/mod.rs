@@ -115,14 +115,21 @@ impl Reproduced {
     }
 
     /// What does not hold: failed run checks, setup rows and claims, one line each with its
-    /// value. Empty: the entry reproduces as its table says (what the scenario tests assert).
+    /// value, and rows whose unit is a port's reference that the wiring left unresolved. Empty:
+    /// the entry reproduces as its table says (what the scenario tests assert).
     pub fn failures(&self) -> Vec<String> {
         let checks = self.run_checks.iter().filter(|c| !c.ok).map(|c| format!("run check failed: {}", c.what));
         let rows = self.setup.iter().map(|j| ("setup", j)).chain(self.claims.iter().map(|j| ("claim", j)));
+        let all = rows.clone();
         let rows = rows
             .filter(|(_, j)| !j.verdict.holds())
             .map(|(kind, j)| format!("{kind} '{}' does not hold: {}", j.row.label, report::value_and_expectation(j)));
-        checks.chain(rows).collect()
+        // A port's "=y" or "Δ=y" says how its unit relates to another port's: the wiring
+        // resolves it, and an unresolved one is no unit to print.
+        let units = all
+            .filter(|(_, j)| !matches!(crate::units::declared(&j.signal_unit), crate::units::Declared::Unit(_)))
+            .map(|(kind, j)| format!("{kind} '{}' has the unresolved unit '{}'", j.row.label, j.signal_unit));
+        checks.chain(rows).chain(units).collect()
     }
 }
 

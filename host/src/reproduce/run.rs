@@ -6,7 +6,6 @@ use crate::engine::{Engine, RunOptions};
 use crate::historian::Table;
 use crate::pool::column_names;
 use crate::wiring::{ClockKind, System};
-use multicon_sdk::Role;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -122,26 +121,15 @@ pub fn run_config(run: &str, config: &Path, plugin_path: &[PathBuf], csv: &Path)
     })
 }
 
-/// The unit of each recorded column: its variable's (the writer port's), or else the first unit
-/// a port reading it declares (a setpoint from a generic signal source takes the unit of the
-/// controller input it feeds only if that input declares one).
+/// The unit of each recorded column: its variable's, as the wiring resolved it
+/// ([`crate::units::resolve`]: the writer port's, or the unit of a port that reads it).
 fn column_units(system: &System, variables: &[usize]) -> HashMap<String, String> {
-    let mut read_as: HashMap<usize, &str> = HashMap::new();
-    for task in system.loops.iter().flat_map(|l| &l.tasks) {
-        let inputs = task.instance.library().ports.iter().filter(|p| p.role == Role::Input);
-        for (binding, port) in task.inputs.iter().zip(inputs) {
-            if !port.unit.is_empty() {
-                read_as.entry(binding.var).or_insert(&port.unit);
-            }
-        }
-    }
     let mut units = HashMap::new();
     for &id in variables {
         let var = system.pool.get(id);
-        let unit = if var.unit.is_empty() { read_as.get(&id).copied().unwrap_or("") } else { &var.unit };
-        if !unit.is_empty() {
+        if !var.unit.is_empty() {
             for column in column_names(&var.name, var.shape) {
-                units.insert(column, unit.to_string());
+                units.insert(column, var.unit.clone());
             }
         }
     }

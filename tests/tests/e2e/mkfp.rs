@@ -144,11 +144,21 @@ fn the_shipped_configs_run_and_record_the_three_predictions() {
         ]);
         assert!(out.status.success(), "{config}: {}", String::from_utf8_lossy(&out.stderr));
         let csv = Csv::read(&csv_path);
-        assert_eq!(csv.header, ["t", "U", "y", "y_process", "kfp_r2_4.y_pred", "kfp_r120.y_pred", "kfp_r6000.y_pred"]);
+        let mut header = vec!["t", "U", "y", "y_process", "kfp_r2_4.y_pred", "kfp_r120.y_pred", "kfp_r6000.y_pred"];
+        if config == "fig4_3" {
+            // Fig. 4.2 draws the steps under the input.
+            header.push("steps.y");
+        }
+        assert_eq!(csv.header, header);
         assert_eq!(csv.rows.len(), 400);
         // The input: steps of 10 with a PRBS of magnitude one.
         let u = csv.column("U");
         assert!(u.iter().all(|v| [-1.0, 1.0, 9.0, 11.0].contains(v)), "{config}");
+        if config == "fig4_3" {
+            let steps = csv.column("steps.y");
+            assert!(steps.iter().all(|v| [0.0, 10.0].contains(v)), "{steps:?}");
+            assert!(u.iter().zip(&steps).all(|(u, s)| (u - s).abs() == 1.0));
+        }
     }
 }
 

@@ -15,7 +15,7 @@ fn fig3_3_the_augmented_zeros_of_section_3_4_need_lambda_above_the_locus_thresho
     assert_figure_reproduces("fig3_3");
 }
 
-// Figs. 3.4, 3.5, 3.7 (Table 3.1 run 1): the integrator in the predictor.
+// Figs. 3.4, 3.5, 3.7, 3.8 (Table 3.1 runs 1, 2): the integrator in the predictor, and the dead-zone's size.
 #[test]
 fn fig3_4_the_predictor_s_integrator_tracks_without_offset_while_the_dead_zone_freezes_the_estimate() {
     assert_figure_reproduces("fig3_4");
