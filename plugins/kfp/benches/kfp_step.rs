@@ -1,15 +1,15 @@
-//! The kfp step, and the Kalman update inside it structured (section 4.5.2's "speed-up" MKFP)
-//! against the same update with dense products, at the CSTH's size (n = 6, d^ = 1, N = 8) and
-//! section 4.2.4's (n = 1, d^ = 6, N = 8), and the same computations in NumPy
+//! The kfp step, and the Kalman update inside it on the covariance's UD factors against the
+//! plain update with dense products, at the CSTH's size (n = 6, d^ = 1, N = 8) and section
+//! 4.2.4's (n = 1, d^ = 6, N = 8), and the same computations in NumPy
 //! (benches/kfp_step_numpy.py, run by this bench), with the ratios.
 //!
 //! - "kfp step": the ACT's whole step through the harness, adaptive (model read every sample,
-//!   time-varying filter, Cholesky test, free response over N2 = 10, step response, C' and
-//!   G_f for j = d^ + 1, the model output).
-//! - "Kalman update": `Mkfp::step` (structured, O(N^2)) and `DenseMkfp::step` (Φ and Λ rebuilt,
-//!   dense products, O(N^3)): the same mathematics, equal to rounding (tested). Both end with the
-//!   same O(N^3/6) Cholesky test of the new covariance.
-//! - "Phi P Phi^T": the covariance time update alone, the product the structure saves.
+//!   time-varying filter, free response over N2 = 10, step response, C' and G_f for
+//!   j = d^ + 1, the model output).
+//! - "Kalman update": `Mkfp::step` (UD factors: Φ U from the structure, O(N^2), Thornton's
+//!   Gram–Schmidt, O(N^3), the one-line measurement update, P formed from the factors) and
+//!   `DenseMkfp::step` (Φ and Λ rebuilt, dense products, P = M − L H M, then an O(N^3/6)
+//!   Cholesky test): the same mathematics, equal to rounding (tested).
 //!
 //! `cargo bench -p multicon-act-kfp --bench kfp_step`. Criterion prints its estimates; the table
 //! at the end times each Rust part again (best of 40 batches) next to NumPy's best of 15.
@@ -83,7 +83,7 @@ fn model(case: &Case) -> MkfpModel {
     m
 }
 
-fn structured_step(f: &mut Mkfp, k: usize) {
+fn factored_step(f: &mut Mkfp, k: usize) {
     let (u, y) = inputs(k);
     f.step(u, 0.0, y, R1, R2).unwrap();
 }
@@ -91,13 +91,6 @@ fn structured_step(f: &mut Mkfp, k: usize) {
 fn dense_step(f: &mut DenseMkfp, m: &MkfpModel, k: usize) {
     let (u, y) = inputs(k);
     f.step(m, u, 0.0, y, R1, R2).unwrap();
-}
-
-/// A covariance to propagate and the structured update's buffers.
-fn covariance_buffers(m: &MkfpModel) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let n = m.states();
-    let p = (0..n * n).map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.01 }).collect();
-    (p, vec![0.0; n * n], vec![0.0; n * n])
 }
 
 fn bench(c: &mut Criterion) {
@@ -112,26 +105,19 @@ fn bench(c: &mut Criterion) {
             })
         });
         let m = model(&case);
-        let mut structured = Mkfp::new(m.clone(), 3.0);
-        group.bench_function("Kalman update, structured", |bench| {
+        let mut factored = Mkfp::new(m.clone(), 3.0);
+        group.bench_function("Kalman update, factored (UD)", |bench| {
             bench.iter(|| {
                 k += 1;
-                structured_step(black_box(&mut structured), k)
+                factored_step(black_box(&mut factored), k)
             })
         });
         let mut dense = DenseMkfp::new(m.states(), 3.0);
-        group.bench_function("Kalman update, dense", |bench| {
+        group.bench_function("Kalman update, plain, dense", |bench| {
             bench.iter(|| {
                 k += 1;
                 dense_step(black_box(&mut dense), &m, k)
             })
-        });
-        let (p, mut w, mut out) = covariance_buffers(&m);
-        group.bench_function("Phi P Phi^T, structured", |bench| {
-            bench.iter(|| m.covariance_time_update(black_box(&p), &mut w, &mut out, R1))
-        });
-        group.bench_function("Phi P Phi^T, dense", |bench| {
-            bench.iter(|| dense.covariance_time_update(black_box(&m), R1))
         });
         group.finish();
     }
@@ -195,12 +181,9 @@ fn ratios() {
         let act = per_step(|k| act_step(&mut h, k));
         let m = model(case);
         let mut s = Mkfp::new(m.clone(), 3.0);
-        let structured = per_step(|k| structured_step(black_box(&mut s), k));
+        let factored = per_step(|k| factored_step(black_box(&mut s), k));
         let mut d = DenseMkfp::new(m.states(), 3.0);
         let dense = per_step(|k| dense_step(black_box(&mut d), &m, k));
-        let (p, mut w, mut out) = covariance_buffers(&m);
-        let phi_p_structured = per_step(|_| m.covariance_time_update(black_box(&p), &mut w, &mut out, R1));
-        let phi_p_dense = per_step(|_| d.covariance_time_update(black_box(&m), R1));
         let (np_step, np_update) = (numpy_of(case.name, "step"), numpy_of(case.name, "update"));
         let line = |part: &str, rust: f64, np: Option<f64>| {
             let (np_text, ratio) = match np {
@@ -210,16 +193,9 @@ fn ratios() {
             println!("{:<22} {:<28} {:>9.1} ns {:>12} {:>10}", case.name, part, rust * 1e9, np_text, ratio);
         };
         line("kfp step (ACT)", act, Some(np_step));
-        line("Kalman update, structured", structured, Some(np_update));
-        line("Kalman update, dense", dense, Some(np_update));
-        line("Phi P Phi^T, structured", phi_p_structured, None);
-        line("Phi P Phi^T, dense", phi_p_dense, None);
-        println!(
-            "{:<22} dense/structured: Kalman update {:.2}, Phi P Phi^T {:.2}",
-            case.name,
-            dense / structured,
-            phi_p_dense / phi_p_structured
-        );
+        line("Kalman update, factored (UD)", factored, Some(np_update));
+        line("Kalman update, plain, dense", dense, Some(np_update));
+        println!("{:<22} plain dense/factored: Kalman update {:.2}", case.name, dense / factored);
     }
 }
 

@@ -351,21 +351,17 @@ impl Predictor {
         (self.gf.numerator().len(), self.gf.c_prime().len())
     }
 
-    /// The state to save: started, fault code, the model's a, b, c, ξ (n each), X̂ (N), P (N²),
-    /// the gain (N), the operating point (u, v, y).
+    /// The state to save: started, fault code, the model's a, b, c, ξ (n each), X̂ (N), P's UD
+    /// factors packed in N² numbers (D on the diagonal, U above it: a restored filter goes on
+    /// bit for bit; a saved P of an earlier build is read right when diagonal, refused
+    /// otherwise), the gain (N), the operating point (u, v, y).
     pub fn save(&self) -> Vec<f64> {
         let m = self.filter.model();
         let mut out = vec![f64::from(u8::from(self.started)), self.fault.map_or(0.0, Fault::code)];
-        for part in [
-            m.a(),
-            m.b(),
-            m.c(),
-            m.xi(),
-            self.filter.state(),
-            self.filter.covariance(),
-            self.filter.gain(),
-            &self.origin,
-        ] {
+        let big_n = self.orders.states();
+        let mut factors = vec![0.0; big_n * big_n];
+        self.filter.packed_factors(&mut factors);
+        for part in [m.a(), m.b(), m.c(), m.xi(), self.filter.state(), &factors, self.filter.gain(), &self.origin] {
             out.extend_from_slice(part);
         }
         out
@@ -391,14 +387,17 @@ impl Predictor {
             head
         };
         let (a, b, c, xi) = (take(n), take(n), take(n), take(n));
-        let (x, p, gain) = (take(big_n), take(big_n * big_n), take(big_n));
+        let (x, factors, gain) = (take(big_n), take(big_n * big_n), take(big_n));
         let origin = take(3);
+        // The one check that can still refuse, before anything changes.
+        self.filter.restore(x, factors, gain).map_err(|e| {
+            format!("the kfp state's covariance factors (D on the diagonal, U above it, zeros below) are not a covariance's: {e}")
+        })?;
         let model = self.filter.model_mut();
         model.set_a(a);
         model.set_b(b);
         model.set_c(c, 0);
         model.set_xi(xi);
-        self.filter.restore(x, p, gain);
         self.origin.copy_from_slice(origin);
         self.started = state[0] != 0.0;
         self.fault = fault;

@@ -273,6 +273,16 @@ fn a_saved_state_resumes_the_same_run() {
         assert_eq!(one.output(OUT_GF), two.output(OUT_GF));
     }
     assert!(two.act.load_state(&[0u8; 16]).is_err());
+    // The covariance is saved as its factors, D on the diagonal of N² numbers after a, b, c, ξ
+    // (2 each) and X̂ (N = 5): a negative variance is refused, and changes nothing.
+    let saved = one.act.save_state();
+    let mut numbers = multicon_sdk::state_from_bytes(&saved, "kfp").unwrap();
+    let factors = 2 + 4 * 2 + 5;
+    assert!(numbers[factors] > 0.0, "D's first entry: {}", numbers[factors]);
+    numbers[factors] = -1.0;
+    let err = two.act.load_state(&multicon_sdk::state_to_bytes(&numbers)).unwrap_err();
+    assert!(err.contains("not a covariance's"), "{err}");
+    assert_eq!(two.act.save_state(), saved, "the refused state changed the instance");
 }
 
 #[test]

@@ -7,17 +7,17 @@
 //! X̂(t) = X̄(t) + L ω(t)                 P(t) = M − L H M                   (4.2.5, 4.2.6)
 //! ```
 //!
-//! With H = e_{N−1}, H M Hᵀ is one entry and L H M one outer product, so the measurement update
-//! is O(N²) like the structured time update. A step is computed into spare buffers and kept only
-//! when the new state is finite and the new covariance positive semi-definite (a Cholesky
-//! factorisation succeeds, a pivot vanishing only with the rest of its column: a state the
-//! noise never reaches, such as the top of the companion block when A has a lower order than
-//! B, has an exactly zero variance): a failed step leaves the filter as it was.
+//! The covariance is carried as its UD factors (`ud`), updated without ever forming
+//! M − L H M, so it stays positive semi-definite to rounding however ill-conditioned it gets;
+//! P itself is formed from them after each step for [`Mkfp::covariance`]. A step is computed
+//! into spare buffers and kept only when the new state is finite and the factors are a
+//! covariance's (finite, D not negative): a failed step leaves the filter as it was.
 //!
 //! The steady-state filter uses a fixed gain from the Riccati equation
 //! ([`Mkfp::use_steady_state`]) and only updates the state.
 
 use super::model::MkfpModel;
+use super::ud::{Scratch, Ud};
 use crate::error::ControlError;
 use crate::linalg;
 use crate::riccati::Dare;
@@ -33,7 +33,8 @@ pub enum MkfpFault {
     /// The new state estimate has a NaN or infinite entry.
     NonFiniteState,
     /// The new covariance is not positive semi-definite (or the innovation variance not
-    /// positive).
+    /// positive): with the factored update, only from noise variances that are no variances
+    /// or from non-finite numbers in the model.
     CovarianceNotPositiveDefinite,
 }
 
@@ -54,14 +55,17 @@ pub struct Mkfp {
     x: Vec<f64>,
     /// X̄(t) of the last step, then the candidate X̂.
     prior: Vec<f64>,
-    /// P(t|t).
+    /// P(t|t), formed from `ud`.
     p: Vec<f64>,
-    /// M(t) of the last step.
-    m: Vec<f64>,
-    /// Scratch (Φ P), then the candidate P.
+    /// P(t|t)'s factors: what the time-varying steps update.
+    ud: Ud,
+    /// The factors of a step not yet kept, or of a covariance being factored.
+    ud_next: Ud,
+    /// Scratch: [Φ U | Ξ] (N (N + 1)), Φ for the Riccati equation, its solution.
     w: Vec<f64>,
-    /// Scratch for the positive-definiteness test.
-    chol: Vec<f64>,
+    m: Vec<f64>,
+    col: Vec<f64>,
+    phi_col: Vec<f64>,
     /// L(t), or the steady-state gain.
     gain: Vec<f64>,
     /// The gain of a step not yet kept.
@@ -78,9 +82,12 @@ impl Mkfp {
             x: vec![0.0; n],
             prior: vec![0.0; n],
             p: vec![0.0; n * n],
+            ud: Ud::scaled_identity(n, p0),
+            ud_next: Ud::scaled_identity(n, p0),
+            w: vec![0.0; n * (n + 1)],
             m: vec![0.0; n * n],
-            w: vec![0.0; n * n],
-            chol: vec![0.0; n * n],
+            col: vec![0.0; n],
+            phi_col: vec![0.0; n],
             gain: vec![0.0; n],
             candidate_gain: vec![0.0; n],
             innovation: 0.0,
@@ -128,6 +135,7 @@ impl Mkfp {
     pub fn reset_covariance(&mut self, p0: f64) {
         linalg::set_identity(&mut self.p, self.model.states());
         self.p.iter_mut().for_each(|v| *v *= p0);
+        self.ud.set_scaled_identity(p0);
     }
 
     /// Put the state at rest at (u, v, y) ([`MkfpModel::rest_state`]); `false` (state
@@ -140,61 +148,59 @@ impl Mkfp {
         true
     }
 
-    /// Replace state and covariance. Lengths must be N and N².
-    pub fn set_state(&mut self, x: &[f64], p: &[f64]) {
+    /// Replace state and covariance (its factors made from it). Lengths must be N and N²;
+    /// refused, nothing changed, when `p` is not a covariance (not symmetric positive
+    /// semi-definite and finite).
+    pub fn set_state(&mut self, x: &[f64], p: &[f64]) -> Result<(), MkfpFault> {
+        if !self.ud_next.factor(p) {
+            return Err(MkfpFault::CovarianceNotPositiveDefinite);
+        }
+        std::mem::swap(&mut self.ud, &mut self.ud_next);
         self.x.copy_from_slice(x);
-        self.p.copy_from_slice(p);
+        self.ud.covariance(&mut self.p);
+        Ok(())
     }
 
-    /// Replace state, covariance and gain (e.g. from saved state, where the gain may be the
-    /// steady-state one). Lengths must be N, N² and N.
-    pub fn restore(&mut self, x: &[f64], p: &[f64], gain: &[f64]) {
-        self.set_state(x, p);
+    /// The covariance's factors in one N × N matrix: D on the diagonal, U's strict upper
+    /// triangle above it, zeros below: what a saved state keeps, so that a restored filter
+    /// continues bit for bit.
+    pub fn packed_factors(&self, out: &mut [f64]) {
+        self.ud.packed(out);
+    }
+
+    /// Replace state, covariance (as [`Mkfp::packed_factors`] gave it) and gain (the gain may
+    /// be the steady-state one). Lengths must be N, N² and N; refused, nothing changed, when
+    /// the factors are no covariance's.
+    pub fn restore(&mut self, x: &[f64], factors: &[f64], gain: &[f64]) -> Result<(), MkfpFault> {
+        if !self.ud_next.set_packed(factors) {
+            return Err(MkfpFault::CovarianceNotPositiveDefinite);
+        }
+        std::mem::swap(&mut self.ud, &mut self.ud_next);
+        self.x.copy_from_slice(x);
         self.gain.copy_from_slice(gain);
+        self.ud.covariance(&mut self.p);
+        Ok(())
     }
 
     /// One step of the time-varying filter with the input u(t) = U(t−1), the measured
     /// disturbance v(t) and the measurement y(t). Allocation-free; on a fault nothing changes.
     pub fn step(&mut self, u: f64, v: f64, y: f64, r1: f64, r2: f64) -> Result<(), MkfpFault> {
-        let big_n = self.model.states();
-        let l = self.model.output_state();
         self.prior.copy_from_slice(&self.x);
         self.model.advance(&mut self.prior, u, v);
-        self.model.covariance_time_update(&self.p, &mut self.w, &mut self.m, r1);
-        let s = self.m[l * big_n + l] + r2;
-        if !(s > 0.0 && s.is_finite()) {
+        let scratch = Scratch { col: &mut self.col, phi_col: &mut self.phi_col };
+        self.ud.time_update(&self.model, r1, &mut self.ud_next, &mut self.w, scratch);
+        let s = self.ud_next.measure_last(r2, &mut self.candidate_gain);
+        if !(s > 0.0 && s.is_finite() && self.ud_next.is_covariance()) {
             return Err(MkfpFault::CovarianceNotPositiveDefinite);
         }
-        // L = M Hᵀ/s (the column l of M, which is its row l); P = M − L (H M) into w, the upper
-        // triangle mirrored (exactly symmetric).
-        let inv_s = 1.0 / s;
-        let (m, candidate) = (&self.m, &mut self.candidate_gain);
-        let m_l = &m[l * big_n..(l + 1) * big_n];
-        for (g, &ml) in candidate.iter_mut().zip(m_l) {
-            *g = ml * inv_s;
-        }
-        for i in 0..big_n {
-            let gi = candidate[i];
-            let (mi, wi) = (&m[i * big_n..(i + 1) * big_n], &mut self.w[i * big_n..(i + 1) * big_n]);
-            for j in i..big_n {
-                wi[j] = mi[j] - gi * m_l[j];
-            }
-        }
-        for i in 0..big_n {
-            for j in 0..i {
-                self.w[i * big_n + j] = self.w[j * big_n + i];
-            }
-        }
-        if !linalg::is_positive_semidefinite(&self.w, &mut self.chol, big_n, PSD_TOLERANCE) {
-            return Err(MkfpFault::CovarianceNotPositiveDefinite);
-        }
-        let omega = y - self.prior[l];
+        let omega = y - self.prior[self.model.output_state()];
         if !self.candidate_state_ok(omega, &self.candidate_gain) {
             return Err(MkfpFault::NonFiniteState);
         }
         std::mem::swap(&mut self.gain, &mut self.candidate_gain);
         self.commit(omega);
-        std::mem::swap(&mut self.p, &mut self.w);
+        std::mem::swap(&mut self.ud, &mut self.ud_next);
+        self.ud.covariance(&mut self.p);
         Ok(())
     }
 
@@ -256,12 +262,21 @@ impl Mkfp {
         let m = dare.solve()?;
         let s = m[l * big_n + l] + r2;
         self.m.copy_from_slice(m);
+        // P(t|t) of the steady state, and its factors, from which a time-varying filter would
+        // go on (M's factors updated as a step does: P exactly symmetric, definite to rounding).
+        if !self.ud_next.factor(&self.m) {
+            return Err(ControlError::InvalidParameter {
+                name: "R1, R2",
+                value: r2 / r1,
+                reason: "the Riccati solution is not a covariance",
+            });
+        }
         for i in 0..big_n {
             self.gain[i] = self.m[i * big_n + l] / s;
-            for j in 0..big_n {
-                self.p[i * big_n + j] = self.m[i * big_n + j] - self.m[i * big_n + l] * self.m[j * big_n + l] / s;
-            }
         }
+        self.ud_next.measure_last(r2, &mut self.candidate_gain);
+        std::mem::swap(&mut self.ud, &mut self.ud_next);
+        self.ud.covariance(&mut self.p);
         Ok(())
     }
 

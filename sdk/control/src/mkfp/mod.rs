@@ -12,6 +12,7 @@ mod dense;
 mod filter;
 mod innovations;
 mod model;
+mod ud;
 
 pub use dense::DenseMkfp;
 pub use filter::{Mkfp, MkfpFault};

@@ -15,8 +15,9 @@
 //! `A x_n = z^-1 (B u + C_v v) + C x0` with C = ξ_n z^-1 + … + ξ_1 z^-n, so
 //! `y = z^-d̂ (B u + C_v v)/A + z^-(d̂+1) C/(A Δ) η1 + η2` (eq. 4.2.16, with u(t) = U(t−1)).
 //!
-//! Every product with Φ touches O(1) numbers per row, so Φ x costs O(N) and Φ P Φᵀ O(N²): the
-//! sparseness Walgama's "speed-up" MKFP exploits (section 4.5.2).
+//! Every product with Φ touches O(1) numbers per row, so Φ x costs O(N) and Φ U O(N²): the
+//! sparseness Walgama's "speed-up" MKFP exploits (section 4.5.2); the factored covariance update
+//! (`ud.rs`) is O(N³) for its Gram–Schmidt.
 
 /// The MKFP model of order n (`a`, `b`, the feedforward column `c` and ξ each hold n numbers,
 /// zero-padded) and delay d̂.
@@ -146,55 +147,6 @@ impl MkfpModel {
         }
     }
 
-    /// `m = Φ p Φᵀ + r1 e0 e0ᵀ` (the a priori covariance, eq. 4.2.8), `p`, `m` and the scratch
-    /// `w` row-major `N × N`: O(N²), exactly symmetric when `p` is.
-    pub fn covariance_time_update(&self, p: &[f64], w: &mut [f64], m: &mut [f64], r1: f64) {
-        let (n, big_n) = (self.n, self.states());
-        // w = Φ p, by rows: row s of Φ p combines the rows of p that row s of Φ names.
-        let row = |i: usize| i * big_n..(i + 1) * big_n;
-        w[row(0)].copy_from_slice(&p[row(0)]);
-        let (p0, pn) = (&p[row(0)], &p[row(n)]);
-        for i in 1..=n {
-            let (xi, a) = (self.xi[i - 1], self.a[n - i]);
-            let wi = &mut w[row(i)];
-            if i >= 2 {
-                let prev = &p[row(i - 1)];
-                for (((w, &x0), &xn), &xp) in wi.iter_mut().zip(p0).zip(pn).zip(prev) {
-                    *w = xi * x0 + xp - a * xn;
-                }
-            } else {
-                for ((w, &x0), &xn) in wi.iter_mut().zip(p0).zip(pn) {
-                    *w = xi * x0 - a * xn;
-                }
-            }
-        }
-        w[(n + 1) * big_n..big_n * big_n].copy_from_slice(&p[n * big_n..(big_n - 1) * big_n]);
-        // m = w Φᵀ: row r of m is Φ applied to row r of w. Only the upper triangle is computed
-        // and mirrored, so m is exactly symmetric.
-        for r in 0..big_n {
-            let wr = &w[row(r)];
-            let (w0, wn) = (wr[0], wr[n]);
-            let mr = &mut m[row(r)];
-            if r == 0 {
-                mr[0] = w0;
-            }
-            if r <= 1 {
-                mr[1] = self.xi[0] * w0 - self.a[n - 1] * wn;
-            }
-            for i in 2.max(r)..=n {
-                mr[i] = self.xi[i - 1] * w0 + wr[i - 1] - self.a[n - i] * wn;
-            }
-            let from = (n + 1).max(r);
-            mr[from..big_n].copy_from_slice(&wr[from - 1..big_n - 1]);
-        }
-        for r in 0..big_n {
-            for s in 0..r {
-                m[r * big_n + s] = m[s * big_n + r];
-            }
-        }
-        m[0] += r1;
-    }
-
     /// Φ as a dense row-major `N × N` matrix (for the Riccati solver and the dense reference).
     pub fn dense_phi(&self, out: &mut [f64]) {
         let (n, big_n) = (self.n, self.states());
@@ -303,22 +255,6 @@ mod tests {
             assert!((dense[i] - structured[i]).abs() < 1e-15, "Φx[{i}]");
             let with_inputs = dense[i] + lu[i] * 1.5 - lv[i] * 0.5;
             assert!((with_inputs - advanced[i]).abs() < 1e-15, "advance[{i}]");
-        }
-        // Φ P Φᵀ for a symmetric P.
-        let mut p = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                p[i * n + j] = 1.0 / (1.0 + i as f64 + j as f64) + if i == j { 1.0 } else { 0.0 };
-            }
-        }
-        let (mut t, mut want) = (vec![0.0; n * n], vec![0.0; n * n]);
-        linalg::mul(&phi, &p, &mut t, n, n, n);
-        linalg::mul_nt(&t, &phi, &mut want, n, n, n);
-        want[0] += 0.01;
-        let (mut w, mut got) = (vec![0.0; n * n], vec![0.0; n * n]);
-        m.covariance_time_update(&p, &mut w, &mut got, 0.01);
-        for k in 0..n * n {
-            assert!((want[k] - got[k]).abs() < 1e-14, "M[{}][{}]: {} vs {}", k / n, k % n, want[k], got[k]);
         }
     }
 

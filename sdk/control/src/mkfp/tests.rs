@@ -240,7 +240,7 @@ fn from_a_wrong_start_the_noise_free_prediction_error_dies_out() {
         let y = simulate(model.a(), model.b(), model.delay(), &u, 5.0, 2.0);
         let f_steady = steady(&model, 0.01, 0.3);
         let mut f = Mkfp::new(model.clone(), 3.0);
-        f.set_state(&vec![0.0; model.states()], f_steady.covariance());
+        f.set_state(&vec![0.0; model.states()], f_steady.covariance()).unwrap();
         let mut dare = Dare::new(model.states());
         f.use_steady_state(&mut dare, 0.01, 0.3).unwrap();
         let mut last = f64::NAN;
@@ -272,7 +272,7 @@ fn the_state_prediction_equals_the_g_f_form_of_eq_4_2_25() {
             gf.compute(&model, f0.gain(), j).unwrap();
             let mut g = Filter::new(gf.numerator(), gf.c_prime(), 0).unwrap();
             let mut f = f0.clone();
-            f.set_state(&vec![0.0; model.states()], f0.covariance());
+            f.set_state(&vec![0.0; model.states()], f0.covariance()).unwrap();
             let mut scratch = vec![0.0; model.states()];
             for t in 0..t_end {
                 f.step_steady(u[t], 0.0, y[t]).unwrap();
@@ -380,4 +380,57 @@ fn the_measured_disturbance_enters_with_its_own_delay() {
         let want = yu[t] + yv[t];
         assert!((x[model.output_state()] - want).abs() < 1e-12, "t {t}: {} vs {want}", x[model.output_state()]);
     }
+}
+
+/// The gains of the Kalman recursion in Joseph's form, P = (I − K H) M (I − K H)ᵀ + K R2 Kᵀ,
+/// with dense products (nalgebra): a sum of two symmetric products, which rounding does not
+/// take far from definite, as the reference for an ill-conditioned covariance.
+fn joseph_gains(model: &MkfpModel, p0: f64, r1: f64, r2: f64, steps: usize) -> Vec<Vec<f64>> {
+    let n = model.states();
+    let mut phi = vec![0.0; n * n];
+    model.dense_phi(&mut phi);
+    let phi = DMatrix::from_row_slice(n, n, &phi);
+    let mut q: DMatrix<f64> = DMatrix::zeros(n, n);
+    q[(0, 0)] = r1;
+    let l = model.output_state();
+    let mut p: DMatrix<f64> = DMatrix::identity(n, n) * p0;
+    let mut gains = Vec::new();
+    for _ in 0..steps {
+        let m: DMatrix<f64> = &phi * &p * phi.transpose() + &q;
+        let s = m[(l, l)] + r2;
+        let k: nalgebra::DVector<f64> = m.column(l) / s;
+        let mut i_kh: DMatrix<f64> = DMatrix::identity(n, n);
+        for i in 0..n {
+            i_kh[(i, l)] -= k[i];
+        }
+        p = &i_kh * m * i_kh.transpose() + (&k * k.transpose()) * r2;
+        gains.push(k.iter().copied().collect());
+    }
+    gains
+}
+
+#[test]
+fn an_ill_conditioned_covariance_stays_a_covariance_where_the_plain_update_loses_it() {
+    // R2/R1 = 1e10 from P(0) = 1e6 I: P's condition number passes 1e16 within a few samples.
+    let (r1, r2, p0) = (1e-10, 1.0, 1e6);
+    let mut losses = 0;
+    for model in models() {
+        let (n, steps) = (model.states(), 3000);
+        let (mut factored, mut plain) = (Mkfp::new(model.clone(), p0), DenseMkfp::new(n, p0));
+        let (mut plain_failed, mut packed) = (false, vec![0.0; n * n]);
+        let reference = joseph_gains(&model, p0, r1, r2, steps);
+        for (t, want) in reference.iter().enumerate() {
+            factored.step(0.0, 0.0, 0.0, r1, r2).unwrap_or_else(|e| panic!("{model:?} t {t}: {e}"));
+            plain_failed |= plain.step(factored.model(), 0.0, 0.0, 0.0, r1, r2).is_err();
+            let scale = want.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+            for (i, (g, w)) in factored.gain().iter().zip(want).enumerate() {
+                assert!((g - w).abs() <= 1e-6 * scale, "{model:?} t {t}: l{i} {g} against Joseph's {w}");
+            }
+            factored.packed_factors(&mut packed);
+            assert!((0..n).all(|i| packed[i * n + i] >= 0.0), "{model:?} t {t}: D not a variance: {packed:?}");
+        }
+        losses += usize::from(plain_failed);
+    }
+    // The test means something: the plain update M − L H M does lose definiteness here.
+    assert!(losses >= 1, "the plain update failed on {losses} models");
 }
