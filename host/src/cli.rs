@@ -447,6 +447,9 @@ fn print_report(name: &str, report: &RunReport, clock: ClockKind, wall: Duration
     if let Some(p) = report.fifo_priority {
         say!("control thread: SCHED_FIFO priority {p}");
     }
+    if let Some(cpu) = report.pinned_cpu {
+        say!("control thread: pinned to CPU {cpu}");
+    }
     if let Some(us) = report.cpu_latency_us {
         say!("CPU wake-up latency held at {us} µs");
     }

@@ -104,6 +104,8 @@ pub struct RunSection {
     pub duration: Option<Spanned<toml::Value>>,
     /// Real time only: run the control thread under SCHED_FIFO at this priority (1-99).
     pub priority: Option<Spanned<i64>>,
+    /// Real time only: run the control thread on this CPU only (numbered as `taskset -c` does).
+    pub cpu: Option<Spanned<i64>>,
     /// Real time only: lock the process's memory into RAM (mlockall).
     pub lock_memory: Option<Spanned<bool>>,
     /// Real time only: hold the CPUs' wake-up latency at most this many µs (0: no idle states).

@@ -47,6 +47,8 @@ pub struct LoopPlan {
 pub struct Scheduling {
     /// SCHED_FIFO at this priority (1-99); `None`: the normal policy.
     pub priority: Option<u8>,
+    /// The one CPU the control thread runs on; `None`: any the process may use.
+    pub cpu: Option<usize>,
     /// Lock the process's memory into RAM.
     pub lock_memory: bool,
     /// Hold the CPUs' wake-up latency at most this many µs.

@@ -38,6 +38,8 @@ pub struct RunReport {
     /// The SCHED_FIFO priority the control thread ran at (real time, when `[run] priority`
     /// asked and the OS allowed it).
     pub fifo_priority: Option<u8>,
+    /// The CPU the control thread ran on alone (real time, `[run] cpu`, when the OS allowed it).
+    pub pinned_cpu: Option<usize>,
     /// The CPU wake-up latency limit held during the run (real time, `[run] cpu_dma_latency_us`).
     pub cpu_latency_us: Option<u32>,
     /// The last snapshot written (`--snapshot-every`): its file and the run time it resumes at.

@@ -248,11 +248,43 @@ fn scheduling(config: &Config, r: &mut Reporter) -> Scheduling {
             None
         }
     });
+    let cpu = config.run.cpu.as_ref().and_then(|c| {
+        let allowed = crate::ffi::realtime::allowed_cpus().unwrap_or_default();
+        match usize::try_from(*c.get_ref()) {
+            Ok(n) if allowed.contains(&n) => Some(n),
+            _ => {
+                r.error(
+                    c.span(),
+                    format!(
+                        "run.cpu = {} is not a CPU this process may run on (it may use {})",
+                        c.get_ref(),
+                        cpu_list(&allowed)
+                    ),
+                );
+                None
+            }
+        }
+    });
     Scheduling {
         priority,
+        cpu,
         lock_memory: config.run.lock_memory.as_ref().is_some_and(|b| *b.get_ref()),
         cpu_dma_latency_us,
     }
+}
+
+/// CPU numbers as `taskset` lists them: runs as ranges, "0-3,6".
+fn cpu_list(cpus: &[usize]) -> String {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for &c in cpus {
+        match runs.last_mut() {
+            Some((_, end)) if *end + 1 == c => *end = c,
+            _ => runs.push((c, c)),
+        }
+    }
+    let text: Vec<String> =
+        runs.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}-{b}") }).collect();
+    if text.is_empty() { "none".into() } else { text.join(",") }
 }
 
 /// The shortest loop period: 1 µs. Shorter ones are no period a clock keeps (the engine counts

@@ -254,8 +254,8 @@ impl Engine {
             o.on_start(&self.info, &self.pool);
         }
         // After the observers have started their threads, which must not inherit the priority.
-        let (scheduled_before, latency_limit) =
-            if options.clock == ClockKind::RealTime { self.enter_realtime() } else { (None, None) };
+        let Realtime { scheduled_before, latency_limit, affinity_before } =
+            if options.clock == ClockKind::RealTime { self.enter_realtime() } else { Realtime::none() };
         while let Some((li, mut due_ns)) = self.next_due() {
             if until_ns.is_some_and(|u| due_ns >= u) {
                 break;
@@ -307,6 +307,10 @@ impl Engine {
         if let Some(before) = scheduled_before {
             realtime::restore(before);
         }
+        let pinned_cpu = affinity_before.as_ref().and(self.scheduling.cpu);
+        if let Some(before) = &affinity_before {
+            realtime::restore_affinity(before);
+        }
         let report = RunReport {
             loops: self.loops.iter().map(|l| l.report.clone()).collect(),
             time,
@@ -315,6 +319,7 @@ impl Engine {
             summary: self.summaries.iter().map(|s| s.report()).collect(),
             schedule_refused: self.schedule_refused.clone(),
             fifo_priority,
+            pinned_cpu,
             cpu_latency_us: latency_limit.as_ref().and(self.scheduling.cpu_dma_latency_us),
             snapshot: self.snapshots_taken.last().map(|t| (t.path.clone(), t.time)),
         };
@@ -326,9 +331,9 @@ impl Engine {
     }
 
     /// The scheduling `[run]` asks a real-time run for: what to restore afterwards when the
-    /// thread's policy changed, and the latency limit to hold for the run. Refusals are
+    /// thread's policy or CPUs changed, and the latency limit to hold for the run. Refusals are
     /// warnings: the run goes on without.
-    fn enter_realtime(&self) -> (Option<realtime::SchedulingBefore>, Option<realtime::CpuLatencyLimit>) {
+    fn enter_realtime(&self) -> Realtime {
         if self.scheduling.lock_memory {
             match realtime::lock_memory() {
                 Ok(()) => tracing::info!("memory locked into RAM (run.lock_memory)"),
@@ -347,7 +352,18 @@ impl Engine {
                 None
             }
         });
-        (self.enter_fifo(), limit)
+        // The observers' threads started before: they keep every CPU.
+        let affinity_before = self.scheduling.cpu.and_then(|cpu| match realtime::pin_to_cpu(cpu) {
+            Ok(before) => {
+                tracing::info!("control thread pinned to CPU {cpu} (run.cpu)");
+                Some(before)
+            }
+            Err(e) => {
+                tracing::warn!("cannot pin the control thread to CPU {cpu} (run.cpu): {e}; it runs on any CPU");
+                None
+            }
+        });
+        Realtime { scheduled_before: self.enter_fifo(), latency_limit: limit, affinity_before }
     }
 
     fn enter_fifo(&self) -> Option<realtime::SchedulingBefore> {
@@ -983,6 +999,19 @@ impl LoopRuntime {
             pool.set_scalar(self.plan.overruns_var, self.report.overruns as f64);
         }
         elapsed
+    }
+}
+
+/// What a real-time run changed about the control thread, to undo when it ends.
+struct Realtime {
+    scheduled_before: Option<realtime::SchedulingBefore>,
+    latency_limit: Option<realtime::CpuLatencyLimit>,
+    affinity_before: Option<realtime::AffinityBefore>,
+}
+
+impl Realtime {
+    fn none() -> Realtime {
+        Realtime { scheduled_before: None, latency_limit: None, affinity_before: None }
     }
 }
 

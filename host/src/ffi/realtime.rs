@@ -1,6 +1,7 @@
 //! Real-time scheduling for the control thread, as `[run]` asks: `SCHED_FIFO` at a priority
-//! (`priority`), memory locked into RAM (`lock_memory`), and a limit on how long a CPU may take
-//! to wake from idle (`cpu_dma_latency_us`, held through `/dev/cpu_dma_latency`).
+//! (`priority`), one CPU to run on (`cpu`), memory locked into RAM (`lock_memory`), and a limit
+//! on how long a CPU may take to wake from idle (`cpu_dma_latency_us`, held through
+//! `/dev/cpu_dma_latency`).
 //!
 //! A loop that works a few microseconds per millisecond leaves its CPU idle, and a deep idle
 //! state (or, in a virtual machine, a halted vCPU) wakes late: measured here, a 1 kHz loop's p99
@@ -62,6 +63,64 @@ pub fn restore(before: SchedulingBefore) {
     let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), before.policy, &param) };
     if rc != 0 {
         tracing::warn!("cannot restore the thread's scheduling policy: {}", io::Error::from_raw_os_error(rc));
+    }
+}
+
+/// The CPUs a thread may run on, to give back after a run.
+pub struct AffinityBefore(libc::cpu_set_t);
+
+impl std::fmt::Debug for AffinityBefore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // SAFETY: CPU_ISSET reads the set, for CPU numbers within its size.
+        let cpus: Vec<usize> = (0..CPU_SET_SIZE).filter(|&c| unsafe { libc::CPU_ISSET(c, &self.0) }).collect();
+        f.debug_tuple("AffinityBefore").field(&cpus).finish()
+    }
+}
+
+/// The largest CPU number a CPU set holds, plus one.
+pub const CPU_SET_SIZE: usize = libc::CPU_SETSIZE as usize;
+
+/// The CPUs the calling thread may run on (what `taskset -p` shows), in order.
+pub fn allowed_cpus() -> io::Result<Vec<usize>> {
+    let set = affinity()?;
+    // SAFETY: CPU_ISSET reads the set, for CPU numbers within its size.
+    Ok((0..CPU_SET_SIZE).filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &set) }).collect())
+}
+
+fn affinity() -> io::Result<libc::cpu_set_t> {
+    // SAFETY: cpu_set_t is plain bits; all zeros is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: pid 0 is the calling thread; `set` is writable and as large as the size given.
+    let rc = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 { Err(io::Error::last_os_error()) } else { Ok(set) }
+}
+
+fn set_affinity(set: &libc::cpu_set_t) -> io::Result<()> {
+    // SAFETY: pid 0 is the calling thread; `set` is a whole cpu_set_t of the size given.
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set) };
+    if rc != 0 { Err(io::Error::last_os_error()) } else { Ok(()) }
+}
+
+/// Run the calling thread on CPU `cpu` only (below [`CPU_SET_SIZE`]); returns the CPUs it could
+/// run on before. Threads it starts from now on inherit the one CPU. Needs no privilege for a
+/// CPU the process may use; the OS refuses others (EINVAL).
+pub fn pin_to_cpu(cpu: usize) -> io::Result<AffinityBefore> {
+    if cpu >= CPU_SET_SIZE {
+        return Err(io::Error::from_raw_os_error(libc::EINVAL));
+    }
+    let before = affinity()?;
+    // SAFETY: as in `affinity`.
+    let mut only: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `cpu` is below the set's size (checked above).
+    unsafe { libc::CPU_SET(cpu, &mut only) };
+    set_affinity(&only)?;
+    Ok(AffinityBefore(before))
+}
+
+/// Give the calling thread back the CPUs it could run on.
+pub fn restore_affinity(before: &AffinityBefore) {
+    if let Err(e) = set_affinity(&before.0) {
+        tracing::warn!("cannot give the thread back its CPUs: {e}");
     }
 }
 
@@ -155,6 +214,30 @@ mod tests {
         .join()
         .unwrap();
         assert_eq!(nice(), before, "other threads keep theirs");
+    }
+
+    #[test]
+    fn a_thread_is_pinned_to_one_cpu_and_given_its_cpus_back() {
+        // On its own thread: the test harness's threads keep their CPUs.
+        std::thread::spawn(|| {
+            let all = allowed_cpus().unwrap();
+            assert!(!all.is_empty());
+            let last = *all.last().unwrap();
+            let before = pin_to_cpu(last).unwrap();
+            assert_eq!(allowed_cpus().unwrap(), [last]);
+            let child = std::thread::spawn(|| allowed_cpus().unwrap()).join().unwrap();
+            assert_eq!(child, [last], "threads it starts inherit the CPU");
+            restore_affinity(&before);
+            assert_eq!(allowed_cpus().unwrap(), all);
+            // A CPU outside the set size, or one the process may not use, is refused by the OS.
+            assert_eq!(pin_to_cpu(CPU_SET_SIZE).unwrap_err().raw_os_error(), Some(libc::EINVAL));
+            if let Some(missing) = (0..CPU_SET_SIZE).find(|c| !all.contains(c)) {
+                assert_eq!(pin_to_cpu(missing).unwrap_err().raw_os_error(), Some(libc::EINVAL));
+                assert_eq!(allowed_cpus().unwrap(), all, "a refusal changes nothing");
+            }
+        })
+        .join()
+        .unwrap();
     }
 
     #[test]

@@ -187,6 +187,56 @@ fn a_real_time_run_takes_the_scheduling_it_asks_for_or_says_why_not() {
     );
 }
 
+/// The CPUs a thread of a running process may use, as /proc lists them ("1", "0-1").
+fn cpus_allowed(pid: u32, tid: u32) -> Option<String> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|v| v.trim().to_string())
+}
+
+#[test]
+fn a_real_time_run_pins_its_control_thread_to_the_cpu_it_asks_for_and_no_other_thread() {
+    let dir = tempfile::tempdir().unwrap();
+    let allowed = multicon::ffi::realtime::allowed_cpus().unwrap();
+    let cpu = *allowed.last().unwrap();
+    let cfg = format!(
+        "[run]\nclock = \"realtime\"\ncpu = {cpu}\n\
+         [[instance]]\nname = \"s\"\nplugin = \"signal\"\nalias = {{ y = \"r\" }}\n\
+         [[loop]]\nname = \"l\"\nperiod = \"10ms\"\ntasks = [\"s\"]\n\
+         [[historian]]\nfile = \"pin.csv\"\nloop = \"l\"\nvariables = [\"r\"]\n"
+    );
+    std::fs::write(dir.path().join("c.toml"), cfg).unwrap();
+    let child = Command::new(multicon_bin())
+        .args(["run", "c.toml", "--until", "60s"])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // The run's control thread is the main thread (tid = pid): it runs on the one CPU once the
+    // run starts, and threads started before it keep the process's CPUs.
+    let (started, want) = (Instant::now(), cpu.to_string());
+    let mut seen = cpus_allowed(pid, pid);
+    while seen.as_deref() != Some(want.as_str()) && started.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+        seen = cpus_allowed(pid, pid);
+    }
+    let others: Vec<(u32, Option<String>)> = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|&tid| tid != pid)
+        .map(|tid| (tid, cpus_allowed(pid, tid)))
+        .collect();
+    // End the run as an operator would, and read its summary.
+    Command::new("kill").args(["-TERM", &pid.to_string()]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(seen.as_deref(), Some(want.as_str()), "the control thread's CPUs\n{stdout}\n{stderr}");
+    assert!(stdout.contains(&format!("control thread: pinned to CPU {cpu}")), "{stdout}");
+    let ours = cpus_allowed(std::process::id(), std::process::id()).unwrap();
+    assert!(others.iter().all(|(_, c)| c.as_deref() == Some(ours.as_str())), "{others:?}, the process's: {ours}");
+}
+
 #[test]
 fn sigterm_stops_a_real_time_run_and_leaves_a_complete_history() {
     let dir = tempfile::tempdir().unwrap();

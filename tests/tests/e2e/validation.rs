@@ -404,6 +404,14 @@ fn real_time_scheduling_settings_are_checked() {
     expect_error(&format!("[run]\npriority = 120 #!\n{GOOD}"), "1 to 99, got 120");
     expect_error(&format!("[run]\ncpu_dma_latency_us = -1 #!\n{GOOD}"), "0 to 1000000 µs, got -1");
     expect_error(&format!("[run]\nlock_memory = \"yes\" #!\n{GOOD}"), "invalid type");
+    // A CPU the process may not run on (this one's are listed as taskset lists them).
+    let allowed = multicon::ffi::realtime::allowed_cpus().unwrap();
+    let missing = (0..multicon::ffi::realtime::CPU_SET_SIZE).find(|c| !allowed.contains(c)).unwrap();
+    expect_error(
+        &format!("[run]\ncpu = {missing} #!\n{GOOD}"),
+        &format!("run.cpu = {missing} is not a CPU this process may run on (it may use "),
+    );
+    expect_error(&format!("[run]\ncpu = -1 #!\n{GOOD}"), "run.cpu = -1 is not a CPU");
 }
 
 // --- Hardening: values that used to abort, hang or fail only at run time (issue 15) ---
