@@ -7,7 +7,9 @@
 //! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
 //! `cargo bench -p multicon --bench step_overhead`; its last line is the figure that matters,
-//! measured in alternating rounds: what the engine adds to a step, as a multiple of the ABI call.
+//! measured in alternating rounds: what the engine adds to a step, as a multiple of the ABI call,
+//! over one instance stepped ten times and over ten instances stepped in turn (what the engine
+//! itself adds: see [`engine_over_abi`]).
 
 use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;
@@ -111,43 +113,75 @@ fn in_engine(c: &mut Criterion) {
     });
 }
 
-/// The figure the bench is for, measured side by side: rounds alternating a tick of the chain
-/// (10 steps in the engine) with 10 steps through the ABI, each round timing 20 000 of each;
-/// the median over the rounds of (engine per step − ABI per step) / ABI per step. Alternating
-/// within one run cancels most of what a shared machine's load does to both.
+/// The figures the bench is for, measured side by side: rounds alternating a tick of the chain
+/// (10 steps in the engine), 10 steps of one instance through the ABI, and one step of each of
+/// ten instances through the ABI, each round timing 20 000 of each and taking turns at going
+/// first; the medians over the rounds of what the engine adds to a step, over each ABI arm, as
+/// a multiple of the ABI call. Ten instances have ten states, ten sets of buffers and ten
+/// plugin handles: stepped in turn they cost more than one stepped ten times (its state stays
+/// in the nearest cache), and that is not the engine's cost; the second figure is what the
+/// engine itself adds. Alternating within one run cancels most of what a shared machine's load
+/// does to the arms.
 fn engine_over_abi() {
     const ROUNDS: usize = 15;
     const N: u32 = 20_000;
     let mut engine = chain();
     let (mut instance, mut outputs) = abi_instance();
+    let mut ten: Vec<(Instance, Vec<Vec<f64>>)> = (0..CHAIN).map(|_| abi_instance()).collect();
     let input = [1.0];
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
-    let mut ratios = Vec::new();
-    let mut added = Vec::new();
-    for _ in 0..ROUNDS {
+    let mut arm = |which: usize| -> f64 {
         let start = std::time::Instant::now();
-        for _ in 0..N {
-            black_box(engine.step_next());
+        match which {
+            0 => {
+                for _ in 0..N {
+                    black_box(engine.step_next());
+                }
+            }
+            1 => {
+                for _ in 0..N * CHAIN as u32 {
+                    instance.step(tick, |_| &input[..], &mut outputs).unwrap();
+                    tick.tick += 1;
+                    black_box(outputs[0][0]);
+                }
+            }
+            _ => {
+                for _ in 0..N {
+                    for (instance, outputs) in ten.iter_mut() {
+                        instance.step(tick, |_| &input[..], outputs).unwrap();
+                        black_box(outputs[0][0]);
+                    }
+                    tick.tick += 1;
+                }
+            }
         }
-        let per_engine_step = start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64;
-        let start = std::time::Instant::now();
-        for _ in 0..N * CHAIN as u32 {
-            instance.step(tick, |_| &input[..], &mut outputs).unwrap();
-            tick.tick += 1;
-            black_box(outputs[0][0]);
+        start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64
+    };
+    let (mut added, mut ratios, mut added_ten, mut ratios_ten) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for round in 0..ROUNDS {
+        let mut per_step = [0.0; 3];
+        for i in 0..3 {
+            let which = (round + i) % 3;
+            per_step[which] = arm(which);
         }
-        let per_abi_step = start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64;
-        added.push((per_engine_step - per_abi_step) * 1e9);
-        ratios.push((per_engine_step - per_abi_step) / per_abi_step);
+        let [engine, one, ten] = per_step;
+        added.push((engine - one) * 1e9);
+        ratios.push((engine - one) / one);
+        added_ten.push((engine - ten) * 1e9);
+        ratios_ten.push((engine - ten) / ten);
     }
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
     println!(
-        "engine over the ABI, {ROUNDS} alternating rounds: the engine adds {:.1} ns to a step, {:.2} times the ABI call (median)",
+        "engine over the ABI, {ROUNDS} alternating rounds (median): over one instance stepped ten times, the \
+         engine adds {:.1} ns to a step, {:.2} times the ABI call; over ten instances stepped in turn, {:.1} ns, \
+         {:.2} times the ABI call",
         median(&mut added),
-        median(&mut ratios)
+        median(&mut ratios),
+        median(&mut added_ten),
+        median(&mut ratios_ten)
     );
 }
 

@@ -76,6 +76,12 @@ impl<T> Producer<T> {
         buffer
     }
 
+    /// A free buffer if one is free now, without waiting and without counting a drop when
+    /// there is none: for taking the next buffer early, while the one just sent is logged.
+    pub fn take_free(&self) -> Option<T> {
+        self.free.try_recv().ok()
+    }
+
     /// Send a buffer [`Producer::take`] gave; false (counted) when the worker is gone.
     pub fn send(&self, buffer: T) -> bool {
         // Never blocks: at most as many buffers exist as the channel holds.
@@ -144,6 +150,17 @@ mod tests {
         let ticks: Vec<u64> = c.filled.try_iter().map(|s| s.tick).collect();
         assert_eq!(ticks, [1, 3]);
         assert_eq!(p.dropped(), 1);
+    }
+
+    #[test]
+    fn taking_a_free_buffer_early_counts_no_drop() {
+        let (p, c) = channel(buffers(1), WhenFull::Drop);
+        let b = p.take_free().expect("one buffer free");
+        assert!(p.take_free().is_none(), "none left");
+        assert_eq!(p.dropped(), 0, "an early take that finds none is no drop");
+        assert!(p.send(b));
+        c.recycle(c.filled.recv().unwrap());
+        assert!(p.take_free().is_some(), "the recycled buffer");
     }
 
     #[test]

@@ -225,6 +225,12 @@ impl Observer for RerunRecorder {
         let Some(batch) = &mut running.filling else { return };
         if batch.fill_next(event, pool, &running.copied[event.loop_index]) {
             running.hand_over();
+            // The next batch now, if one is free, so its first sample comes over from the
+            // recorder thread's CPU before the next tick writes it (see `Batch::fill_next`).
+            running.filling = running.producer.take_free();
+            if let Some(next) = &running.filling {
+                next.prefetch_first();
+            }
         }
     }
 

@@ -56,6 +56,13 @@ impl Sample {
             at += n;
         }
     }
+
+    /// Ask the CPU for this sample's memory ahead of [`Sample::fill`] (see
+    /// [`crate::ffi::cache`]): the recorder thread read it last, on the other CPU.
+    fn prefetch(&self) {
+        crate::ffi::cache::prefetch_for_write(std::slice::from_ref(self));
+        crate::ffi::cache::prefetch_for_write(&self.values);
+    }
 }
 
 /// What a sample of one loop copies: its variables' values in the order of its
@@ -109,7 +116,22 @@ impl Batch {
     pub fn fill_next(&mut self, event: &TickEvent<'_>, pool: &Pool, copied: &Copied) -> bool {
         self.samples[self.len].fill(event, pool, copied);
         self.len += 1;
-        self.len == self.samples.len()
+        match self.samples.get(self.len) {
+            // The next tick's sample comes over from the other CPU while this tick ends and the
+            // next one steps its tasks.
+            Some(next) => {
+                next.prefetch();
+                false
+            }
+            None => true,
+        }
+    }
+
+    /// Ask the CPU for the first sample's memory (a batch back from the recorder thread).
+    pub fn prefetch_first(&self) {
+        if let Some(first) = self.samples.first() {
+            first.prefetch();
+        }
     }
 
     /// The ticks filled, oldest first.
