@@ -9,7 +9,7 @@
 //! its workers share one CPU (the cheaper wake-ups `crate::isolate`'s doc reports).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use multicon::act::Act;
+use multicon::act::{Act, Inputs};
 use multicon::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
 use multicon::isolate::{IsolatedInstance, Isolation};
 use multicon_sdk::{Mode, Shape};
@@ -41,7 +41,7 @@ fn bench_steps(c: &mut Criterion, name: &str, act: &mut dyn Act) {
     c.bench_function(name, |b| {
         b.iter(|| {
             let u = [(tick.tick % 100) as f64];
-            act.step(tick, &|_| &u[..], &mut outputs).unwrap();
+            act.step(tick, &Inputs::Slices(&[&u[..]]), &mut outputs).unwrap();
             tick.tick += 1;
             black_box(outputs[0][0])
         })

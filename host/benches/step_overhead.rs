@@ -2,8 +2,8 @@
 //! (1) directly through its Rust trait (the SDK's harness, which builds the step's context in
 //! place and calls `Act::step`), (2) through the C ABI from the loaded shared library, and (3)
 //! as one of ten instances of a loop run by the engine (pool reads, output copies, NaN checks,
-//! the tick's two clock reads), (4) the same with each task timed, as when an observer asks
-//! for step times (a clock read per task). Compare them side by side: the ratios are what
+//! the tick's two stamps), (4) the same with each task timed, as when an observer asks
+//! for step times (a stamp per task). Compare them side by side: the ratios are what
 //! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
 //! `cargo bench -p multicon --bench step_overhead`; its last line is the figure that matters,

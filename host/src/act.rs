@@ -4,11 +4,59 @@
 //! loop runs look the same to it.
 
 use crate::ffi::plugin::{Instance, PluginLibrary, Tick};
+use crate::pool::{Pool, VarId};
 use multicon_sdk::Shape;
 use std::sync::Arc;
 
-/// Input `i`'s current data, for one call.
-pub type InputFn<'a, 'b> = &'b dyn Fn(usize) -> &'a [f64];
+/// A step's inputs: input `i`'s current value ([`Inputs::get`]). A loop's tasks read them at
+/// places in the pool the engine looked up once; tests and benchmarks give plain slices. One
+/// concrete type, not a closure behind a pointer: an in-process step reads its inputs with no
+/// call per input.
+#[derive(Clone, Copy)]
+pub enum Inputs<'a> {
+    /// Each input at its place: in the pool's `values`, or in `delayed` (the loop's copies,
+    /// taken at the start of the tick, of the variables its tasks read with `delay = 1`).
+    Placed { values: &'a [f64], delayed: &'a [(VarId, Vec<f64>)], places: &'a [InputPlace] },
+    /// Input `i` is `slices[i]`.
+    Slices(&'a [&'a [f64]]),
+}
+
+impl<'a> Inputs<'a> {
+    #[inline]
+    pub fn get(&self, i: usize) -> &'a [f64] {
+        match *self {
+            Inputs::Placed { values, delayed, places } => match places[i] {
+                InputPlace::Pool(_, at) => &values[at.start..at.end],
+                InputPlace::Delayed(slot) => &delayed[slot].1,
+            },
+            Inputs::Slices(slices) => slices[i],
+        }
+    }
+}
+
+/// Where an input's value is in a tick.
+#[derive(Debug, Clone, Copy)]
+pub enum InputPlace {
+    /// A variable, and where its value is in the pool's values.
+    Pool(VarId, Span),
+    /// Index into the loop's start-of-tick copies (`delay = 1`).
+    Delayed(usize),
+}
+
+/// Where a variable's value is in the pool's values ([`Pool::range`]), looked up once for the
+/// steps that read or write it.
+#[derive(Debug, Clone, Copy)]
+pub struct Span {
+    pub start: usize,
+    pub end: usize,
+}
+
+impl Span {
+    pub fn of(pool: &Pool, var: VarId) -> Span {
+        let range = pool.range(var);
+        Span { start: range.start, end: range.end }
+    }
+}
 
 /// One instance of a plugin, as the engine drives it. Every call is on the control thread, at
 /// a tick or between ticks; an error is the instance's reason, which the engine reports with
@@ -23,9 +71,9 @@ pub trait Act: Send {
     /// The instance's output shapes, in port-table order of the outputs.
     fn output_shapes(&self) -> &[Shape];
     /// One step: `outputs` hold the outputs' current values and the instance overwrites them.
-    fn step<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
     /// The loop's mode changed to `tick.mode`, with the current values (bumpless transfer).
-    fn set_mode<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
     /// Change parameter `port` on line; the instance may refuse with a reason.
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String>;
     /// The instance's state as opaque bytes ([`Act::load_state`] continues from them).
@@ -57,11 +105,11 @@ impl Act for Instance {
     fn output_shapes(&self) -> &[Shape] {
         Instance::output_shapes(self)
     }
-    fn step<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
-        Instance::step(self, tick, input, outputs)
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+        Instance::step(self, tick, |i| inputs.get(i), outputs)
     }
-    fn set_mode<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
-        Instance::set_mode(self, tick, input, outputs)
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+        Instance::set_mode(self, tick, |i| inputs.get(i), outputs)
     }
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {
         Instance::set_param(self, port, shape, data)

@@ -160,6 +160,12 @@ impl Pool {
         &self.values
     }
 
+    /// Every variable's value, to write in place at the [`Pool::range`] of each (the engine's
+    /// commit, which looks the ranges up once; lengths cannot change through a slice).
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
     /// A variable's value.
     #[inline]
     pub fn data(&self, id: VarId) -> &[f64] {

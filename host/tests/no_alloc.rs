@@ -163,7 +163,7 @@ fn an_autotune_relay_experiment_steps_without_allocating() {
 
 #[test]
 fn an_isolated_instance_steps_without_allocating_in_the_parent() {
-    use multicon::act::Act;
+    use multicon::act::{Act, Inputs};
     use multicon::ffi::plugin::{PluginRegistry, Tick, default_search_path};
     use multicon::isolate::{IsolatedInstance, Isolation};
     use multicon_sdk::{Mode, Shape};
@@ -183,7 +183,7 @@ fn an_isolated_instance_steps_without_allocating_in_the_parent() {
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     let mut step = |outputs: &mut [Vec<f64>]| {
         let u = [tick.tick as f64];
-        tf.step(tick, &|_| &u[..], outputs).unwrap();
+        tf.step(tick, &Inputs::Slices(&[&u[..]]), outputs).unwrap();
         tick.tick += 1;
     };
     for _ in 0..WARM_UP {

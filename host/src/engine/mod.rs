@@ -14,7 +14,7 @@ mod snapshot;
 
 pub use snapshot::{Snapshot, SnapshotPolicy, Taken};
 
-use crate::act::Act;
+use crate::act::{Act, InputPlace, Inputs, Span};
 use crate::ffi::plugin::Tick;
 use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
@@ -69,14 +69,6 @@ pub trait Driver {
 /// How long the control thread sleeps at a time while waiting, so drivers are served promptly.
 const IDLE_SLICE_NS: u128 = 20_000_000;
 
-/// Where an input's data comes from in a tick.
-#[derive(Debug, Clone, Copy)]
-enum Source {
-    Pool(VarId),
-    /// Index into the loop's start-of-tick snapshots (`delay = 1`).
-    Snapshot(usize),
-}
-
 /// Which tick runs: its number, nominal time and period (s), and whether its tasks are timed.
 #[derive(Debug, Clone, Copy)]
 struct TickAt {
@@ -92,7 +84,7 @@ struct LoopRuntime {
     mode: Mode,
     next_tick: u64,
     /// Per task, per input.
-    sources: Vec<Vec<Source>>,
+    sources: Vec<Vec<InputPlace>>,
     /// Values of delayed inputs' variables at the start of the tick.
     snapshots: Vec<(VarId, Vec<f64>)>,
     /// Per task, per output: buffers the plugin writes before they are committed to the pool.
@@ -101,6 +93,8 @@ struct LoopRuntime {
     /// whatever else changes the pool's outputs or the buffers (a failed step, `set_mode`, a
     /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_scratch`]).
     scratch: Vec<Vec<Vec<f64>>>,
+    /// Per task, per output: where its value is in the pool's values.
+    output_spans: Vec<Vec<Span>>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
@@ -195,6 +189,8 @@ impl Engine {
             simulated: true,
         };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
+        // The stopwatch measures its rate on first use (2 ms): here, not in the first tick.
+        clock::Stamp::now();
         let summaries = summaries.into_iter().map(|plan| crate::summary::Summary::new(plan, &pool)).collect();
         Ok(Engine {
             pool,
@@ -289,7 +285,7 @@ impl Engine {
                     }
                 }
             }
-            time = due_ns as f64 / 1e9;
+            time = seconds(due_ns);
             self.snapshot_if_due(due_ns);
             self.apply_schedule(due_ns);
             for d in drivers.iter_mut() {
@@ -593,7 +589,7 @@ impl Engine {
         let (li, due_ns) = self.next_due()?;
         self.apply_schedule(due_ns);
         self.run_tick(li);
-        Some((li, due_ns as f64 / 1e9))
+        Some((li, seconds(due_ns)))
     }
 
     /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
@@ -662,14 +658,15 @@ impl Engine {
     /// One tick of loop `li`: snapshot delayed inputs, step every task in order, commit outputs,
     /// then record the loop's historians.
     ///
-    /// The clock is read at the start and the end of the tick. Only when an observer wants each
-    /// task's time, and at most once per interval it asks for, a tick also reads it after each
-    /// task: a task's time is then the tick's time from the previous task's end to its own (its
-    /// step and the host's copies around it). A clock read is not free (on a virtual machine
-    /// that traps the time-stamp counter, 100-350 ns): a tick of fast, simple steps would
-    /// otherwise spend more time reading the clock than stepping.
+    /// The tick is timed by a stamp at its start and one at its end ([`clock::Stamp`]: the CPU's
+    /// counter where it is steady). Only when an observer wants each task's time, and at most
+    /// once per interval it asks for, a tick also takes one after each task: a task's time is
+    /// then the tick's time from the previous task's end to its own (its step and the host's
+    /// copies around it). A stamp is not free (10-25 ns here, a clock read 25-60 ns, on a
+    /// virtual machine that traps the counter 100-350 ns): a tick of fast, simple steps would
+    /// otherwise spend more time timing itself than stepping.
     fn run_tick(&mut self, li: usize) {
-        let started = clock::now_ns();
+        let started = clock::Stamp::now();
         let l = &mut self.loops[li];
         let pool = &mut self.pool;
         let at = l.begin_tick(pool, self.task_timing_ns);
@@ -777,18 +774,19 @@ impl LoopRuntime {
                     .iter()
                     .map(|b| {
                         if !b.delayed {
-                            return Source::Pool(b.var);
+                            return InputPlace::Pool(b.var, Span::of(pool, b.var));
                         }
                         let slot = snapshots.iter().position(|(v, _)| *v == b.var).unwrap_or_else(|| {
                             snapshots.push((b.var, pool.data(b.var).to_vec()));
                             snapshots.len() - 1
                         });
-                        Source::Snapshot(slot)
+                        InputPlace::Delayed(slot)
                     })
                     .collect()
             })
             .collect();
         let scratch = plan.tasks.iter().map(|t| t.outputs.iter().map(|&v| pool.data(v).to_vec()).collect()).collect();
+        let output_spans = plan.tasks.iter().map(|t| t.outputs.iter().map(|&v| Span::of(pool, v)).collect()).collect();
         let period_ns = plan.period.as_nanos().max(1) as u64;
         let report = LoopReport {
             name: plan.name.clone(),
@@ -815,6 +813,7 @@ impl LoopRuntime {
             sources,
             snapshots,
             scratch,
+            output_spans,
             report,
         }
     }
@@ -835,11 +834,11 @@ impl LoopRuntime {
             }
             due
         });
-        TickAt { tick, time: due_ns as f64 / 1e9, period: self.plan.period.as_secs_f64(), time_tasks }
+        TickAt { tick, time: seconds(due_ns), period: self.plan.period.as_secs_f64(), time_tasks }
     }
 
     /// Step every task in order and commit its outputs; a held or faulted task is skipped.
-    fn step_tasks(&mut self, pool: &mut Pool, at: &TickAt, started: u64) {
+    fn step_tasks(&mut self, pool: &mut Pool, at: &TickAt, started: clock::Stamp) {
         self.task_exec_ns.iter_mut().for_each(|t| *t = 0);
         // Qualities change only between ticks: when every input is good, no task needs looking at.
         let any_untrusted = pool.any_holds_readers();
@@ -911,19 +910,19 @@ impl LoopRuntime {
     /// Step task `k` and commit its outputs; a failed step faults the task and puts the loop in
     /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
     /// previous task's end), which moves to its own.
-    fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut u64) {
-        let LoopRuntime { plan, sources, snapshots, scratch, faulted, task_exec_ns, mode, report, .. } = &mut *self;
+    fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut clock::Stamp) {
+        let LoopRuntime {
+            plan, sources, snapshots, scratch, output_spans, faulted, task_exec_ns, mode, report, ..
+        } = &mut *self;
         let task = &mut plan.tasks[k];
         let outs = &mut scratch[k];
         let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
-        let src = &sources[k];
-        let snaps = &*snapshots;
-        let view = &*pool;
-        let stepped = task.instance.step(tick, &|i| input_data(view, snaps, src[i]), outs);
-        let result = stepped.and_then(|()| commit(task, outs, pool));
+        let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places: &sources[k] };
+        let stepped = task.instance.step(tick, &inputs, outs);
+        let result = stepped.and_then(|()| commit(task, outs, &output_spans[k], pool));
         if at.time_tasks {
-            let now = clock::now_ns();
-            task_exec_ns[k] = now.saturating_sub(*task_end);
+            let now = clock::Stamp::now();
+            task_exec_ns[k] = now.ns_since(*task_end);
             *task_end = now;
         }
         if let Err(message) = result {
@@ -970,7 +969,7 @@ impl LoopRuntime {
     /// The tick the loop is due to run next, in `mode`: what a change between ticks (a mode
     /// switch, a reload) tells its instances.
     fn next_tick_at(&self, mode: Mode) -> Tick {
-        let time = (self.next_tick as u128 * self.period_ns as u128) as f64 / 1e9;
+        let time = seconds(self.next_tick as u128 * self.period_ns as u128);
         Tick { time, period: self.plan.period.as_secs_f64(), tick: self.next_tick, mode }
     }
 
@@ -988,11 +987,11 @@ impl LoopRuntime {
 
     /// End a tick: count it, and an overrun when it took a period or longer; returns its time
     /// in ns.
-    fn end_tick(&mut self, pool: &mut Pool, started: u64) -> u64 {
+    fn end_tick(&mut self, pool: &mut Pool, started: clock::Stamp) -> u64 {
         self.next_tick += 1;
         self.report.ticks += 1;
         self.report.mode = self.mode;
-        let elapsed = clock::now_ns().saturating_sub(started);
+        let elapsed = clock::Stamp::now().ns_since(started);
         self.report.exec.add(elapsed);
         if elapsed >= self.period_ns {
             self.report.overruns += 1;
@@ -1059,28 +1058,22 @@ fn loop_info(plan: &LoopPlan) -> LoopInfo {
     }
 }
 
-/// The pool variable behind an input source.
-fn source_var(snapshots: &[(VarId, Vec<f64>)], source: Source) -> VarId {
-    match source {
-        Source::Pool(v) => v,
-        Source::Snapshot(s) => snapshots[s].0,
+/// The pool variable behind an input's place.
+fn source_var(snapshots: &[(VarId, Vec<f64>)], place: InputPlace) -> VarId {
+    match place {
+        InputPlace::Pool(v, _) => v,
+        InputPlace::Delayed(s) => snapshots[s].0,
     }
 }
 
-fn input_data<'a>(pool: &'a Pool, snapshots: &'a [(VarId, Vec<f64>)], source: Source) -> &'a [f64] {
-    match source {
-        Source::Pool(v) => pool.data(v),
-        Source::Snapshot(s) => &snapshots[s].1,
-    }
-}
-
-/// Move a step's outputs into the pool, unless one of them is NaN or infinite: that is a fault
-/// of the task, and its outputs keep their last good values. The check is one pass over the
-/// values, without looking at the ports; only a fault looks up the output's name.
-fn commit(task: &Task, outs: &[Vec<f64>], pool: &mut Pool) -> Result<(), String> {
-    if outs.iter().all(|buf| buf.iter().all(|v| v.is_finite())) {
-        for (buf, &var) in outs.iter().zip(&task.outputs) {
-            pool.set(var, buf);
+/// Move a step's outputs into the pool (at `spans`), unless one of them is NaN or infinite:
+/// that is a fault of the task, and its outputs keep their last good values. The check is one
+/// pass over the values, without looking at the ports; only a fault looks up the output's name.
+fn commit(task: &Task, outs: &[Vec<f64>], spans: &[Span], pool: &mut Pool) -> Result<(), String> {
+    if outs.iter().all(|buf| all_finite(buf)) {
+        let values = pool.values_mut();
+        for (buf, at) in outs.iter().zip(spans) {
+            crate::pool::copy_values(&mut values[at.start..at.end], buf);
         }
         return Ok(());
     }
@@ -1093,10 +1086,40 @@ fn commit(task: &Task, outs: &[Vec<f64>], pool: &mut Pool) -> Result<(), String>
     Err(format!("output '{}' is {bad}", port.name))
 }
 
+/// Whether every value is finite. x·0 is ±0 for a finite x and NaN for NaN or ±∞, and a NaN
+/// stays NaN through any sum: so up to eight values are one short sum, with no branch per
+/// value, taking the first and last two or four (overlapping where fewer), as
+/// [`crate::pool::copy_values`] copies them. A step's outputs are mostly that short.
+fn all_finite(values: &[f64]) -> bool {
+    let zero = |x: f64| x * 0.0;
+    let n = values.len();
+    let sum = match n {
+        0 => 0.0,
+        1 => zero(values[0]),
+        2..=4 => (zero(values[0]) + zero(values[1])) + (zero(values[n - 2]) + zero(values[n - 1])),
+        5..=8 => {
+            let (head, tail) = (&values[..4], &values[n - 4..]);
+            ((zero(head[0]) + zero(head[1])) + (zero(head[2]) + zero(head[3])))
+                + ((zero(tail[0]) + zero(tail[1])) + (zero(tail[2]) + zero(tail[3])))
+        }
+        _ => return values.iter().all(|v| v.is_finite()),
+    };
+    sum == 0.0
+}
+
+/// A run time in ns as seconds: exactly `ns as f64 / 1e9`, without the 128-bit conversion's
+/// library call while the time fits 64 bits (585 years).
+fn seconds(ns: u128) -> f64 {
+    match u64::try_from(ns) {
+        Ok(ns) => ns as f64 / 1e9,
+        Err(_) => ns as f64 / 1e9,
+    }
+}
+
 /// Where a task's inputs come from in a tick.
 #[derive(Clone, Copy)]
 struct TaskInputs<'a> {
-    sources: &'a [Source],
+    sources: &'a [InputPlace],
     snapshots: &'a [(VarId, Vec<f64>)],
 }
 
@@ -1112,7 +1135,8 @@ fn tell_task_mode(
     tick: Tick,
 ) -> Result<(), String> {
     fill_from_pool(outs, outputs, pool);
-    let result = instance.set_mode(tick, &|i| input_data(pool, inputs.snapshots, inputs.sources[i]), outs);
+    let placed = Inputs::Placed { values: pool.values(), delayed: inputs.snapshots, places: inputs.sources };
+    let result = instance.set_mode(tick, &placed, outs);
     fill_from_pool(outs, outputs, pool);
     result
 }
@@ -1128,7 +1152,7 @@ fn fill_from_pool(outs: &mut [Vec<f64>], outputs: &[VarId], pool: &Pool) {
 /// that fails it is faulted too.
 fn tell_mode(
     plan: &mut LoopPlan,
-    sources: &[Vec<Source>],
+    sources: &[Vec<InputPlace>],
     snapshots: &[(VarId, Vec<f64>)],
     scratch: &mut [Vec<Vec<f64>>],
     faulted: &mut [Option<String>],
@@ -1149,5 +1173,38 @@ fn tell_mode(
             );
             faulted[k] = Some(message);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_finds_a_nan_or_an_infinity_anywhere() {
+        let finite = [0.0, -0.0, 1.5, -2.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -5e-324];
+        for len in 0..13 {
+            let values: Vec<f64> = (0..len).map(|i| finite[i % finite.len()]).collect();
+            assert!(all_finite(&values), "{values:?}");
+            for at in 0..len {
+                for bad in [f64::NAN, -f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut values = values.clone();
+                    values[at] = bad;
+                    assert!(!all_finite(&values), "{values:?}");
+                }
+            }
+        }
+        // Infinities of both signs together are no finite sum either.
+        assert!(!all_finite(&[f64::INFINITY, f64::NEG_INFINITY]));
+    }
+
+    #[test]
+    fn seconds_is_the_plain_conversion() {
+        for ns in [0u128, 1, 999_999_999, 1_000_000_001, 123_456_789_012_345, u64::MAX as u128, 1 << 70, u128::MAX] {
+            assert_eq!(seconds(ns).to_bits(), (ns as f64 / 1e9).to_bits(), "{ns}");
+        }
+        // A 64-bit time that does not fit f64's 53 bits rounds as the 128-bit one does.
+        let odd = (1u128 << 60) + 1;
+        assert_eq!(seconds(odd), odd as f64 / 1e9);
     }
 }

@@ -7,7 +7,7 @@ use super::backoff::{Backoff, Restarts};
 use super::channel::{Failure, Inbox};
 use super::child::{self, Worker};
 use super::protocol::{self as p, ErrorKind, Malformed, ParamChange, Reader};
-use crate::act::{Act, InputFn};
+use crate::act::{Act, Inputs};
 use crate::ffi::plugin::{CreateError, PluginLibrary, Tick};
 use multicon_sdk::{Role, Shape};
 use std::path::PathBuf;
@@ -347,7 +347,7 @@ impl IsolatedInstance {
         tag: u8,
         tick: Tick,
         save: bool,
-        input: InputFn<'_, '_>,
+        inputs: &Inputs<'_>,
         outputs: &mut [Vec<f64>],
     ) -> Result<StateAnswer, String> {
         if outputs.len() != self.output_shapes.len() {
@@ -360,7 +360,7 @@ impl IsolatedInstance {
         p::put_tick(buf, tick);
         p::put_u8(buf, save as u8);
         p::put_u32(buf, self.input_shapes.len() as u32);
-        (0..self.input_shapes.len()).for_each(|i| p::put_values(buf, input(i)));
+        (0..self.input_shapes.len()).for_each(|i| p::put_values(buf, inputs.get(i)));
         p::put_u32(buf, outputs.len() as u32);
         outputs.iter().for_each(|o| p::put_values(buf, o));
         p::finish(buf);
@@ -386,9 +386,9 @@ impl Act for IsolatedInstance {
         &self.output_shapes
     }
 
-    fn step<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
         let save = self.checkpoint_every > 0 && self.steps_since_checkpoint + 1 >= self.checkpoint_every;
-        let saved = self.call_step(p::STEP, tick, save, input, outputs)?;
+        let saved = self.call_step(p::STEP, tick, save, inputs, outputs)?;
         self.backoff.healthy_step();
         match saved {
             StateAnswer::NotAsked => self.steps_since_checkpoint += 1,
@@ -401,8 +401,8 @@ impl Act for IsolatedInstance {
         Ok(())
     }
 
-    fn set_mode<'a>(&mut self, tick: Tick, input: InputFn<'a, '_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
-        self.call_step(p::SET_MODE, tick, false, input, outputs).map(drop)
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+        self.call_step(p::SET_MODE, tick, false, inputs, outputs).map(drop)
     }
 
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {
