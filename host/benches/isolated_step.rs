@@ -9,7 +9,7 @@
 //! its workers share one CPU (the cheaper wake-ups `crate::isolate`'s doc reports).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use multicon::act::{Act, Inputs};
+use multicon::act::{Act, Inputs, Outputs};
 use multicon::ffi::plugin::{Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
 use multicon::isolate::{IsolatedInstance, Isolation};
 use multicon_sdk::{Mode, Shape};
@@ -36,14 +36,14 @@ fn isolated(lib: &Arc<PluginLibrary>, checkpoint: u64) -> IsolatedInstance {
 
 /// Step `act` once per iteration, the tick and the input moving on.
 fn bench_steps(c: &mut Criterion, name: &str, act: &mut dyn Act) {
-    let mut outputs: Vec<Vec<f64>> = act.output_shapes().iter().map(|s| vec![0.0; s.len()]).collect();
+    let mut outputs = Outputs::zeros(act.output_shapes().iter().map(|s| s.len()));
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     c.bench_function(name, |b| {
         b.iter(|| {
             let u = [(tick.tick % 100) as f64];
             act.step(tick, &Inputs::Slices(&[&u[..]]), &mut outputs).unwrap();
             tick.tick += 1;
-            black_box(outputs[0][0])
+            black_box(outputs.get(0)[0])
         })
     });
 }

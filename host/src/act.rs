@@ -4,6 +4,7 @@
 //! loop runs look the same to it.
 
 use crate::ffi::plugin::{Instance, PluginLibrary, Tick};
+pub use crate::outputs::Outputs;
 use crate::pool::{Pool, VarId};
 use multicon_sdk::Shape;
 use std::sync::Arc;
@@ -71,9 +72,9 @@ pub trait Act: Send {
     /// The instance's output shapes, in port-table order of the outputs.
     fn output_shapes(&self) -> &[Shape];
     /// One step: `outputs` hold the outputs' current values and the instance overwrites them.
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
     /// The loop's mode changed to `tick.mode`, with the current values (bumpless transfer).
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String>;
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
     /// Change parameter `port` on line; the instance may refuse with a reason.
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String>;
     /// The instance's state as opaque bytes ([`Act::load_state`] continues from them).
@@ -105,10 +106,10 @@ impl Act for Instance {
     fn output_shapes(&self) -> &[Shape] {
         Instance::output_shapes(self)
     }
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
         Instance::step(self, tick, |i| inputs.get(i), outputs)
     }
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
         Instance::set_mode(self, tick, |i| inputs.get(i), outputs)
     }
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {

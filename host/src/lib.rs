@@ -7,7 +7,7 @@
 //!   clock; [`act`]: what the engine steps, an instance wherever it runs; [`isolate`]: an
 //!   instance in a child process (`multicon worker`), restarted when it dies; [`pool`]: named
 //!   variables of any shape, and what records them ([`historian`],
-//!   [`summary`]); [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
+//!   [`summary`]); [`outputs`] (a step's output buffers in one allocation), [`stats`], [`handoff`] (bounded, allocation-free hand-off from the control
 //!   thread to a worker thread), [`bytes`] (the binary format snapshots are written in),
 //!   [`output`] (what the CLI prints, ending quietly on a closed pipe), [`chart`] (line charts
 //!   as PNG), [`modbus`] (Modbus RTU frames, register plans, scaling, the serial line: what
@@ -57,6 +57,7 @@ pub mod modbus;
 pub mod net;
 pub mod observe;
 pub mod output;
+pub mod outputs;
 pub mod plan;
 pub mod pool;
 mod progress;

@@ -163,7 +163,7 @@ fn an_autotune_relay_experiment_steps_without_allocating() {
 
 #[test]
 fn an_isolated_instance_steps_without_allocating_in_the_parent() {
-    use multicon::act::{Act, Inputs};
+    use multicon::act::{Act, Inputs, Outputs};
     use multicon::ffi::plugin::{PluginRegistry, Tick, default_search_path};
     use multicon::isolate::{IsolatedInstance, Isolation};
     use multicon_sdk::{Mode, Shape};
@@ -179,9 +179,9 @@ fn an_isolated_instance_steps_without_allocating_in_the_parent() {
     let mut isolation = Isolation::new(std::time::Duration::from_secs(5), 3);
     isolation.worker_exe = Some(env!("CARGO_BIN_EXE_multicon").into());
     let mut tf = IsolatedInstance::create(lib, "tf", &params, 1.0, &isolation).unwrap();
-    let mut outputs: Vec<Vec<f64>> = tf.output_shapes().iter().map(|s| vec![0.0; s.len()]).collect();
+    let mut outputs = Outputs::zeros(tf.output_shapes().iter().map(|s| s.len()));
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
-    let mut step = |outputs: &mut [Vec<f64>]| {
+    let mut step = |outputs: &mut Outputs| {
         let u = [tick.tick as f64];
         tf.step(tick, &Inputs::Slices(&[&u[..]]), outputs).unwrap();
         tick.tick += 1;

@@ -14,7 +14,7 @@ mod snapshot;
 
 pub use snapshot::{Snapshot, SnapshotPolicy, Taken};
 
-use crate::act::{Act, InputPlace, Inputs, Span};
+use crate::act::{Act, InputPlace, Inputs, Outputs, Span};
 use crate::ffi::plugin::Tick;
 use crate::ffi::{clock, realtime};
 use crate::historian::Historian;
@@ -87,14 +87,15 @@ struct LoopRuntime {
     sources: Vec<Vec<InputPlace>>,
     /// Values of delayed inputs' variables at the start of the tick.
     snapshots: Vec<(VarId, Vec<f64>)>,
-    /// Per task, per output: buffers the plugin writes before they are committed to the pool.
+    /// Per task: the buffers of its outputs (one allocation, [`Outputs`]), which the plugin
+    /// writes before they are committed to the pool.
     /// Between steps they hold the outputs' values in the pool (the plugin finds its outputs
     /// pre-filled, as the ABI promises, without a copy per step): a commit copies them there;
     /// whatever else changes the pool's outputs or the buffers (a failed step, `set_mode`, a
     /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_scratch`]).
-    scratch: Vec<Vec<Vec<f64>>>,
-    /// Per task, per output: where its value is in the pool's values.
-    output_spans: Vec<Vec<Span>>,
+    scratch: Vec<Outputs>,
+    /// Per task: where its outputs go in the pool's values.
+    output_spans: Vec<OutputsAt>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
@@ -785,8 +786,9 @@ impl LoopRuntime {
                     .collect()
             })
             .collect();
-        let scratch = plan.tasks.iter().map(|t| t.outputs.iter().map(|&v| pool.data(v).to_vec()).collect()).collect();
-        let output_spans = plan.tasks.iter().map(|t| t.outputs.iter().map(|&v| Span::of(pool, v)).collect()).collect();
+        let scratch =
+            plan.tasks.iter().map(|t| Outputs::from_values(t.outputs.iter().map(|&v| pool.data(v)))).collect();
+        let output_spans = plan.tasks.iter().map(|t| OutputsAt::of(pool, &t.outputs)).collect();
         let period_ns = plan.period.as_nanos().max(1) as u64;
         let report = LoopReport {
             name: plan.name.clone(),
@@ -839,11 +841,23 @@ impl LoopRuntime {
 
     /// Step every task in order and commit its outputs; a held or faulted task is skipped.
     fn step_tasks(&mut self, pool: &mut Pool, at: &TickAt, started: clock::Stamp) {
-        self.task_exec_ns.iter_mut().for_each(|t| *t = 0);
         // Qualities change only between ticks: when every input is good, no task needs looking at.
         let any_untrusted = pool.any_holds_readers();
+        let mut first = 0;
+        if at.time_tasks {
+            self.task_exec_ns.iter_mut().for_each(|t| *t = 0);
+        } else if !any_untrusted && self.faulted.iter().all(Option::is_none) && !self.held.contains(&true) {
+            // The usual tick: every task runs and none is timed.
+            match self.step_in_turn(pool, at) {
+                Ok(()) => return,
+                Err((k, message)) => {
+                    self.fault(k, message, pool, at);
+                    first = k + 1;
+                }
+            }
+        }
         let mut task_end = started;
-        for k in 0..self.plan.tasks.len() {
+        for k in first..self.plan.tasks.len() {
             if self.faulted[k].is_some() {
                 if self.plan.tasks[k].restarts.is_some() {
                     self.plan.tasks[k].instance.revive();
@@ -907,13 +921,26 @@ impl LoopRuntime {
         );
     }
 
+    /// Step every task in order and commit its outputs, when none is held, faulted or timed:
+    /// the loop without the per-task checks. Stops at the first task that fails, with its index
+    /// and reason (the caller faults it and goes on with the rest).
+    fn step_in_turn(&mut self, pool: &mut Pool, at: &TickAt) -> Result<(), (usize, String)> {
+        let LoopRuntime { plan, sources, snapshots, scratch, output_spans, mode, .. } = &mut *self;
+        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
+        let tasks = plan.tasks.iter_mut().zip(sources.iter()).zip(scratch.iter_mut()).zip(output_spans.iter());
+        for (k, (((task, places), outs), spans)) in tasks.enumerate() {
+            let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places };
+            let stepped = task.instance.step(tick, &inputs, outs);
+            stepped.and_then(|()| commit(task, outs, spans, pool)).map_err(|message| (k, message))?;
+        }
+        Ok(())
+    }
+
     /// Step task `k` and commit its outputs; a failed step faults the task and puts the loop in
     /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
     /// previous task's end), which moves to its own.
     fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut clock::Stamp) {
-        let LoopRuntime {
-            plan, sources, snapshots, scratch, output_spans, faulted, task_exec_ns, mode, report, ..
-        } = &mut *self;
+        let LoopRuntime { plan, sources, snapshots, scratch, output_spans, task_exec_ns, mode, .. } = &mut *self;
         let task = &mut plan.tasks[k];
         let outs = &mut scratch[k];
         let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
@@ -926,19 +953,25 @@ impl LoopRuntime {
             *task_end = now;
         }
         if let Err(message) = result {
-            tracing::error!(
-                "instance '{}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
-                 loop '{}' goes to manual with outputs held",
-                task.instance.name(),
-                plan.name,
-                plan.name,
-                time = at.time,
-                tick_no = at.tick,
-            );
-            report.faults.push(format!("{}: {message}", task.instance.name()));
-            faulted[k] = Some(message);
-            self.go_to_manual(pool, at);
+            self.fault(k, message, pool, at);
         }
+    }
+
+    /// Task `k` failed its step: it is faulted (stepped no more until the loop returns to
+    /// auto), and the loop goes to manual.
+    fn fault(&mut self, k: usize, message: String, pool: &mut Pool, at: &TickAt) {
+        let name = self.plan.tasks[k].instance.name();
+        tracing::error!(
+            "instance '{name}' (loop '{}') failed at t = {time} s, tick {tick_no}: {message}; \
+             loop '{}' goes to manual with outputs held",
+            self.plan.name,
+            self.plan.name,
+            time = at.time,
+            tick_no = at.tick,
+        );
+        self.report.faults.push(format!("{name}: {message}"));
+        self.faulted[k] = Some(message);
+        self.go_to_manual(pool, at);
     }
 
     /// An isolated task's new restarts, added to its `<instance>.restarts` and the loop's report.
@@ -1066,14 +1099,38 @@ fn source_var(snapshots: &[(VarId, Vec<f64>)], place: InputPlace) -> VarId {
     }
 }
 
-/// Move a step's outputs into the pool (at `spans`), unless one of them is NaN or infinite:
+/// Where a task's outputs go in the pool's values.
+enum OutputsAt {
+    /// One after the other in the pool as in the task's buffer: one copy.
+    Run(Span),
+    /// Each output at its own place.
+    Each(Vec<Span>),
+}
+
+impl OutputsAt {
+    fn of(pool: &Pool, outputs: &[VarId]) -> OutputsAt {
+        let spans: Vec<Span> = outputs.iter().map(|&v| Span::of(pool, v)).collect();
+        let adjacent = spans.windows(2).all(|pair| pair[0].end == pair[1].start);
+        match (spans.first(), spans.last()) {
+            (Some(first), Some(last)) if adjacent => OutputsAt::Run(Span { start: first.start, end: last.end }),
+            _ => OutputsAt::Each(spans),
+        }
+    }
+}
+
+/// Move a step's outputs into the pool (at `at`), unless one of them is NaN or infinite:
 /// that is a fault of the task, and its outputs keep their last good values. The check is one
 /// pass over the values, without looking at the ports; only a fault looks up the output's name.
-fn commit(task: &Task, outs: &[Vec<f64>], spans: &[Span], pool: &mut Pool) -> Result<(), String> {
-    if outs.iter().all(|buf| all_finite(buf)) {
+fn commit(task: &Task, outs: &Outputs, at: &OutputsAt, pool: &mut Pool) -> Result<(), String> {
+    if all_finite(outs.values()) {
         let values = pool.values_mut();
-        for (buf, at) in outs.iter().zip(spans) {
-            crate::pool::copy_values(&mut values[at.start..at.end], buf);
+        match at {
+            OutputsAt::Run(run) => crate::pool::copy_values(&mut values[run.start..run.end], outs.values()),
+            OutputsAt::Each(spans) => {
+                for (i, at) in spans.iter().enumerate() {
+                    crate::pool::copy_values(&mut values[at.start..at.end], outs.get(i));
+                }
+            }
         }
         return Ok(());
     }
@@ -1129,7 +1186,7 @@ struct TaskInputs<'a> {
 fn tell_task_mode(
     instance: &mut dyn Act,
     outputs: &[VarId],
-    outs: &mut [Vec<f64>],
+    outs: &mut Outputs,
     inputs: TaskInputs,
     pool: &Pool,
     tick: Tick,
@@ -1142,9 +1199,9 @@ fn tell_task_mode(
 }
 
 /// Output buffers made the pool's values of their variables.
-fn fill_from_pool(outs: &mut [Vec<f64>], outputs: &[VarId], pool: &Pool) {
-    for (buf, &var) in outs.iter_mut().zip(outputs) {
-        crate::pool::copy_values(buf, pool.data(var));
+fn fill_from_pool(outs: &mut Outputs, outputs: &[VarId], pool: &Pool) {
+    for (i, &var) in outputs.iter().enumerate() {
+        crate::pool::copy_values(outs.get_mut(i), pool.data(var));
     }
 }
 
@@ -1154,7 +1211,7 @@ fn tell_mode(
     plan: &mut LoopPlan,
     sources: &[Vec<InputPlace>],
     snapshots: &[(VarId, Vec<f64>)],
-    scratch: &mut [Vec<Vec<f64>>],
+    scratch: &mut [Outputs],
     faulted: &mut [Option<String>],
     pool: &mut Pool,
     tick: Tick,
@@ -1196,6 +1253,32 @@ mod tests {
         }
         // Infinities of both signs together are no finite sum either.
         assert!(!all_finite(&[f64::INFINITY, f64::NEG_INFINITY]));
+    }
+
+    #[test]
+    fn outputs_next_to_each_other_in_the_pool_are_one_copy() {
+        let mut pool = Pool::default();
+        let mut add = |name: &str, data: &[f64]| {
+            let shape = if data.len() == 1 {
+                multicon_sdk::Shape::scalar()
+            } else {
+                multicon_sdk::Shape::vector(data.len() as u32)
+            };
+            let var = crate::pool::Variable {
+                name: name.into(),
+                shape,
+                unit: String::new(),
+                description: String::new(),
+                writer: Writer::Declared,
+            };
+            pool.add(var, data).unwrap()
+        };
+        let (a, b, c) = (add("a", &[1.0]), add("b", &[2.0, 3.0]), add("c", &[4.0]));
+        assert!(matches!(OutputsAt::of(&pool, &[a, b, c]), OutputsAt::Run(Span { start: 0, end: 4 })));
+        let OutputsAt::Each(spans) = OutputsAt::of(&pool, &[a, c]) else { panic!("a and c are not adjacent") };
+        assert_eq!(spans.iter().map(|s| (s.start, s.end)).collect::<Vec<_>>(), [(0, 1), (3, 4)]);
+        // In another order than the pool's they are not one run either.
+        assert!(matches!(OutputsAt::of(&pool, &[b, a]), OutputsAt::Each(_)));
     }
 
     #[test]

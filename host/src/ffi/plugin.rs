@@ -5,6 +5,7 @@
 //! unloading runs foreign destructors at a point nobody controls. They stay mapped for the life
 //! of the process.
 
+use crate::outputs::OutputBuffers;
 use multicon_sdk::abi::{
     self, McAbiHeader, McDescriptorFn, McErrorBuf, McHost, McPluginDescriptor, McPortDesc, McShape, McStepContext,
     McValue, McValueMut,
@@ -538,7 +539,7 @@ impl Instance {
         &mut self,
         tick: Tick,
         input: impl Fn(usize) -> &'a [f64],
-        outputs: &mut [Vec<f64>],
+        outputs: &mut (impl OutputBuffers + ?Sized),
     ) -> Result<(), String> {
         let step = self.library.descriptor.step.expect("checked at load");
         let ctx = self.context(tick, input, outputs);
@@ -553,7 +554,7 @@ impl Instance {
         &mut self,
         tick: Tick,
         input: impl Fn(usize) -> &'a [f64],
-        outputs: &mut [Vec<f64>],
+        outputs: &mut (impl OutputBuffers + ?Sized),
     ) -> Result<(), String> {
         let Some(set_mode) = self.library.descriptor.set_mode else {
             return Ok(());
@@ -619,15 +620,16 @@ impl Instance {
         &mut self,
         tick: Tick,
         input: impl Fn(usize) -> &'a [f64],
-        outputs: &mut [Vec<f64>],
+        outputs: &mut (impl OutputBuffers + ?Sized),
     ) -> McStepContext {
         // The shapes were set at creation; only where the data is changes from call to call.
         for (i, raw) in self.raw_inputs.iter_mut().enumerate() {
             let data = input(i);
             (raw.data, raw.len) = (data.as_ptr(), data.len());
         }
-        for (raw, data) in self.raw_outputs.iter_mut().zip(outputs.iter_mut()) {
-            (raw.data, raw.len) = (data.as_mut_ptr(), data.len());
+        let n_outputs = self.raw_outputs.len().min(outputs.count());
+        for (i, raw) in self.raw_outputs[..n_outputs].iter_mut().enumerate() {
+            (raw.data, raw.len) = outputs.place(i);
         }
         McStepContext {
             size: std::mem::size_of::<McStepContext>() as u32,
@@ -638,7 +640,7 @@ impl Instance {
             inputs: self.raw_inputs.as_ptr(),
             n_inputs: self.raw_inputs.len(),
             outputs: self.raw_outputs.as_ptr(),
-            n_outputs: self.raw_outputs.len().min(outputs.len()),
+            n_outputs,
             host: &*self.host,
         }
     }

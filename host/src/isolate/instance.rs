@@ -7,7 +7,7 @@ use super::backoff::{Backoff, Restarts};
 use super::channel::{Failure, Inbox};
 use super::child::{self, Worker};
 use super::protocol::{self as p, ErrorKind, Malformed, ParamChange, Reader};
-use crate::act::{Act, Inputs};
+use crate::act::{Act, Inputs, Outputs};
 use crate::ffi::plugin::{CreateError, PluginLibrary, Tick};
 use multicon_sdk::{Role, Shape};
 use std::path::PathBuf;
@@ -348,7 +348,7 @@ impl IsolatedInstance {
         tick: Tick,
         save: bool,
         inputs: &Inputs<'_>,
-        outputs: &mut [Vec<f64>],
+        outputs: &mut Outputs,
     ) -> Result<StateAnswer, String> {
         if outputs.len() != self.output_shapes.len() {
             return Err(format!("{} output buffers for {} outputs", outputs.len(), self.output_shapes.len()));
@@ -386,7 +386,7 @@ impl Act for IsolatedInstance {
         &self.output_shapes
     }
 
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
         let save = self.checkpoint_every > 0 && self.steps_since_checkpoint + 1 >= self.checkpoint_every;
         let saved = self.call_step(p::STEP, tick, save, inputs, outputs)?;
         self.backoff.healthy_step();
@@ -401,7 +401,7 @@ impl Act for IsolatedInstance {
         Ok(())
     }
 
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut [Vec<f64>]) -> Result<(), String> {
+    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
         self.call_step(p::SET_MODE, tick, false, inputs, outputs).map(drop)
     }
 
@@ -530,13 +530,13 @@ fn init_answer(frame: &[u8]) -> Result<Result<Shapes, (ErrorKind, String)>, Malf
 
 /// An `OK` answer to `STEP` or `SET_MODE`: the outputs into `outputs`, the state (if any) into
 /// `spare`.
-fn step_answer(frame: &[u8], outputs: &mut [Vec<f64>], spare: &mut Vec<u8>) -> Result<StateAnswer, Malformed> {
+fn step_answer(frame: &[u8], outputs: &mut Outputs, spare: &mut Vec<u8>) -> Result<StateAnswer, Malformed> {
     let mut r = Reader::new(&frame[1..]);
     if r.u32()? as usize != outputs.len() {
         return Err(Malformed("another number of outputs than the instance has"));
     }
-    for o in outputs.iter_mut() {
-        r.values()?.copy_to(o)?;
+    for i in 0..outputs.len() {
+        r.values()?.copy_to(outputs.get_mut(i))?;
     }
     read_state(&mut r, spare)
 }

@@ -2,7 +2,7 @@
 //! aliases, a `sum`, a `signal`, and the C `gain` as actuator limits), checked number by number
 //! against the same difference equations computed here, independently of the host.
 
-use multicon::act::Inputs;
+use multicon::act::{Inputs, Outputs};
 use multicon::engine::Engine;
 use multicon_tests::{Csv, build, build_gain_plugin, run_sim};
 use std::time::Duration;
@@ -206,7 +206,7 @@ fn instances_keep_their_state_across_save_and_load() {
     let mut a = build(cfg, dir.path()).unwrap();
     let mut b = build(cfg, dir.path()).unwrap();
     let tick = |n| multicon::ffi::plugin::Tick { time: n as f64, period: 1.0, tick: n, mode: multicon_sdk::Mode::Auto };
-    let mut out_a = vec![vec![0.0], vec![0.0; 4]];
+    let mut out_a = Outputs::zeros([1, 4]);
     let mut out_b = out_a.clone();
     let ia = &mut a.loops[0].tasks[0].instance;
     for n in 0..5 {
@@ -218,7 +218,7 @@ fn instances_keep_their_state_across_save_and_load() {
     for n in 5..10 {
         a.loops[0].tasks[0].instance.step(tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_a).unwrap();
         b.loops[0].tasks[0].instance.step(tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_b).unwrap();
-        assert_eq!(out_a[0][0].to_bits(), out_b[0][0].to_bits(), "tick {n}");
+        assert_eq!(out_a.get(0)[0].to_bits(), out_b.get(0)[0].to_bits(), "tick {n}");
     }
     let err = b.loops[0].tasks[0].instance.load_state(&state[..3]).unwrap_err();
     assert!(err.contains("bytes"), "{err}");

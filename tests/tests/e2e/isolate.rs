@@ -3,7 +3,7 @@
 //! command (tests/plugins/crash.c). What a crash costs is an error naming it, a restart from
 //! the checkpoint, and no process left behind.
 
-use multicon::act::{Act, Inputs};
+use multicon::act::{Act, Inputs, Outputs};
 use multicon::ffi::plugin::{CreateError, Instance, PluginLibrary, PluginRegistry, Tick, default_search_path};
 use multicon::isolate::{Backoff, IsolatedInstance, Isolation};
 use multicon_sdk::{Mode, Shape};
@@ -67,10 +67,10 @@ fn tick(k: u64) -> Tick {
 
 /// One step of the crash plugin with input `u`: (y, count).
 fn step(act: &mut dyn Act, k: u64, u: f64) -> Result<(f64, f64), String> {
-    let mut outputs = vec![vec![0.0], vec![0.0]];
+    let mut outputs = Outputs::zeros([1, 1]);
     let input = [u];
     act.step(tick(k), &Inputs::Slices(&[&input[..]]), &mut outputs)?;
-    Ok((outputs[0][0], outputs[1][0]))
+    Ok((outputs.get(0)[0], outputs.get(1)[0]))
 }
 
 /// The step count a crash state holds.
@@ -136,8 +136,8 @@ fn an_isolated_tf_gives_the_in_process_outputs_bit_for_bit() {
     let mut isolated = IsolatedInstance::create(lib, "tf", &params, 0.5, &isolation(DEADLINE, 7)).unwrap();
     assert_eq!(Act::output_shapes(&isolated), Act::output_shapes(&local), "the model's open shape, as created");
     let mut outs = [
-        Act::output_shapes(&local).iter().map(|s| vec![0.0; s.len()]).collect::<Vec<_>>(),
-        Act::output_shapes(&local).iter().map(|s| vec![0.0; s.len()]).collect::<Vec<_>>(),
+        Outputs::zeros(Act::output_shapes(&local).iter().map(|s| s.len())),
+        Outputs::zeros(Act::output_shapes(&local).iter().map(|s| s.len())),
     ];
     let num = [0.0, 0.3, -0.05];
     for k in 0..3000u64 {
@@ -154,11 +154,11 @@ fn an_isolated_tf_gives_the_in_process_outputs_bit_for_bit() {
             }
             act.step(t, &Inputs::Slices(&[&u[..]]), out).unwrap();
         }
-        let bits = |o: &[Vec<f64>]| o.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let bits = |o: &Outputs| o.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&outs[1]), bits(&outs[0]), "step {k}");
     }
     assert_eq!(isolated.save_state().unwrap(), local.save_state().unwrap());
-    assert!(outs[0][0][0] != 0.0, "the filter ran");
+    assert!(outs[0].get(0)[0] != 0.0, "the filter ran");
     assert_eq!(isolated.restarts(), 0);
 }
 
@@ -321,9 +321,9 @@ fn a_plugin_error_or_print_is_no_crash() {
     assert_eq!(step(&mut c, 1, 1.0).unwrap(), (2.0, 1.0));
     let refused = c.set_param(port(&c, "fail"), Shape::scalar(), &[9.0]).unwrap_err();
     assert_eq!(refused, "fail must be a whole number from 0 to 7");
-    let mut outputs = vec![vec![0.0], vec![0.0]];
+    let mut outputs = Outputs::zeros([1, 1]);
     c.set_mode(Tick { mode: Mode::Manual, ..tick(2) }, &Inputs::Slices(&[&[5.0][..]]), &mut outputs).unwrap();
-    assert_eq!(outputs, [[10.0], [1.0]], "set_mode writes the outputs through the worker");
+    assert_eq!(outputs.values(), [10.0, 1.0], "set_mode writes the outputs through the worker");
     assert_eq!((c.pid(), c.restarts()), (pid, 0), "the same process throughout");
 }
 
