@@ -111,7 +111,7 @@ impl DenseMkfp {
             *t = m - *t;
         }
         linalg::symmetrize(&mut self.t, n);
-        if !linalg::is_positive_semidefinite(&self.t, &mut self.chol, n, super::filter::PSD_TOLERANCE) {
+        if !linalg::is_positive_semidefinite(&self.t, &mut self.chol, n, super::ud::PSD_TOLERANCE) {
             return Err(MkfpFault::CovarianceNotPositiveDefinite);
         }
         let yhat: f64 = self.h.iter().zip(&self.prior).map(|(a, b)| a * b).sum();

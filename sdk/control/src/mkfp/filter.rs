@@ -22,11 +22,6 @@ use crate::error::ControlError;
 use crate::linalg;
 use crate::riccati::Dare;
 
-/// How negative, relative to the largest variance, a pivot of the covariance's Cholesky
-/// factorisation may be and still count as a zero variance: far above the rounding of ~1e-15
-/// per step, far below any real loss of definiteness.
-pub(crate) const PSD_TOLERANCE: f64 = 1e-9;
-
 /// Why a step was not kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MkfpFault {

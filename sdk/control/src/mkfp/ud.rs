@@ -18,8 +18,12 @@
 //! Both are allocation-free; a step is O(N³) against the plain form's O(N²), about a
 //! microsecond for the orders the ACTs use.
 
-use super::filter::PSD_TOLERANCE;
 use super::model::MkfpModel;
+
+/// How negative, relative to the largest variance, a pivot of the covariance's Cholesky
+/// factorisation may be and still count as a zero variance: far above the rounding of ~1e-15
+/// per step, far below any real loss of definiteness.
+pub(crate) const PSD_TOLERANCE: f64 = 1e-9;
 
 /// The factors of an N × N covariance: `u` row-major with its unit diagonal and zeros below it,
 /// `d` the diagonal of D.
