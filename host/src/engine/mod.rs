@@ -95,7 +95,7 @@ struct LoopRuntime {
     /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_scratch`]).
     scratch: Vec<Outputs>,
     /// Per task: where its outputs go in the pool's values.
-    output_spans: Vec<OutputsAt>,
+    outputs_at: Vec<OutputsAt>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
@@ -190,7 +190,7 @@ impl Engine {
             simulated: true,
         };
         let loops = plans.into_iter().map(|plan| LoopRuntime::new(plan, &pool)).collect();
-        // The stopwatch measures its rate on first use (2 ms): here, not in the first tick.
+        // The stopwatch measures its rate on first use (2 ms or more): here, not in the first tick.
         clock::Stamp::now();
         let summaries = summaries.into_iter().map(|plan| crate::summary::Summary::new(plan, &pool)).collect();
         Ok(Engine {
@@ -286,7 +286,7 @@ impl Engine {
                     }
                 }
             }
-            time = seconds(due_ns);
+            time = due_ns as f64 / 1e9;
             self.snapshot_if_due(due_ns);
             self.apply_schedule(due_ns);
             for d in drivers.iter_mut() {
@@ -590,7 +590,7 @@ impl Engine {
         let (li, due_ns) = self.next_due()?;
         self.apply_schedule(due_ns);
         self.run_tick(li);
-        Some((li, seconds(due_ns)))
+        Some((li, due_ns as f64 / 1e9))
     }
 
     /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
@@ -788,7 +788,7 @@ impl LoopRuntime {
             .collect();
         let scratch =
             plan.tasks.iter().map(|t| Outputs::from_values(t.outputs.iter().map(|&v| pool.data(v)))).collect();
-        let output_spans = plan.tasks.iter().map(|t| OutputsAt::of(pool, &t.outputs)).collect();
+        let outputs_at = plan.tasks.iter().map(|t| OutputsAt::of(pool, &t.outputs)).collect();
         let period_ns = plan.period.as_nanos().max(1) as u64;
         let report = LoopReport {
             name: plan.name.clone(),
@@ -815,7 +815,7 @@ impl LoopRuntime {
             sources,
             snapshots,
             scratch,
-            output_spans,
+            outputs_at,
             report,
         }
     }
@@ -836,7 +836,7 @@ impl LoopRuntime {
             }
             due
         });
-        TickAt { tick, time: seconds(due_ns), period: self.plan.period.as_secs_f64(), time_tasks }
+        TickAt { tick, time: due_ns as f64 / 1e9, period: self.plan.period.as_secs_f64(), time_tasks }
     }
 
     /// Step every task in order and commit its outputs; a held or faulted task is skipped.
@@ -925,13 +925,11 @@ impl LoopRuntime {
     /// the loop without the per-task checks. Stops at the first task that fails, with its index
     /// and reason (the caller faults it and goes on with the rest).
     fn step_in_turn(&mut self, pool: &mut Pool, at: &TickAt) -> Result<(), (usize, String)> {
-        let LoopRuntime { plan, sources, snapshots, scratch, output_spans, mode, .. } = &mut *self;
+        let LoopRuntime { plan, sources, snapshots, scratch, outputs_at, mode, .. } = &mut *self;
         let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
-        let tasks = plan.tasks.iter_mut().zip(sources.iter()).zip(scratch.iter_mut()).zip(output_spans.iter());
-        for (k, (((task, places), outs), spans)) in tasks.enumerate() {
-            let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places };
-            let stepped = task.instance.step(tick, &inputs, outs);
-            stepped.and_then(|()| commit(task, outs, spans, pool)).map_err(|message| (k, message))?;
+        let tasks = plan.tasks.iter_mut().zip(sources.iter()).zip(scratch.iter_mut()).zip(outputs_at.iter());
+        for (k, (((task, places), outs), at)) in tasks.enumerate() {
+            step_and_commit(task, tick, (snapshots, places), outs, at, pool).map_err(|message| (k, message))?;
         }
         Ok(())
     }
@@ -940,13 +938,10 @@ impl LoopRuntime {
     /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
     /// previous task's end), which moves to its own.
     fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut clock::Stamp) {
-        let LoopRuntime { plan, sources, snapshots, scratch, output_spans, task_exec_ns, mode, .. } = &mut *self;
-        let task = &mut plan.tasks[k];
-        let outs = &mut scratch[k];
+        let LoopRuntime { plan, sources, snapshots, scratch, outputs_at, task_exec_ns, mode, .. } = &mut *self;
         let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
-        let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places: &sources[k] };
-        let stepped = task.instance.step(tick, &inputs, outs);
-        let result = stepped.and_then(|()| commit(task, outs, &output_spans[k], pool));
+        let inputs = (&snapshots[..], &sources[k][..]);
+        let result = step_and_commit(&mut plan.tasks[k], tick, inputs, &mut scratch[k], &outputs_at[k], pool);
         if at.time_tasks {
             let now = clock::Stamp::now();
             task_exec_ns[k] = now.ns_since(*task_end);
@@ -1002,7 +997,7 @@ impl LoopRuntime {
     /// The tick the loop is due to run next, in `mode`: what a change between ticks (a mode
     /// switch, a reload) tells its instances.
     fn next_tick_at(&self, mode: Mode) -> Tick {
-        let time = seconds(self.next_tick as u128 * self.period_ns as u128);
+        let time = (self.next_tick as u128 * self.period_ns as u128) as f64 / 1e9;
         Tick { time, period: self.plan.period.as_secs_f64(), tick: self.next_tick, mode }
     }
 
@@ -1099,6 +1094,21 @@ fn source_var(snapshots: &[(VarId, Vec<f64>)], place: InputPlace) -> VarId {
     }
 }
 
+/// One step of `task` with its inputs at `places` (delayed ones in `snapshots`), its outputs
+/// committed to the pool at `at` ([`commit`]).
+fn step_and_commit(
+    task: &mut Task,
+    tick: Tick,
+    (snapshots, places): (&[(VarId, Vec<f64>)], &[InputPlace]),
+    outs: &mut Outputs,
+    at: &OutputsAt,
+    pool: &mut Pool,
+) -> Result<(), String> {
+    let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places };
+    task.instance.step(tick, &inputs, outs)?;
+    commit(task, outs, at, pool)
+}
+
 /// Where a task's outputs go in the pool's values.
 enum OutputsAt {
     /// One after the other in the pool as in the task's buffer: one copy.
@@ -1164,22 +1174,6 @@ fn all_finite(values: &[f64]) -> bool {
     sum == 0.0
 }
 
-/// A run time in ns as seconds: exactly `ns as f64 / 1e9`, without the 128-bit conversion's
-/// library call while the time fits 64 bits (585 years).
-fn seconds(ns: u128) -> f64 {
-    match u64::try_from(ns) {
-        Ok(ns) => ns as f64 / 1e9,
-        Err(_) => ns as f64 / 1e9,
-    }
-}
-
-/// Where a task's inputs come from in a tick.
-#[derive(Clone, Copy)]
-struct TaskInputs<'a> {
-    sources: &'a [InputPlace],
-    snapshots: &'a [(VarId, Vec<f64>)],
-}
-
 /// Tell `instance` (a task's, or the one replacing it) the mode of `tick` with the current
 /// values: its outputs' buffers `outs` hold the pool's values of `outputs` before the call and
 /// again after it (what `set_mode` writes there is no output).
@@ -1187,13 +1181,12 @@ fn tell_task_mode(
     instance: &mut dyn Act,
     outputs: &[VarId],
     outs: &mut Outputs,
-    inputs: TaskInputs,
+    inputs: &Inputs<'_>,
     pool: &Pool,
     tick: Tick,
 ) -> Result<(), String> {
     fill_from_pool(outs, outputs, pool);
-    let placed = Inputs::Placed { values: pool.values(), delayed: inputs.snapshots, places: inputs.sources };
-    let result = instance.set_mode(tick, &placed, outs);
+    let result = instance.set_mode(tick, inputs, outs);
     fill_from_pool(outs, outputs, pool);
     result
 }
@@ -1220,8 +1213,8 @@ fn tell_mode(
         if faulted[k].is_some() {
             continue;
         }
-        let inputs = TaskInputs { sources: &sources[k], snapshots };
-        let result = tell_task_mode(&mut *task.instance, &task.outputs, &mut scratch[k], inputs, pool, tick);
+        let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places: &sources[k] };
+        let result = tell_task_mode(&mut *task.instance, &task.outputs, &mut scratch[k], &inputs, pool, tick);
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",
@@ -1279,15 +1272,5 @@ mod tests {
         assert_eq!(spans.iter().map(|s| (s.start, s.end)).collect::<Vec<_>>(), [(0, 1), (3, 4)]);
         // In another order than the pool's they are not one run either.
         assert!(matches!(OutputsAt::of(&pool, &[b, a]), OutputsAt::Each(_)));
-    }
-
-    #[test]
-    fn seconds_is_the_plain_conversion() {
-        for ns in [0u128, 1, 999_999_999, 1_000_000_001, 123_456_789_012_345, u64::MAX as u128, 1 << 70, u128::MAX] {
-            assert_eq!(seconds(ns).to_bits(), (ns as f64 / 1e9).to_bits(), "{ns}");
-        }
-        // A 64-bit time that does not fit f64's 53 bits rounds as the 128-bit one does.
-        let odd = (1u128 << 60) + 1;
-        assert_eq!(seconds(odd), odd as f64 / 1e9);
     }
 }

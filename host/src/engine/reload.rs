@@ -14,8 +14,8 @@
 //! has succeeded nothing is replaced: a library that does not load, an instance the plugin does
 //! not create, or a state it refuses leaves the old instance running, and the reason comes back.
 
-use super::{Engine, TaskInputs, tell_task_mode};
-use crate::act::Act;
+use super::{Engine, tell_task_mode};
+use crate::act::{Act, Inputs};
 use crate::ffi::plugin::PluginLibrary;
 use crate::isolate::create_act;
 use std::path::{Path, PathBuf};
@@ -53,8 +53,8 @@ impl Engine {
             .map_err(|e| format!("the new plugin refused the running instance's state ({} bytes): {e}", state.len()))?;
         // Bumpless: the new instance sees the loop's mode with the values the old one left.
         let time = tick.time;
-        let inputs = TaskInputs { sources: &l.sources[k], snapshots: &l.snapshots };
-        tell_task_mode(&mut *new, &task.outputs, &mut l.scratch[k], inputs, &self.pool, tick)
+        let inputs = Inputs::Placed { values: self.pool.values(), delayed: &l.snapshots, places: &l.sources[k] };
+        tell_task_mode(&mut *new, &task.outputs, &mut l.scratch[k], &inputs, &self.pool, tick)
             .map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
         let message = format!(
             "instance '{name}' (loop '{}') reloaded at t = {time} s: plugin {} {} → {} {} from {}",

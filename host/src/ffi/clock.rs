@@ -9,7 +9,8 @@
 //! a tick of ten trivial steps (20 ns each) spent a quarter of its time reading the clock. So a
 //! stamp is the counter where it runs at one rate on every CPU and the kernel itself keeps time
 //! with it (x86-64 with `constant_tsc` and `nonstop_tsc`, clock source `tsc`), converted to
-//! nanoseconds at a rate measured against `CLOCK_MONOTONIC` once per process; anywhere else it
+//! nanoseconds at a rate measured against `CLOCK_MONOTONIC` once per process (2 ms, longer on
+//! a busy machine, to an error below 1e-4); anywhere else it
 //! is `CLOCK_MONOTONIC`. Deadlines and lateness stay on `CLOCK_MONOTONIC`.
 
 use std::sync::OnceLock;
@@ -82,9 +83,15 @@ fn counter_is_steady() -> bool {
     source.is_ok_and(|s| s.trim() == "tsc") && has("constant_tsc") && has("nonstop_tsc")
 }
 
-/// Nanoseconds per count, from counter and clock read together 2 ms apart (each pair taken
-/// where the clock reads around the counter are closest, so a pair's error is a fraction of
-/// one clock read, below 2e-5 of the interval).
+/// The largest error of the measured rate a stamp accepts (relative); the stamps' test allows
+/// ten times as much.
+const RATE_ERROR: f64 = 1e-4;
+
+/// Nanoseconds per count, from counter and clock read together at least 2 ms apart. Each
+/// pair is the counter read between two clock reads, the closest of 16, and is off by at most
+/// half their spread: the interval grows (to 100 ms at most) until the two pairs' error is
+/// below [`RATE_ERROR`] of it, so a thread preempted while pairing (a busy machine) costs a
+/// longer measurement, not a wrong rate. None (stamps use the clock) if it never is.
 fn measure_rate() -> Option<CounterRate> {
     let pair = || {
         (0..16)
@@ -95,17 +102,26 @@ fn measure_rate() -> Option<CounterRate> {
                 (after - before, before + (after - before) / 2, count)
             })
             .min_by_key(|&(spread, ..)| spread)
-            .map(|(_, ns, count)| (ns, count))
             .expect("16 readings")
     };
-    let (ns0, count0) = pair();
-    while now_ns() < ns0 + 2_000_000 {
-        std::hint::spin_loop();
+    let (spread0, ns0, count0) = pair();
+    let mut wait_until = ns0 + 2_000_000;
+    loop {
+        while now_ns() < wait_until {
+            std::hint::spin_loop();
+        }
+        let (spread1, ns1, count1) = pair();
+        let error = (spread0 + spread1) as f64 / 2.0 / (ns1 - ns0) as f64;
+        if error <= RATE_ERROR {
+            let counts = count1.checked_sub(count0).filter(|&c| c > 0)?;
+            let ns_per_count_q32 = ((u128::from(ns1 - ns0) << 32) / u128::from(counts)) as u64;
+            return Some(CounterRate { ns_per_count_q32 });
+        }
+        if ns1 - ns0 >= 100_000_000 {
+            return None;
+        }
+        wait_until = ns1 + 2_000_000;
     }
-    let (ns1, count1) = pair();
-    let counts = count1.checked_sub(count0).filter(|&c| c > 0)?;
-    let ns_per_count_q32 = ((u128::from(ns1 - ns0) << 32) / u128::from(counts)) as u64;
-    Some(CounterRate { ns_per_count_q32 })
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -127,14 +143,18 @@ mod tests {
     #[test]
     fn a_stamp_measures_what_the_monotonic_clock_does() {
         // Each stamp between two clock reads: what the stamps measure lies between the inner
-        // and the outer interval, however the thread was scheduled; the rate's error (about
-        // 2e-5 from its measurement) is allowed a thousandth.
+        // and the outer interval, however the thread was scheduled; the rate's error (at most
+        // RATE_ERROR from its measurement, however busy the machine) is allowed ten times that.
         let (a, stamp0, b) = (now_ns(), Stamp::now(), now_ns());
         std::thread::sleep(std::time::Duration::from_millis(30));
         let (c, stamp1, d) = (now_ns(), Stamp::now(), now_ns());
         let measured = stamp1.ns_since(stamp0) as f64;
         let (inner, outer) = ((c - b) as f64, (d - a) as f64);
-        assert!(measured >= inner * 0.999 && measured <= outer * 1.001, "{measured} ns, clock {inner}-{outer} ns");
+        let allowed = 10.0 * RATE_ERROR;
+        assert!(
+            measured >= inner * (1.0 - allowed) && measured <= outer * (1.0 + allowed),
+            "{measured} ns, clock {inner}-{outer} ns"
+        );
         assert_eq!(stamp0.ns_since(stamp1), 0, "an earlier stamp is no time after a later one");
     }
 

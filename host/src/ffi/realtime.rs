@@ -71,9 +71,7 @@ pub struct AffinityBefore(libc::cpu_set_t);
 
 impl std::fmt::Debug for AffinityBefore {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        // SAFETY: CPU_ISSET reads the set, for CPU numbers within its size.
-        let cpus: Vec<usize> = (0..CPU_SET_SIZE).filter(|&c| unsafe { libc::CPU_ISSET(c, &self.0) }).collect();
-        f.debug_tuple("AffinityBefore").field(&cpus).finish()
+        f.debug_tuple("AffinityBefore").field(&cpus_in(&self.0)).finish()
     }
 }
 
@@ -82,9 +80,13 @@ pub const CPU_SET_SIZE: usize = libc::CPU_SETSIZE as usize;
 
 /// The CPUs the calling thread may run on (what `taskset -p` shows), in order.
 pub fn allowed_cpus() -> io::Result<Vec<usize>> {
-    let set = affinity()?;
+    Ok(cpus_in(&affinity()?))
+}
+
+/// The CPUs in a set, in order.
+fn cpus_in(set: &libc::cpu_set_t) -> Vec<usize> {
     // SAFETY: CPU_ISSET reads the set, for CPU numbers within its size.
-    Ok((0..CPU_SET_SIZE).filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &set) }).collect())
+    (0..CPU_SET_SIZE).filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, set) }).collect()
 }
 
 fn affinity() -> io::Result<libc::cpu_set_t> {
