@@ -41,7 +41,7 @@ fn bench_steps(c: &mut Criterion, name: &str, act: &mut dyn Act) {
     c.bench_function(name, |b| {
         b.iter(|| {
             let u = [(tick.tick % 100) as f64];
-            act.step(tick, &Inputs::Slices(&[&u[..]]), &mut outputs).unwrap();
+            act.step(&tick, &Inputs::Slices(&[&u[..]]), &mut outputs).unwrap();
             tick.tick += 1;
             black_box(outputs.get(0)[0])
         })

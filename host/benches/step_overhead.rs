@@ -7,7 +7,7 @@
 //! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
 //! `cargo bench -p multicon --bench step_overhead`; its last line is the figure that matters,
-//! measured in alternating rounds: what the engine adds to a step, as a multiple of the ABI call,
+//! measured in rounds, each arm bracketed by the ABI's: what the engine adds to a step, as a multiple of the ABI call,
 //! over one instance stepped ten times and over ten instances stepped in turn (what the engine
 //! itself adds: see [`engine_over_abi`]).
 
@@ -113,17 +113,18 @@ fn in_engine(c: &mut Criterion) {
     });
 }
 
-/// The figures the bench is for, measured side by side: rounds alternating a tick of the chain
-/// (10 steps in the engine), 10 steps of one instance through the ABI, and one step of each of
-/// ten instances through the ABI, each round timing 20 000 of each and taking turns at going
-/// first; the medians over the rounds of what the engine adds to a step, over each ABI arm, as
-/// a multiple of the ABI call. Ten instances have ten states, ten sets of buffers and ten
-/// plugin handles: stepped in turn they cost more than one stepped ten times (its state stays
-/// in the nearest cache), and that is not the engine's cost; the second figure is what the
-/// engine itself adds. Alternating within one run cancels most of what a shared machine's load
-/// does to the arms.
+/// The figures the bench is for, measured side by side: rounds of 20 000 ticks of the chain
+/// (10 steps in the engine), each bracketed by as many steps through the ABI, before and after
+/// it: of one instance stepped ten times, and of ten instances stepped one after the other.
+/// Per round, what the engine adds to a step over the ABI steps around it, as a multiple of
+/// their time; the median and quartiles over the rounds. Ten instances have ten states, ten
+/// sets of buffers and ten plugin handles: stepped in turn they cost more than one stepped ten
+/// times (its state stays in the nearest cache), and that is not the engine's cost; the second
+/// figure is what the engine itself adds. Bracketing each arm by the one it is compared with
+/// cancels most of what a shared machine's load does to them: rounds that only took turns left
+/// three runs of one build at medians 0.47, 0.54 and 0.51.
 fn engine_over_abi() {
-    const ROUNDS: usize = 15;
+    const ROUNDS: usize = 30;
     const N: u32 = 20_000;
     let mut engine = chain();
     let (mut instance, mut outputs) = abi_instance();
@@ -158,30 +159,24 @@ fn engine_over_abi() {
         start.elapsed().as_secs_f64() / f64::from(N) / CHAIN as f64
     };
     let (mut added, mut ratios, mut added_ten, mut ratios_ten) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for round in 0..ROUNDS {
-        let mut per_step = [0.0; 3];
-        for i in 0..3 {
-            let which = (round + i) % 3;
-            per_step[which] = arm(which);
-        }
-        let [engine, one, ten] = per_step;
+    for _ in 0..ROUNDS {
+        let [one_before, engine, one_after, ten_before, engine_ten, ten_after] = [1, 0, 1, 2, 0, 2].map(&mut arm);
+        let (one, ten) = ((one_before + one_after) / 2.0, (ten_before + ten_after) / 2.0);
         added.push((engine - one) * 1e9);
         ratios.push((engine - one) / one);
-        added_ten.push((engine - ten) * 1e9);
-        ratios_ten.push((engine - ten) / ten);
+        added_ten.push((engine_ten - ten) * 1e9);
+        ratios_ten.push((engine_ten - ten) / ten);
     }
-    let median = |v: &mut Vec<f64>| {
+    let quartiles = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+        [v[v.len() / 4], v[v.len() / 2], v[3 * v.len() / 4]]
     };
+    let ([_, added, _], [r1, ratio, r3]) = (quartiles(&mut added), quartiles(&mut ratios));
+    let ([_, added_ten, _], [t1, ratio_ten, t3]) = (quartiles(&mut added_ten), quartiles(&mut ratios_ten));
     println!(
-        "engine over the ABI, {ROUNDS} alternating rounds (median): over one instance stepped ten times, the \
-         engine adds {:.1} ns to a step, {:.2} times the ABI call; over ten instances stepped in turn, {:.1} ns, \
-         {:.2} times the ABI call",
-        median(&mut added),
-        median(&mut ratios),
-        median(&mut added_ten),
-        median(&mut ratios_ten)
+        "engine over the ABI, {ROUNDS} rounds (median, quartiles): over one instance stepped ten times, the engine \
+         adds {added:.1} ns to a step, {ratio:.2} times the ABI call ({r1:.2}-{r3:.2}); over ten instances stepped \
+         in turn, {added_ten:.1} ns, {ratio_ten:.2} times the ABI call ({t1:.2}-{t3:.2})"
     );
 }
 

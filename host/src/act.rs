@@ -16,8 +16,9 @@ use std::sync::Arc;
 #[derive(Clone, Copy)]
 pub enum Inputs<'a> {
     /// Each input at its place: in the pool's `values`, or in `delayed` (the loop's copies,
-    /// taken at the start of the tick, of the variables its tasks read with `delay = 1`).
-    Placed { values: &'a [f64], delayed: &'a [(VarId, Vec<f64>)], places: &'a [InputPlace] },
+    /// taken at the start of the tick, of the variables its tasks read with `delay = 1`, one
+    /// after the other).
+    Placed { values: &'a [f64], delayed: &'a [f64], places: &'a [InputPlace] },
     /// Input `i` is `slices[i]`.
     Slices(&'a [&'a [f64]]),
 }
@@ -28,7 +29,7 @@ impl<'a> Inputs<'a> {
         match *self {
             Inputs::Placed { values, delayed, places } => match places[i] {
                 InputPlace::Pool(_, at) => &values[at.start..at.end],
-                InputPlace::Delayed(slot) => &delayed[slot].1,
+                InputPlace::Delayed(_, at) => &delayed[at.start..at.end],
             },
             Inputs::Slices(slices) => slices[i],
         }
@@ -40,8 +41,18 @@ impl<'a> Inputs<'a> {
 pub enum InputPlace {
     /// A variable, and where its value is in the pool's values.
     Pool(VarId, Span),
-    /// Index into the loop's start-of-tick copies (`delay = 1`).
-    Delayed(usize),
+    /// A variable read with `delay = 1`, and where its copy is among the loop's start-of-tick
+    /// copies.
+    Delayed(VarId, Span),
+}
+
+impl InputPlace {
+    /// The pool variable the input reads.
+    pub fn var(self) -> VarId {
+        match self {
+            InputPlace::Pool(var, _) | InputPlace::Delayed(var, _) => var,
+        }
+    }
 }
 
 /// Where a variable's value is in the pool's values ([`Pool::range`]), looked up once for the
@@ -72,9 +83,9 @@ pub trait Act: Send {
     /// The instance's output shapes, in port-table order of the outputs.
     fn output_shapes(&self) -> &[Shape];
     /// One step: `outputs` hold the outputs' current values and the instance overwrites them.
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
+    fn step(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
     /// The loop's mode changed to `tick.mode`, with the current values (bumpless transfer).
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
+    fn set_mode(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String>;
     /// Change parameter `port` on line; the instance may refuse with a reason.
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String>;
     /// The instance's state as opaque bytes ([`Act::load_state`] continues from them).
@@ -106,11 +117,11 @@ impl Act for Instance {
     fn output_shapes(&self) -> &[Shape] {
         Instance::output_shapes(self)
     }
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
-        Instance::step(self, tick, |i| inputs.get(i), outputs)
+    fn step(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
+        Instance::step(self, *tick, |i| inputs.get(i), outputs)
     }
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
-        Instance::set_mode(self, tick, |i| inputs.get(i), outputs)
+    fn set_mode(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
+        Instance::set_mode(self, *tick, |i| inputs.get(i), outputs)
     }
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {
         Instance::set_param(self, port, shape, data)

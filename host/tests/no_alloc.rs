@@ -183,7 +183,7 @@ fn an_isolated_instance_steps_without_allocating_in_the_parent() {
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     let mut step = |outputs: &mut Outputs| {
         let u = [tick.tick as f64];
-        tf.step(tick, &Inputs::Slices(&[&u[..]]), outputs).unwrap();
+        tf.step(&tick, &Inputs::Slices(&[&u[..]]), outputs).unwrap();
         tick.tick += 1;
     };
     for _ in 0..WARM_UP {

@@ -78,24 +78,40 @@ struct TickAt {
     time_tasks: bool,
 }
 
+impl TickAt {
+    /// What the tick's steps are told, in `mode`.
+    fn in_mode(&self, mode: Mode) -> Tick {
+        Tick { time: self.time, period: self.period, tick: self.tick, mode }
+    }
+}
+
+/// A task's places, looked up once: where each input is read, the buffers its step writes its
+/// outputs into, and where they go in the pool.
+struct TaskIo {
+    /// Per input.
+    places: Vec<InputPlace>,
+    /// The buffers of its outputs (one allocation, [`Outputs`]), which the plugin writes
+    /// before they are committed to the pool.
+    /// Between steps they hold the outputs' values in the pool (the plugin finds its outputs
+    /// pre-filled, as the ABI promises, without a copy per step): a commit copies them there;
+    /// whatever else changes the pool's outputs or the buffers (a failed step, `set_mode`, a
+    /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_outputs`]).
+    outs: Outputs,
+    /// Where its outputs go in the pool's values.
+    outputs_at: OutputsAt,
+}
+
 struct LoopRuntime {
     plan: LoopPlan,
     period_ns: u64,
     mode: Mode,
     next_tick: u64,
-    /// Per task, per input.
-    sources: Vec<Vec<InputPlace>>,
-    /// Values of delayed inputs' variables at the start of the tick.
-    snapshots: Vec<(VarId, Vec<f64>)>,
-    /// Per task: the buffers of its outputs (one allocation, [`Outputs`]), which the plugin
-    /// writes before they are committed to the pool.
-    /// Between steps they hold the outputs' values in the pool (the plugin finds its outputs
-    /// pre-filled, as the ABI promises, without a copy per step): a commit copies them there;
-    /// whatever else changes the pool's outputs or the buffers (a failed step, `set_mode`, a
-    /// restored snapshot) copies the pool's values back ([`LoopRuntime::sync_scratch`]).
-    scratch: Vec<Outputs>,
-    /// Per task: where its outputs go in the pool's values.
-    outputs_at: Vec<OutputsAt>,
+    /// Per task, in the plan's order.
+    io: Vec<TaskIo>,
+    /// Values of delayed inputs' variables at the start of the tick, one after the other.
+    delayed: Vec<f64>,
+    /// What `delayed` copies: each variable's place in the pool, and in `delayed`.
+    delayed_from: Vec<(Span, Span)>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
@@ -589,8 +605,8 @@ impl Engine {
     pub fn step_next(&mut self) -> Option<(usize, f64)> {
         let (li, due_ns) = self.next_due()?;
         self.apply_schedule(due_ns);
-        self.run_tick(li);
-        Some((li, due_ns as f64 / 1e9))
+        let time = self.run_tick(li);
+        Some((li, time))
     }
 
     /// The loop due next and its nominal time: the earliest; ties go to the first in the config.
@@ -656,8 +672,8 @@ impl Engine {
         true
     }
 
-    /// One tick of loop `li`: snapshot delayed inputs, step every task in order, commit outputs,
-    /// then record the loop's historians.
+    /// One tick of loop `li`: copy delayed inputs, step every task in order, commit outputs,
+    /// then tell the historians and observers. Returns the tick's nominal time (s).
     ///
     /// The tick is timed by a stamp at its start and one at its end ([`clock::Stamp`]: the CPU's
     /// counter where it is steady). Only when an observer wants each task's time, and at most
@@ -666,7 +682,7 @@ impl Engine {
     /// copies around it). A stamp is not free (10-25 ns here, a clock read 25-60 ns, on a
     /// virtual machine that traps the counter 100-350 ns): a tick of fast, simple steps would
     /// otherwise spend more time timing itself than stepping.
-    fn run_tick(&mut self, li: usize) {
+    fn run_tick(&mut self, li: usize) -> f64 {
         let started = clock::Stamp::now();
         let l = &mut self.loops[li];
         let pool = &mut self.pool;
@@ -676,6 +692,7 @@ impl Engine {
         if !(self.historians.is_empty() && self.summaries.is_empty() && self.observers.is_empty()) {
             self.notify_observers(li, at, elapsed);
         }
+        at.time
     }
 
     /// Tell everything that watches the run about the tick of loop `li` just run, which took
@@ -741,8 +758,8 @@ impl Engine {
         l.report.mode = mode;
         self.pool.set_scalar(l.plan.mode_var, if mode == Mode::Auto { 1.0 } else { 0.0 });
         let tick = l.next_tick_at(mode);
-        let LoopRuntime { plan, sources, snapshots, scratch, faulted, .. } = l;
-        tell_mode(plan, sources, snapshots, scratch, faulted, &mut self.pool, tick);
+        let LoopRuntime { plan, io, delayed, faulted, .. } = l;
+        tell_mode(plan, io, delayed, faulted, &mut self.pool, &tick);
         for k in 0..l.plan.tasks.len() {
             l.count_restarts(k, &mut self.pool);
         }
@@ -753,8 +770,8 @@ impl Engine {
     /// variable.
     pub fn untrusted_input(&self, li: usize) -> Option<(&str, VarId)> {
         let l = &self.loops[li];
-        l.plan.tasks.iter().zip(&l.sources).find_map(|(task, sources)| {
-            let var = sources.iter().map(|&src| source_var(&l.snapshots, src)).find(|&v| self.pool.holds_readers(v))?;
+        l.plan.tasks.iter().zip(&l.io).find_map(|(task, io)| {
+            let var = io.places.iter().map(|place| place.var()).find(|&v| self.pool.holds_readers(v))?;
             Some((task.instance.name(), var))
         })
     }
@@ -766,29 +783,34 @@ impl Engine {
 
 impl LoopRuntime {
     fn new(plan: LoopPlan, pool: &Pool) -> LoopRuntime {
-        let mut snapshots: Vec<(VarId, Vec<f64>)> = Vec::new();
-        let sources = plan
+        let (mut delayed, mut delayed_from) = (Vec::new(), Vec::<(Span, Span)>::new());
+        let mut delayed_vars: Vec<VarId> = Vec::new();
+        let mut place_of = |var: VarId, is_delayed: bool| {
+            let in_pool = Span::of(pool, var);
+            if !is_delayed {
+                return InputPlace::Pool(var, in_pool);
+            }
+            let copy = match delayed_vars.iter().position(|&v| v == var) {
+                Some(d) => delayed_from[d].1,
+                None => {
+                    let copy = Span { start: delayed.len(), end: delayed.len() + pool.data(var).len() };
+                    delayed.extend_from_slice(pool.data(var));
+                    delayed_vars.push(var);
+                    delayed_from.push((in_pool, copy));
+                    copy
+                }
+            };
+            InputPlace::Delayed(var, copy)
+        };
+        let io = plan
             .tasks
             .iter()
-            .map(|t| {
-                t.inputs
-                    .iter()
-                    .map(|b| {
-                        if !b.delayed {
-                            return InputPlace::Pool(b.var, Span::of(pool, b.var));
-                        }
-                        let slot = snapshots.iter().position(|(v, _)| *v == b.var).unwrap_or_else(|| {
-                            snapshots.push((b.var, pool.data(b.var).to_vec()));
-                            snapshots.len() - 1
-                        });
-                        InputPlace::Delayed(slot)
-                    })
-                    .collect()
+            .map(|t| TaskIo {
+                places: t.inputs.iter().map(|b| place_of(b.var, b.delayed)).collect(),
+                outs: Outputs::from_values(t.outputs.iter().map(|&v| pool.data(v))),
+                outputs_at: OutputsAt::of(pool, &t.outputs),
             })
             .collect();
-        let scratch =
-            plan.tasks.iter().map(|t| Outputs::from_values(t.outputs.iter().map(|&v| pool.data(v)))).collect();
-        let outputs_at = plan.tasks.iter().map(|t| OutputsAt::of(pool, &t.outputs)).collect();
         let period_ns = plan.period.as_nanos().max(1) as u64;
         let report = LoopReport {
             name: plan.name.clone(),
@@ -812,10 +834,9 @@ impl LoopRuntime {
             period_ns,
             mode: Mode::Auto,
             next_tick: 0,
-            sources,
-            snapshots,
-            scratch,
-            outputs_at,
+            io,
+            delayed,
+            delayed_from,
             report,
         }
     }
@@ -823,8 +844,9 @@ impl LoopRuntime {
     /// Start a tick: copy the delayed inputs' values, and say when it is and whether its tasks
     /// are timed (observers asked for task times, at most once per `task_timing_ns`).
     fn begin_tick(&mut self, pool: &Pool, task_timing_ns: Option<u128>) -> TickAt {
-        for (var, buf) in self.snapshots.iter_mut() {
-            crate::pool::copy_values(buf, pool.data(*var));
+        let values = pool.values();
+        for &(from, to) in &self.delayed_from {
+            crate::pool::copy_values(&mut self.delayed[to.start..to.end], &values[from.start..from.end]);
         }
         let tick = self.next_tick;
         let due_ns = tick as u128 * self.period_ns as u128;
@@ -836,7 +858,7 @@ impl LoopRuntime {
             }
             due
         });
-        TickAt { tick, time: due_ns as f64 / 1e9, period: self.plan.period.as_secs_f64(), time_tasks }
+        TickAt { tick, time: seconds_at(tick, self.period_ns), period: self.plan.period.as_secs_f64(), time_tasks }
     }
 
     /// Step every task in order and commit its outputs; a held or faulted task is skipped.
@@ -884,7 +906,7 @@ impl LoopRuntime {
 
     /// The worst input of task `k` that holds its readers (stale or bad), if any.
     fn untrusted_source(&self, k: usize, pool: &Pool) -> Option<VarId> {
-        let vars = self.sources[k].iter().map(|&src| source_var(&self.snapshots, src));
+        let vars = self.io[k].places.iter().map(|place| place.var());
         vars.filter(|&v| pool.holds_readers(v)).max_by_key(|&v| pool.quality(v))
     }
 
@@ -925,11 +947,9 @@ impl LoopRuntime {
     /// the loop without the per-task checks. Stops at the first task that fails, with its index
     /// and reason (the caller faults it and goes on with the rest).
     fn step_in_turn(&mut self, pool: &mut Pool, at: &TickAt) -> Result<(), (usize, String)> {
-        let LoopRuntime { plan, sources, snapshots, scratch, outputs_at, mode, .. } = &mut *self;
-        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
-        let tasks = plan.tasks.iter_mut().zip(sources.iter()).zip(scratch.iter_mut()).zip(outputs_at.iter());
-        for (k, (((task, places), outs), at)) in tasks.enumerate() {
-            step_and_commit(task, tick, (snapshots, places), outs, at, pool).map_err(|message| (k, message))?;
+        let tick = at.in_mode(self.mode);
+        for (k, (task, io)) in self.plan.tasks.iter_mut().zip(&mut self.io).enumerate() {
+            step_and_commit(task, &tick, io, &self.delayed, pool).map_err(|message| (k, message))?;
         }
         Ok(())
     }
@@ -938,13 +958,11 @@ impl LoopRuntime {
     /// manual. When the tick's tasks are timed, the task's time runs from `task_end` (the
     /// previous task's end), which moves to its own.
     fn step_task(&mut self, k: usize, pool: &mut Pool, at: &TickAt, task_end: &mut clock::Stamp) {
-        let LoopRuntime { plan, sources, snapshots, scratch, outputs_at, task_exec_ns, mode, .. } = &mut *self;
-        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: *mode };
-        let inputs = (&snapshots[..], &sources[k][..]);
-        let result = step_and_commit(&mut plan.tasks[k], tick, inputs, &mut scratch[k], &outputs_at[k], pool);
+        let tick = at.in_mode(self.mode);
+        let result = step_and_commit(&mut self.plan.tasks[k], &tick, &mut self.io[k], &self.delayed, pool);
         if at.time_tasks {
             let now = clock::Stamp::now();
-            task_exec_ns[k] = now.ns_since(*task_end);
+            self.task_exec_ns[k] = now.ns_since(*task_end);
             *task_end = now;
         }
         if let Err(message) = result {
@@ -987,17 +1005,17 @@ impl LoopRuntime {
         }
     }
 
-    /// Make every task's output buffers the pool's values again (see `scratch`).
-    fn sync_scratch(&mut self, pool: &Pool) {
-        for (outs, task) in self.scratch.iter_mut().zip(&self.plan.tasks) {
-            fill_from_pool(outs, &task.outputs, pool);
+    /// Make every task's output buffers the pool's values again (see [`TaskIo::outs`]).
+    fn sync_outputs(&mut self, pool: &Pool) {
+        for (io, task) in self.io.iter_mut().zip(&self.plan.tasks) {
+            fill_from_pool(&mut io.outs, &task.outputs, pool);
         }
     }
 
     /// The tick the loop is due to run next, in `mode`: what a change between ticks (a mode
     /// switch, a reload) tells its instances.
     fn next_tick_at(&self, mode: Mode) -> Tick {
-        let time = (self.next_tick as u128 * self.period_ns as u128) as f64 / 1e9;
+        let time = seconds_at(self.next_tick, self.period_ns);
         Tick { time, period: self.plan.period.as_secs_f64(), tick: self.next_tick, mode }
     }
 
@@ -1009,8 +1027,8 @@ impl LoopRuntime {
         }
         self.mode = Mode::Manual;
         pool.set_scalar(self.plan.mode_var, 0.0);
-        let tick = Tick { time: at.time, period: at.period, tick: at.tick, mode: Mode::Manual };
-        tell_mode(&mut self.plan, &self.sources, &self.snapshots, &mut self.scratch, &mut self.faulted, pool, tick);
+        let tick = at.in_mode(Mode::Manual);
+        tell_mode(&mut self.plan, &mut self.io, &self.delayed, &mut self.faulted, pool, &tick);
     }
 
     /// End a tick: count it, and an overrun when it took a period or longer; returns its time
@@ -1086,27 +1104,29 @@ fn loop_info(plan: &LoopPlan) -> LoopInfo {
     }
 }
 
-/// The pool variable behind an input's place.
-fn source_var(snapshots: &[(VarId, Vec<f64>)], place: InputPlace) -> VarId {
-    match place {
-        InputPlace::Pool(v, _) => v,
-        InputPlace::Delayed(s) => snapshots[s].0,
+/// The run time of `tick` at a period of `period_ns`, in seconds.
+fn seconds_at(tick: u64, period_ns: u64) -> f64 {
+    // In u64 (one conversion instruction) for the first 584 years of a run, not u128 (a call).
+    match tick.checked_mul(period_ns) {
+        Some(ns) => ns as f64 / 1e9,
+        None => (tick as u128 * period_ns as u128) as f64 / 1e9,
     }
 }
 
-/// One step of `task` with its inputs at `places` (delayed ones in `snapshots`), its outputs
-/// committed to the pool at `at` ([`commit`]).
+/// One step of `task` at its places `io` (delayed inputs in `delayed`), its outputs committed
+/// to the pool ([`commit`]). Inlined into the loops that step tasks: as a call of its own it
+/// made each step about 4 ns dearer here (step_overhead: 55 ns a step against 51).
+#[inline(always)]
 fn step_and_commit(
     task: &mut Task,
-    tick: Tick,
-    (snapshots, places): (&[(VarId, Vec<f64>)], &[InputPlace]),
-    outs: &mut Outputs,
-    at: &OutputsAt,
+    tick: &Tick,
+    io: &mut TaskIo,
+    delayed: &[f64],
     pool: &mut Pool,
 ) -> Result<(), String> {
-    let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places };
-    task.instance.step(tick, &inputs, outs)?;
-    commit(task, outs, at, pool)
+    let inputs = Inputs::Placed { values: pool.values(), delayed, places: &io.places };
+    task.instance.step(tick, &inputs, &mut io.outs)?;
+    commit(task, &io.outs, &io.outputs_at, pool)
 }
 
 /// Where a task's outputs go in the pool's values.
@@ -1153,25 +1173,15 @@ fn commit(task: &Task, outs: &Outputs, at: &OutputsAt, pool: &mut Pool) -> Resul
     Err(format!("output '{}' is {bad}", port.name))
 }
 
-/// Whether every value is finite. x·0 is ±0 for a finite x and NaN for NaN or ±∞, and a NaN
-/// stays NaN through any sum: so up to eight values are one short sum, with no branch per
-/// value, taking the first and last two or four (overlapping where fewer), as
-/// [`crate::pool::copy_values`] copies them. A step's outputs are mostly that short.
+/// Whether every value is finite: its exponent bits are not all ones, as they are in NaN and
+/// ±∞. One 8-byte read per value, on purpose: a step's outputs were written a moment ago by
+/// the plugin, value by value or a few at a time, and a wider read across two such writes
+/// waits until they reach the cache, where a read of what one write wrote is served at once
+/// (store-to-load forwarding). Checked with two values at once (x·0 summed), this check cost
+/// the engine about a third of the ABI call's time in step_overhead's side-by-side line.
 fn all_finite(values: &[f64]) -> bool {
-    let zero = |x: f64| x * 0.0;
-    let n = values.len();
-    let sum = match n {
-        0 => 0.0,
-        1 => zero(values[0]),
-        2..=4 => (zero(values[0]) + zero(values[1])) + (zero(values[n - 2]) + zero(values[n - 1])),
-        5..=8 => {
-            let (head, tail) = (&values[..4], &values[n - 4..]);
-            ((zero(head[0]) + zero(head[1])) + (zero(head[2]) + zero(head[3])))
-                + ((zero(tail[0]) + zero(tail[1])) + (zero(tail[2]) + zero(tail[3])))
-        }
-        _ => return values.iter().all(|v| v.is_finite()),
-    };
-    sum == 0.0
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    !values.iter().any(|v| v.to_bits() & EXPONENT == EXPONENT)
 }
 
 /// Tell `instance` (a task's, or the one replacing it) the mode of `tick` with the current
@@ -1183,7 +1193,7 @@ fn tell_task_mode(
     outs: &mut Outputs,
     inputs: &Inputs<'_>,
     pool: &Pool,
-    tick: Tick,
+    tick: &Tick,
 ) -> Result<(), String> {
     fill_from_pool(outs, outputs, pool);
     let result = instance.set_mode(tick, inputs, outs);
@@ -1202,19 +1212,18 @@ fn fill_from_pool(outs: &mut Outputs, outputs: &[VarId], pool: &Pool) {
 /// that fails it is faulted too.
 fn tell_mode(
     plan: &mut LoopPlan,
-    sources: &[Vec<InputPlace>],
-    snapshots: &[(VarId, Vec<f64>)],
-    scratch: &mut [Outputs],
+    io: &mut [TaskIo],
+    delayed: &[f64],
     faulted: &mut [Option<String>],
     pool: &mut Pool,
-    tick: Tick,
+    tick: &Tick,
 ) {
-    for (k, task) in plan.tasks.iter_mut().enumerate() {
+    for (k, (task, io)) in plan.tasks.iter_mut().zip(io).enumerate() {
         if faulted[k].is_some() {
             continue;
         }
-        let inputs = Inputs::Placed { values: pool.values(), delayed: snapshots, places: &sources[k] };
-        let result = tell_task_mode(&mut *task.instance, &task.outputs, &mut scratch[k], &inputs, pool, tick);
+        let inputs = Inputs::Placed { values: pool.values(), delayed, places: &io.places };
+        let result = tell_task_mode(&mut *task.instance, &task.outputs, &mut io.outs, &inputs, pool, tick);
         if let Err(message) = result {
             tracing::error!(
                 "instance '{}' refused mode {}: {message}; it is stopped",

@@ -53,8 +53,9 @@ impl Engine {
             .map_err(|e| format!("the new plugin refused the running instance's state ({} bytes): {e}", state.len()))?;
         // Bumpless: the new instance sees the loop's mode with the values the old one left.
         let time = tick.time;
-        let inputs = Inputs::Placed { values: self.pool.values(), delayed: &l.snapshots, places: &l.sources[k] };
-        tell_task_mode(&mut *new, &task.outputs, &mut l.scratch[k], &inputs, &self.pool, tick)
+        let io = &mut l.io[k];
+        let inputs = Inputs::Placed { values: self.pool.values(), delayed: &l.delayed, places: &io.places };
+        tell_task_mode(&mut *new, &task.outputs, &mut io.outs, &inputs, &self.pool, &tick)
             .map_err(|e| format!("the new instance refused the loop's mode: {e}"))?;
         let message = format!(
             "instance '{name}' (loop '{}') reloaded at t = {time} s: plugin {} {} → {} {} from {}",

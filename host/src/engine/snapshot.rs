@@ -318,7 +318,7 @@ impl Engine {
         }
         for (l, saved) in self.loops.iter_mut().zip(&s.loops) {
             restore_loop(l, saved)?;
-            l.sync_scratch(&self.pool);
+            l.sync_outputs(&self.pool);
         }
         if s.scheduled > self.schedule.len() {
             return Err(format!("{} schedule entries applied, the config has {}", s.scheduled, self.schedule.len()));

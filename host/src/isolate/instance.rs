@@ -386,9 +386,9 @@ impl Act for IsolatedInstance {
         &self.output_shapes
     }
 
-    fn step(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
+    fn step(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
         let save = self.checkpoint_every > 0 && self.steps_since_checkpoint + 1 >= self.checkpoint_every;
-        let saved = self.call_step(p::STEP, tick, save, inputs, outputs)?;
+        let saved = self.call_step(p::STEP, *tick, save, inputs, outputs)?;
         self.backoff.healthy_step();
         match saved {
             StateAnswer::NotAsked => self.steps_since_checkpoint += 1,
@@ -401,8 +401,8 @@ impl Act for IsolatedInstance {
         Ok(())
     }
 
-    fn set_mode(&mut self, tick: Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
-        self.call_step(p::SET_MODE, tick, false, inputs, outputs).map(drop)
+    fn set_mode(&mut self, tick: &Tick, inputs: &Inputs<'_>, outputs: &mut Outputs) -> Result<(), String> {
+        self.call_step(p::SET_MODE, *tick, false, inputs, outputs).map(drop)
     }
 
     fn set_param(&mut self, port: usize, shape: Shape, data: &[f64]) -> Result<(), String> {

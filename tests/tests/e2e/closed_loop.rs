@@ -210,14 +210,14 @@ fn instances_keep_their_state_across_save_and_load() {
     let mut out_b = out_a.clone();
     let ia = &mut a.loops[0].tasks[0].instance;
     for n in 0..5 {
-        ia.step(tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_a).unwrap();
+        ia.step(&tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_a).unwrap();
     }
     let state = ia.save_state().unwrap();
     let ib = &mut b.loops[0].tasks[0].instance;
     ib.load_state(&state).unwrap();
     for n in 5..10 {
-        a.loops[0].tasks[0].instance.step(tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_a).unwrap();
-        b.loops[0].tasks[0].instance.step(tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_b).unwrap();
+        a.loops[0].tasks[0].instance.step(&tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_a).unwrap();
+        b.loops[0].tasks[0].instance.step(&tick(n), &Inputs::Slices(&[&[1.0][..]]), &mut out_b).unwrap();
         assert_eq!(out_a.get(0)[0].to_bits(), out_b.get(0)[0].to_bits(), "tick {n}");
     }
     let err = b.loops[0].tasks[0].instance.load_state(&state[..3]).unwrap_err();

@@ -194,3 +194,70 @@ fn a_refused_scheduled_change_is_in_the_run_report() {
     assert!(refused.contains("test.toml:") && refused.contains("at t = 1 s: s.lo: limits must satisfy"), "{refused}");
     assert_eq!(report.loops[0].ticks, 3, "the run goes on");
 }
+
+/// Inputs read with `delay = 1` are the variables' values as the tick began, whoever reads them
+/// and wherever they lie among the loop's copies: two counters fed back to the tasks that write
+/// them and read by others with and without the delay, before and after the writer, and a
+/// vector written between ticks from outside.
+#[test]
+fn delayed_inputs_are_the_values_the_tick_began_with() {
+    let config = r#"
+[variables]
+v = [1.0, 2.0]
+
+[[instance]]
+name = "early"
+plugin = "sum"
+alias = { a = { var = "n", delay = 1 }, y = "early" }
+
+[[instance]]
+name = "count"
+plugin = "sum"
+params = { bias = 1.0 }
+alias = { a = { var = "n", delay = 1 }, y = "n" }
+
+[[instance]]
+name = "v_then"
+plugin = "probe"
+alias = { x = { var = "v", delay = 1 }, y = "v_then", steps = "then_steps" }
+
+[[instance]]
+name = "by_tens"
+plugin = "sum"
+params = { bias = 10.0 }
+alias = { a = { var = "m", delay = 1 }, y = "m" }
+
+[[instance]]
+name = "late"
+plugin = "sum"
+params = { kb = 1.0 }
+alias = { a = { var = "n", delay = 1 }, b = { var = "m", delay = 1 }, y = "late" }
+
+[[instance]]
+name = "now"
+plugin = "sum"
+params = { kb = 1.0 }
+alias = { a = "n", b = "m", y = "now" }
+
+[[loop]]
+name = "l"
+period = 1
+tasks = ["early", "count", "v_then", "by_tens", "late", "now"]
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let system = build(config, dir.path()).unwrap_or_else(|e| panic!("{e}"));
+    let mut e = Engine::new(system, None).unwrap();
+    let data = |e: &Engine, name: &str| e.pool.data(e.pool.id(name).unwrap()).to_vec();
+    let v = e.pool.id("v").unwrap();
+    for k in 1..=5 {
+        let written = [f64::from(k), -f64::from(k)];
+        e.write_variable(v, &written, Quality::Good).unwrap();
+        e.step_next();
+        let (began, now) = (f64::from(k - 1), f64::from(k));
+        assert_eq!((data(&e, "n"), data(&e, "m")), (vec![now], vec![10.0 * now]), "tick {k}");
+        assert_eq!(data(&e, "early"), [began], "tick {k}");
+        assert_eq!(data(&e, "late"), [began + 10.0 * began], "tick {k}");
+        assert_eq!(data(&e, "now"), [now + 10.0 * now], "tick {k}");
+        assert_eq!(data(&e, "v_then"), written, "tick {k}");
+    }
+}

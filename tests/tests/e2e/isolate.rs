@@ -69,7 +69,7 @@ fn tick(k: u64) -> Tick {
 fn step(act: &mut dyn Act, k: u64, u: f64) -> Result<(f64, f64), String> {
     let mut outputs = Outputs::zeros([1, 1]);
     let input = [u];
-    act.step(tick(k), &Inputs::Slices(&[&input[..]]), &mut outputs)?;
+    act.step(&tick(k), &Inputs::Slices(&[&input[..]]), &mut outputs)?;
     Ok((outputs.get(0)[0], outputs.get(1)[0]))
 }
 
@@ -147,12 +147,12 @@ fn an_isolated_tf_gives_the_in_process_outputs_bit_for_bit() {
         let acts: [&mut dyn Act; 2] = [&mut local, &mut isolated];
         for (act, out) in acts.into_iter().zip(outs.iter_mut()) {
             if k == 1000 || k == 1200 {
-                act.set_mode(t, &Inputs::Slices(&[&u[..]]), out).unwrap();
+                act.set_mode(&t, &Inputs::Slices(&[&u[..]]), out).unwrap();
             }
             if k == 2000 {
                 act.set_param(3, Shape::vector(3), &num).unwrap();
             }
-            act.step(t, &Inputs::Slices(&[&u[..]]), out).unwrap();
+            act.step(&t, &Inputs::Slices(&[&u[..]]), out).unwrap();
         }
         let bits = |o: &Outputs| o.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&outs[1]), bits(&outs[0]), "step {k}");
@@ -322,7 +322,7 @@ fn a_plugin_error_or_print_is_no_crash() {
     let refused = c.set_param(port(&c, "fail"), Shape::scalar(), &[9.0]).unwrap_err();
     assert_eq!(refused, "fail must be a whole number from 0 to 7");
     let mut outputs = Outputs::zeros([1, 1]);
-    c.set_mode(Tick { mode: Mode::Manual, ..tick(2) }, &Inputs::Slices(&[&[5.0][..]]), &mut outputs).unwrap();
+    c.set_mode(&Tick { mode: Mode::Manual, ..tick(2) }, &Inputs::Slices(&[&[5.0][..]]), &mut outputs).unwrap();
     assert_eq!(outputs.values(), [10.0, 1.0], "set_mode writes the outputs through the worker");
     assert_eq!((c.pid(), c.restarts()), (pid, 0), "the same process throughout");
 }
