@@ -7,9 +7,9 @@
 //! matters on a shared machine; (3)/10 - (2) is what the engine adds to a step.
 //!
 //! `cargo bench -p multicon --bench step_overhead`; its last line is the figure that matters,
-//! measured in rounds, each arm bracketed by the ABI's: what the engine adds to a step, as a multiple of the ABI call,
-//! over one instance stepped ten times and over ten instances stepped in turn (what the engine
-//! itself adds: see [`engine_over_abi`]).
+//! measured in rounds, each engine arm bracketed by the ABI arm it is compared with: what the
+//! engine adds to a step, as a multiple of the ABI call, over one instance stepped ten times and
+//! over ten instances stepped in turn (what the engine itself adds: see [`engine_over_abi`]).
 
 use criterion::{Criterion, criterion_group};
 use multicon::diag::Source;

@@ -110,8 +110,8 @@ struct LoopRuntime {
     io: Vec<TaskIo>,
     /// Values of delayed inputs' variables at the start of the tick, one after the other.
     delayed: Vec<f64>,
-    /// What `delayed` copies: each variable's place in the pool, and in `delayed`.
-    delayed_from: Vec<(Span, Span)>,
+    /// What `delayed` copies: each variable, its place in the pool, and its place in `delayed`.
+    delayed_from: Vec<(VarId, Span, Span)>,
     faulted: Vec<Option<String>>,
     /// Execution time of each task in the last tick.
     task_exec_ns: Vec<u64>,
@@ -783,20 +783,19 @@ impl Engine {
 
 impl LoopRuntime {
     fn new(plan: LoopPlan, pool: &Pool) -> LoopRuntime {
-        let (mut delayed, mut delayed_from) = (Vec::new(), Vec::<(Span, Span)>::new());
-        let mut delayed_vars: Vec<VarId> = Vec::new();
+        let (mut delayed, mut delayed_from) = (Vec::new(), Vec::<(VarId, Span, Span)>::new());
         let mut place_of = |var: VarId, is_delayed: bool| {
             let in_pool = Span::of(pool, var);
             if !is_delayed {
                 return InputPlace::Pool(var, in_pool);
             }
-            let copy = match delayed_vars.iter().position(|&v| v == var) {
-                Some(d) => delayed_from[d].1,
+            // One copy of a variable however many tasks read it delayed.
+            let copy = match delayed_from.iter().find(|(v, ..)| *v == var) {
+                Some(&(.., copy)) => copy,
                 None => {
                     let copy = Span { start: delayed.len(), end: delayed.len() + pool.data(var).len() };
                     delayed.extend_from_slice(pool.data(var));
-                    delayed_vars.push(var);
-                    delayed_from.push((in_pool, copy));
+                    delayed_from.push((var, in_pool, copy));
                     copy
                 }
             };
@@ -845,7 +844,7 @@ impl LoopRuntime {
     /// are timed (observers asked for task times, at most once per `task_timing_ns`).
     fn begin_tick(&mut self, pool: &Pool, task_timing_ns: Option<u128>) -> TickAt {
         let values = pool.values();
-        for &(from, to) in &self.delayed_from {
+        for &(_, from, to) in &self.delayed_from {
             crate::pool::copy_values(&mut self.delayed[to.start..to.end], &values[from.start..from.end]);
         }
         let tick = self.next_tick;
