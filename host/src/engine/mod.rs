@@ -1177,7 +1177,8 @@ fn commit(task: &Task, outs: &Outputs, at: &OutputsAt, pool: &mut Pool) -> Resul
 /// the plugin, value by value or a few at a time, and a wider read across two such writes
 /// waits until they reach the cache, where a read of what one write wrote is served at once
 /// (store-to-load forwarding). Checked with two values at once (x·0 summed), this check cost
-/// the engine about a third of the ABI call's time in step_overhead's side-by-side line.
+/// the engine about a sixth of the ABI call's time more (step_overhead's side-by-side line:
+/// 0.48 of the call against 0.33).
 fn all_finite(values: &[f64]) -> bool {
     const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
     !values.iter().any(|v| v.to_bits() & EXPONENT == EXPONENT)
