@@ -36,7 +36,7 @@ fn isolated(lib: &Arc<PluginLibrary>, checkpoint: u64) -> IsolatedInstance {
 
 /// Step `act` once per iteration, the tick and the input moving on.
 fn bench_steps(c: &mut Criterion, name: &str, act: &mut dyn Act) {
-    let mut outputs = Outputs::zeros(act.output_shapes().iter().map(|s| s.len()));
+    let mut outputs = Outputs::for_shapes(act.output_shapes());
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     c.bench_function(name, |b| {
         b.iter(|| {

@@ -5,7 +5,8 @@
 
 use crate::ffi::plugin::{Instance, PluginLibrary, Tick};
 pub use crate::outputs::Outputs;
-use crate::pool::{Pool, VarId};
+pub use crate::pool::Span;
+use crate::pool::VarId;
 use multicon_sdk::Shape;
 use std::sync::Arc;
 
@@ -52,21 +53,6 @@ impl InputPlace {
         match self {
             InputPlace::Pool(var, _) | InputPlace::Delayed(var, _) => var,
         }
-    }
-}
-
-/// Where a variable's value is in the pool's values ([`Pool::range`]), looked up once for the
-/// steps that read or write it.
-#[derive(Debug, Clone, Copy)]
-pub struct Span {
-    pub start: usize,
-    pub end: usize,
-}
-
-impl Span {
-    pub fn of(pool: &Pool, var: VarId) -> Span {
-        let range = pool.range(var);
-        Span { start: range.start, end: range.end }
     }
 }
 

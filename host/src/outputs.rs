@@ -62,6 +62,11 @@ impl Outputs {
         Outputs { values: vec![0.0; ends.last().copied().unwrap_or(0)], ends }
     }
 
+    /// Zeroed buffers for outputs of these shapes (an instance's [`crate::act::Act::output_shapes`]).
+    pub fn for_shapes(shapes: &[multicon_sdk::Shape]) -> Outputs {
+        Outputs::zeros(shapes.iter().map(|s| s.len()))
+    }
+
     pub fn len(&self) -> usize {
         self.ends.len()
     }
@@ -123,5 +128,7 @@ mod tests {
         let (ptr, len) = o.place(1);
         assert_eq!((ptr as *const f64, len), (o.values()[1..].as_ptr(), 2));
         assert_eq!(Outputs::zeros([1, 0, 2]), Outputs::from_values([&[0.0][..], &[], &[0.0, 0.0]]));
+        let shapes = [multicon_sdk::Shape::scalar(), multicon_sdk::Shape::vector(3)];
+        assert_eq!(Outputs::for_shapes(&shapes), Outputs::zeros([1, 3]));
     }
 }

@@ -114,11 +114,12 @@ pub struct Pool {
     by_name: HashMap<String, VarId>,
 }
 
-/// Where a variable's value is in the pool's `values`.
-#[derive(Debug, Clone, Copy)]
-struct Span {
-    start: usize,
-    end: usize,
+/// Where a variable's value is in the pool's `values` ([`Pool::span`]): what the engine looks
+/// up once for the steps that read or write it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Span {
+    pub start: usize,
+    pub end: usize,
 }
 
 impl Pool {
@@ -153,6 +154,11 @@ impl Pool {
     pub fn range(&self, id: VarId) -> std::ops::Range<usize> {
         let Span { start, end } = self.spans[id];
         start..end
+    }
+
+    /// [`Pool::range`] as a [`Span`] (a copyable pair).
+    pub fn span(&self, id: VarId) -> Span {
+        self.spans[id]
     }
 
     /// Every variable's value, one after the other in the order they were added.

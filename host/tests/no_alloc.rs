@@ -179,7 +179,7 @@ fn an_isolated_instance_steps_without_allocating_in_the_parent() {
     let mut isolation = Isolation::new(std::time::Duration::from_secs(5), 3);
     isolation.worker_exe = Some(env!("CARGO_BIN_EXE_multicon").into());
     let mut tf = IsolatedInstance::create(lib, "tf", &params, 1.0, &isolation).unwrap();
-    let mut outputs = Outputs::zeros(tf.output_shapes().iter().map(|s| s.len()));
+    let mut outputs = Outputs::for_shapes(tf.output_shapes());
     let mut tick = Tick { time: 0.0, period: 1.0, tick: 0, mode: Mode::Auto };
     let mut step = |outputs: &mut Outputs| {
         let u = [tick.tick as f64];

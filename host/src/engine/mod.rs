@@ -679,7 +679,7 @@ impl Engine {
     /// counter where it is steady). Only when an observer wants each task's time, and at most
     /// once per interval it asks for, a tick also takes one after each task: a task's time is
     /// then the tick's time from the previous task's end to its own (its step and the host's
-    /// copies around it). A stamp is not free (10-25 ns here, a clock read 25-60 ns, on a
+    /// copies around it). A stamp is not free (10-25 ns here, a clock read 40-60 ns, on a
     /// virtual machine that traps the counter 100-350 ns): a tick of fast, simple steps would
     /// otherwise spend more time timing itself than stepping.
     fn run_tick(&mut self, li: usize) -> f64 {
@@ -785,7 +785,7 @@ impl LoopRuntime {
     fn new(plan: LoopPlan, pool: &Pool) -> LoopRuntime {
         let (mut delayed, mut delayed_from) = (Vec::new(), Vec::<(VarId, Span, Span)>::new());
         let mut place_of = |var: VarId, is_delayed: bool| {
-            let in_pool = Span::of(pool, var);
+            let in_pool = pool.span(var);
             if !is_delayed {
                 return InputPlace::Pool(var, in_pool);
             }
@@ -1138,7 +1138,7 @@ enum OutputsAt {
 
 impl OutputsAt {
     fn of(pool: &Pool, outputs: &[VarId]) -> OutputsAt {
-        let spans: Vec<Span> = outputs.iter().map(|&v| Span::of(pool, v)).collect();
+        let spans: Vec<Span> = outputs.iter().map(|&v| pool.span(v)).collect();
         let adjacent = spans.windows(2).all(|pair| pair[0].end == pair[1].start);
         match (spans.first(), spans.last()) {
             (Some(first), Some(last)) if adjacent => OutputsAt::Run(Span { start: first.start, end: last.end }),
@@ -1253,7 +1253,6 @@ mod tests {
                 }
             }
         }
-        // Infinities of both signs together are no finite sum either.
         assert!(!all_finite(&[f64::INFINITY, f64::NEG_INFINITY]));
     }
 

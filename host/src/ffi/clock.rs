@@ -5,7 +5,7 @@
 //! on a fixed grid: a late wake-up delays one tick, it does not shift every later one.
 //!
 //! A tick is timed from a stamp at its start to one at its end. On this project's virtual
-//! machines a `CLOCK_MONOTONIC` read costs 25-60 ns, the CPU's time-stamp counter 10-25 ns;
+//! machines a `CLOCK_MONOTONIC` read costs 40-60 ns, the CPU's time-stamp counter 10-25 ns;
 //! a tick of ten trivial steps (20 ns each) spent a quarter of its time reading the clock. So a
 //! stamp is the counter where it runs at one rate on every CPU and the kernel itself keeps time
 //! with it (x86-64 with `constant_tsc` and `nonstop_tsc`, clock source `tsc`), converted to

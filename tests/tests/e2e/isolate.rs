@@ -135,10 +135,7 @@ fn an_isolated_tf_gives_the_in_process_outputs_bit_for_bit() {
     let mut local = Instance::create(lib.clone(), "tf", &params, 0.5).unwrap();
     let mut isolated = IsolatedInstance::create(lib, "tf", &params, 0.5, &isolation(DEADLINE, 7)).unwrap();
     assert_eq!(Act::output_shapes(&isolated), Act::output_shapes(&local), "the model's open shape, as created");
-    let mut outs = [
-        Outputs::zeros(Act::output_shapes(&local).iter().map(|s| s.len())),
-        Outputs::zeros(Act::output_shapes(&local).iter().map(|s| s.len())),
-    ];
+    let mut outs = [Outputs::for_shapes(Act::output_shapes(&local)), Outputs::for_shapes(Act::output_shapes(&local))];
     let num = [0.0, 0.3, -0.05];
     for k in 0..3000u64 {
         let u = [(k as f64 * 0.37).sin() * 10.0 + if k % 97 == 0 { 1e-300 } else { 0.0 }];
